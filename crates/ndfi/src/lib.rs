@@ -1,0 +1,7 @@
+//! ndfi: scale-consistent rendering of particle datasets with NDF imposters.
+//!
+//! This crate re-exports the focused crates so applications (the CLI, the
+//! viewer) depend on one name.
+
+pub use ndfi_math as math;
+pub use ndfi_particles as particles;
