@@ -422,8 +422,8 @@ mod tests {
         assert_eq!(hi, Vec3::new(2.5, 5.0, 1.0));
         let bs = s.bounding_sphere();
         assert_eq!(bs.center, Vec3::new(0.75, 2.25, 0.0));
-        // Farthest sphere surface: the r=1 sphere at (0,4,0).
-        let expect = (0.75f64 * 0.75 + 1.75 * 1.75).sqrt() + 1.0;
+        // Farthest sphere surface: the r=0.5 sphere at (2,0,0).
+        let expect = (1.25f64 * 1.25 + 2.25 * 2.25).sqrt() + 0.5;
         assert!((bs.radius - expect).abs() < 1e-12);
     }
 
