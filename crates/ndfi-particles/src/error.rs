@@ -43,7 +43,11 @@ pub enum ParticleError {
 }
 
 impl ParticleError {
-    pub fn format(path: impl Into<PathBuf>, location: Location, message: impl Into<String>) -> Self {
+    pub fn format(
+        path: impl Into<PathBuf>,
+        location: Location,
+        message: impl Into<String>,
+    ) -> Self {
         ParticleError::Format {
             path: path.into(),
             location,

@@ -5,9 +5,15 @@
 //! positive, so code downstream of a reader never has to fail on user input.
 
 mod error;
+pub mod lammps;
 mod limits;
+pub mod mmpld;
+mod read;
 mod set;
+pub mod synth;
+pub mod xyz;
 
 pub use error::{Location, ParticleError, Result};
 pub use limits::Limits;
+pub use read::{read_bytes, read_path, Format, RadiusRule, ReadOptions, DEFAULT_RADIUS};
 pub use set::{BoundingSphere, ListInfo, ParticleSet, SourceInfo};

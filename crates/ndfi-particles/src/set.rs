@@ -346,9 +346,7 @@ impl ParticleSet {
         for i in 0..n {
             let p = self.position(i);
             if !p.iter().all(|c| c.is_finite()) {
-                return Err(bad(format!(
-                    "particle {i} has a non-finite position {p:?}"
-                )));
+                return Err(bad(format!("particle {i} has a non-finite position {p:?}")));
             }
         }
         if let Some(r) = &self.radius {

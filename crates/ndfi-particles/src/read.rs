@@ -1,0 +1,237 @@
+//! One entry point for every particle file: format detection, frame choice,
+//! radius rules, and validation of what the format readers return.
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::error::{Location, ParticleError, Result};
+use crate::limits::Limits;
+use crate::set::ParticleSet;
+use crate::{lammps, mmpld, xyz};
+
+/// Radius assumed for formats that store none, when the user gives none.
+pub const DEFAULT_RADIUS: f32 = 0.5;
+
+/// Options every reader understands.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Frame (MMPLD) or timestep (LAMMPS, XYZ) to read, 0-based.
+    pub frame: usize,
+    pub limits: Limits,
+    /// Radius overrides, applied after reading.
+    pub radius: RadiusRule,
+}
+
+/// How radii are assigned after reading: `global` replaces every radius;
+/// `by_type` replaces the radius of particles of the listed atom types.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RadiusRule {
+    pub global: Option<f32>,
+    pub by_type: Vec<(u32, f32)>,
+}
+
+impl RadiusRule {
+    pub fn is_empty(&self) -> bool {
+        self.global.is_none() && self.by_type.is_empty()
+    }
+
+    /// Parses `1:1.43,2:0.7` (type:radius pairs).
+    pub fn parse_by_type(s: &str) -> std::result::Result<Vec<(u32, f32)>, String> {
+        s.split(',')
+            .filter(|p| !p.trim().is_empty())
+            .map(|pair| {
+                let (t, r) = pair
+                    .split_once(':')
+                    .ok_or_else(|| format!("`{pair}` is not TYPE:RADIUS"))?;
+                let t: u32 = t
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("`{t}` is not an atom type number"))?;
+                let r: f32 = r
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("`{r}` is not a radius"))?;
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(format!("radius {r} for type {t} must be positive"));
+                }
+                Ok((t, r))
+            })
+            .collect()
+    }
+
+    /// Applies the rule to `set`. Fails if `by_type` is given but the set has no types.
+    pub fn apply(&self, set: &mut ParticleSet, path: &Path) -> Result<()> {
+        if let Some(r) = self.global {
+            set.set_global_radius(r);
+        }
+        if self.by_type.is_empty() {
+            return Ok(());
+        }
+        let Some(kinds) = set.kind.clone() else {
+            return Err(ParticleError::Unsupported {
+                path: path.into(),
+                message: "--radius-by-type needs atom types, and this file has none".into(),
+            });
+        };
+        set.materialize_radii();
+        let radii = set.radius.as_mut().expect("materialized");
+        for (r, k) in radii.iter_mut().zip(kinds) {
+            if let Some((_, v)) = self.by_type.iter().find(|(t, _)| *t == k) {
+                *r = *v;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Particle file formats ndfi reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Mmpld,
+    LammpsDump,
+    Xyz,
+}
+
+impl Format {
+    /// Detects the format from the first bytes (after gzip decompression for
+    /// text formats) and the file name.
+    pub fn detect(path: &Path, head: &[u8]) -> Option<Format> {
+        if head.starts_with(b"MMPLD") {
+            return Some(Format::Mmpld);
+        }
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        let name = name.strip_suffix(".gz").unwrap_or(&name);
+        if name.ends_with(".mmpld") {
+            return Some(Format::Mmpld);
+        }
+        if head.starts_with(b"ITEM:") {
+            return Some(Format::LammpsDump);
+        }
+        if name.ends_with(".xyz") || name.ends_with(".extxyz") {
+            return Some(Format::Xyz);
+        }
+        if name.contains("dump") || name.ends_with(".lammpstrj") || name.ends_with(".lammps") {
+            return Some(Format::LammpsDump);
+        }
+        // An XYZ file starts with a particle count on its own line.
+        let first = head.split(|b| *b == b'\n').next().unwrap_or(&[]);
+        if std::str::from_utf8(first)
+            .ok()
+            .is_some_and(|l| l.trim().parse::<u64>().is_ok())
+        {
+            return Some(Format::Xyz);
+        }
+        None
+    }
+}
+
+/// Reads the whole file, transparently gunzipping `.gz` files. The size
+/// of the decompressed stream is bounded by `limits.max_alloc_bytes`.
+pub fn read_bytes(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
+    let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
+    let mut out = Vec::new();
+    let gz = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let res = if gz {
+        flate2::read::MultiGzDecoder::new(file)
+            .take(limits.max_alloc_bytes.saturating_add(1))
+            .read_to_end(&mut out)
+    } else {
+        let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+        if len > limits.max_alloc_bytes {
+            return Err(ParticleError::format(
+                path,
+                Location::File,
+                format!(
+                    "file of {len} bytes exceeds the allocation limit of {} bytes",
+                    limits.max_alloc_bytes
+                ),
+            ));
+        }
+        out.reserve_exact(len as usize);
+        let mut file = file;
+        file.read_to_end(&mut out)
+    };
+    res.map_err(|e| ParticleError::io(path, e))?;
+    if out.len() as u64 > limits.max_alloc_bytes {
+        return Err(ParticleError::format(
+            path,
+            Location::File,
+            "decompressed data exceeds the allocation limit",
+        ));
+    }
+    Ok(out)
+}
+
+/// Reads any supported particle file, applies the radius rule and validates
+/// the result.
+pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
+    let bytes = read_bytes(path, &opts.limits)?;
+    let mut set = match Format::detect(path, &bytes[..bytes.len().min(4096)]) {
+        Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
+        Some(Format::LammpsDump) => lammps::parse(path, &bytes, opts)?,
+        Some(Format::Xyz) => xyz::parse(path, &bytes, opts)?,
+        None => {
+            return Err(ParticleError::Unsupported {
+                path: path.into(),
+                message: "unknown particle format (expected .mmpld, a LAMMPS dump or .xyz)".into(),
+            })
+        }
+    };
+    opts.radius.apply(&mut set, path)?;
+    set.validate(path)?;
+    Ok(set)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_by_type_accepts_pairs_and_rejects_garbage() {
+        assert_eq!(
+            RadiusRule::parse_by_type("1:1.43, 2:0.7").unwrap(),
+            vec![(1, 1.43), (2, 0.7)]
+        );
+        assert!(RadiusRule::parse_by_type("1=1.43").is_err());
+        assert!(RadiusRule::parse_by_type("x:1").is_err());
+        assert!(RadiusRule::parse_by_type("1:-2").is_err());
+    }
+
+    #[test]
+    fn by_type_rule_sets_radii_per_type() {
+        let mut s = ParticleSet::from_positions(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], 0.5);
+        s.kind = Some(vec![1, 2, 3]);
+        let rule = RadiusRule {
+            global: None,
+            by_type: vec![(1, 1.43), (2, 0.7)],
+        };
+        rule.apply(&mut s, Path::new("m")).unwrap();
+        assert_eq!(s.radii().as_ref(), &[1.43, 0.7, 0.5]);
+    }
+
+    #[test]
+    fn detect_by_magic_and_name() {
+        assert_eq!(
+            Format::detect(Path::new("a.bin"), b"MMPLD\0"),
+            Some(Format::Mmpld)
+        );
+        assert_eq!(
+            Format::detect(Path::new("a.txt"), b"ITEM: TIMESTEP\n"),
+            Some(Format::LammpsDump)
+        );
+        assert_eq!(
+            Format::detect(Path::new("a.xyz.gz"), b"\x1f\x8b"),
+            Some(Format::Xyz)
+        );
+        assert_eq!(
+            Format::detect(Path::new("a.txt"), b"3\ncomment\n"),
+            Some(Format::Xyz)
+        );
+        assert_eq!(Format::detect(Path::new("a.txt"), b"hello"), None);
+    }
+}
