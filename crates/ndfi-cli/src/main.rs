@@ -1,1 +1,55 @@
-fn main() {}
+//! The `ndfi` command-line tool: a thin layer over the `ndfi` facade. Every
+//! failure passes through anyhow, prints one clear message and exits non-zero.
+
+mod cmd;
+mod common;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "ndfi",
+    version,
+    about = "Scale-consistent rendering of particle datasets with NDF imposters",
+    long_about = "ndfi reads molecular-dynamics particle data (MMPLD, LAMMPS dump, XYZ), \
+                  generates synthetic test datasets, and renders them consistently at every scale."
+)]
+struct Cli {
+    /// Worker threads (default: all cores). Output is identical for any count.
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the main job on an embedded default dataset: generate, describe, write results.
+    Demo(cmd::demo::Args),
+    /// Generate a synthetic dataset and write it as MMPLD.
+    Gen(cmd::gen::Args),
+    /// Describe a particle file: format, frames, lists, counts, bounds, radii, scale.
+    Info(cmd::info::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+            eprintln!("error: cannot start {n} threads: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    }
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Gen(a) => cmd::gen::run(a),
+        Command::Info(a) => cmd::info::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,139 @@
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Result;
+use ndfi::particles::ParticleSet;
+
+use crate::common::InputArgs;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Particle file (.mmpld, LAMMPS dump, .xyz; .gz allowed).
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output resolution for the particles-per-pixel figure.
+    #[arg(long, default_value_t = 256, value_name = "W")]
+    pub res: u32,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let set = args.input.read(&args.file)?;
+    print!("{}", describe(&args.file.display().to_string(), &set, args.res));
+    Ok(())
+}
+
+/// The thesis's scale of a view (§1.4), by particles per pixel footprint.
+pub fn scale_name(ppp: f64) -> &'static str {
+    if ppp < 1.0 {
+        "micro"
+    } else if ppp < 10.0 {
+        "meso"
+    } else {
+        "macro"
+    }
+}
+
+/// A human-readable description of a particle set, shared by `info` and `demo`.
+pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
+    let mut o = String::new();
+    let src = &set.source;
+    let _ = writeln!(o, "file:        {name}");
+    let _ = writeln!(
+        o,
+        "format:      {}{}",
+        src.format,
+        src.version
+            .as_ref()
+            .map(|v| format!(" {v}"))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(o, "frames:      {} (showing frame {})", src.frames, src.frame);
+    for (k, v) in &src.notes {
+        let _ = writeln!(o, "  {k}: {v}");
+    }
+    let _ = writeln!(o, "particles:   {}", set.len());
+    let _ = writeln!(o, "lists:       {}", set.lists.len());
+    const SHOWN: usize = 16;
+    for (i, l) in set.lists.iter().enumerate().take(SHOWN) {
+        let mut line = format!(
+            "  list {i}: {} particles, {}",
+            l.range.len(),
+            l.description
+        );
+        if set.radius.is_none() {
+            let _ = write!(line, ", radius {}", l.radius);
+        }
+        if let Some(c) = l.color {
+            let _ = write!(
+                line,
+                ", colour ({:.3}, {:.3}, {:.3}, {:.3})",
+                c[0], c[1], c[2], c[3]
+            );
+        }
+        if let Some(b) = l.stated_bbox {
+            let _ = write!(line, ", stated box {}", fmt_box6(&b));
+        }
+        let _ = writeln!(o, "{line}");
+    }
+    if set.lists.len() > SHOWN {
+        let _ = writeln!(o, "  … {} more lists", set.lists.len() - SHOWN);
+    }
+    let attrs: Vec<&str> = [
+        (set.radius.is_some(), "radius"),
+        (set.color.is_some(), "colour"),
+        (set.intensity.is_some(), "intensity"),
+        (set.kind.is_some(), "type"),
+    ]
+    .iter()
+    .filter(|(has, _)| *has)
+    .map(|(_, n)| *n)
+    .collect();
+    let _ = writeln!(
+        o,
+        "per-particle: {}",
+        if attrs.is_empty() {
+            "position only".to_string()
+        } else {
+            format!("position, {}", attrs.join(", "))
+        }
+    );
+    if let Some(b) = src.stated_bbox {
+        let _ = writeln!(o, "stated box:  {}", fmt_box6(&b));
+    }
+    if set.is_empty() {
+        return o;
+    }
+    let (lo, hi) = set.bounding_box();
+    let _ = writeln!(
+        o,
+        "bounds:      ({:.4}, {:.4}, {:.4}) – ({:.4}, {:.4}, {:.4})  (spheres, radii included)",
+        lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+    );
+    let bs = set.bounding_sphere();
+    let _ = writeln!(
+        o,
+        "framing:     centre ({:.4}, {:.4}, {:.4}), radius {:.4}",
+        bs.center.x, bs.center.y, bs.center.z, bs.radius
+    );
+    if let Some((rmin, rmean, rmax)) = set.radius_stats() {
+        let _ = writeln!(
+            o,
+            "radius:      min {rmin}, mean {rmean:.4}, max {rmax}"
+        );
+    }
+    let ppp = set.particles_per_pixel(res);
+    let _ = writeln!(
+        o,
+        "scale:       {ppp:.3} particles per pixel at {res}×{res} ({}; mean over the framed disc)",
+        scale_name(ppp)
+    );
+    o
+}
+
+fn fmt_box6(b: &[f32; 6]) -> String {
+    format!(
+        "({}, {}, {}) – ({}, {}, {})",
+        b[0], b[1], b[2], b[3], b[4], b[5]
+    )
+}
