@@ -1,0 +1,195 @@
+//! Local shading for ndfi (DESIGN §4): BRDFs, directional lights, and
+//! [`radiance`], the one function that both the supersampled ground truth and
+//! the NDF shader call, so the two can differ only by the normals they pass.
+//!
+//! # Conventions
+//! * All directions are unit world vectors pointing *away* from the surface:
+//!   `n` the normal, `l` towards the light, `v` towards the viewer (`v = ω`
+//!   for an orthographic view).
+//! * [`Brdf::eval`] returns the BRDF value `f_r(n, l, v)` in 1/sr, **without**
+//!   the cosine factor. The outgoing radiance is
+//!   `L = Σ_j f_r(n, l_j, v) · E_j · max(0, n·l_j) + ambient`, with `E_j` the
+//!   irradiance of light `j` on a surface facing it (see [`radiance`]).
+//! * Lambert is `albedo/π`, so albedo 1 under uniform unit incident radiance
+//!   reflects exactly 1 (the furnace property).
+
+mod blinn_phong;
+mod lambert;
+mod light;
+mod phong;
+
+pub use blinn_phong::BlinnPhong;
+pub use lambert::Lambert;
+pub use light::{az_el_direction, DirectionalLight, Lighting};
+pub use phong::Phong;
+
+use ndfi_math::Vec3;
+
+/// A BRDF split into the part the surface colour tints (`diffuse`) and the
+/// part that keeps the light's colour (`specular`, as in POV-Ray's non-metallic
+/// highlights). Both are `f_r` values in 1/sr.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lobes {
+    pub diffuse: [f32; 3],
+    pub specular: [f32; 3],
+}
+
+/// A reflectance model. See the crate docs for the direction and cosine
+/// conventions.
+pub trait Brdf: Send + Sync {
+    /// `f_r(n, l, v)` split into tinted and untinted lobes.
+    fn lobes(&self, n: Vec3, l: Vec3, v: Vec3) -> Lobes;
+
+    /// `f_r(n, l, v)` in 1/sr (cosine-free), untinted.
+    fn eval(&self, n: Vec3, l: Vec3, v: Vec3) -> [f32; 3] {
+        let b = self.lobes(n, l, v);
+        [0, 1, 2].map(|c| b.diffuse[c] + b.specular[c])
+    }
+}
+
+/// How a specular lobe is scaled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpecularNorm {
+    /// POV-Ray 3.7 finish semantics: the highlight term is added to the
+    /// outgoing radiance *without* the `n·l` factor, i.e. `f_r` carries a
+    /// `1/(n·l)`. Not reciprocal and not energy bounded; use it to reproduce
+    /// POV-Ray's `phong` / `specular` exactly.
+    Povray,
+    /// Energy-normalised, reciprocal lobe (see each model for the factor).
+    Energy,
+}
+
+/// Outgoing radiance (linear RGB) of a patch with normal `n` seen from `v`:
+///
+/// `L = Σ_j (tint ⊙ diffuse_j + specular_j) ⊙ E_j · max(0, n·l_j) + tint ⊙ ambient`
+///
+/// where `(diffuse_j, specular_j) = brdf.lobes(n, l_j, v)`. The tint (per-particle
+/// colour times 1, or white) multiplies the diffuse lobe and the ambient term,
+/// never the highlight. Lights with `n·l ≤ 0` contribute nothing (no shadows,
+/// DESIGN §1). The background is not part of this: renderers composite it.
+pub fn radiance(
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    n: Vec3,
+    v: Vec3,
+    albedo_tint: [f32; 3],
+) -> [f32; 3] {
+    let mut out = [0, 1, 2].map(|c| albedo_tint[c] * lighting.ambient[c]);
+    for light in &lighting.lights {
+        let cos = n.dot(light.dir);
+        if cos <= 0.0 {
+            continue;
+        }
+        let b = brdf.lobes(n, light.dir, v);
+        for c in 0..3 {
+            out[c] +=
+                (albedo_tint[c] * b.diffuse[c] + b.specular[c]) * light.intensity[c] * cos as f32;
+        }
+    }
+    out
+}
+
+/// Mirror of `v` about `n`: `2(n·v)n − v`.
+#[inline]
+pub(crate) fn reflect(v: Vec3, n: Vec3) -> Vec3 {
+    n * (2.0 * n.dot(v)) - v
+}
+
+#[cfg(test)]
+pub(crate) mod testutil {
+    //! Seeded Monte-Carlo checks shared by the BRDF tests.
+    use super::*;
+    use ndfi_math::SplitMix64;
+
+    /// Uniform direction on the hemisphere around +z.
+    pub fn hemisphere(rng: &mut SplitMix64) -> Vec3 {
+        let z = rng.next_f64();
+        let phi = 2.0 * std::f64::consts::PI * rng.next_f64();
+        let s = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), z)
+    }
+
+    /// Directional albedo `∫ f_r(n,l,v) (n·l) dl` for n = +z, per channel,
+    /// estimated with `samples` uniform hemisphere samples (pdf 1/2π).
+    pub fn albedo(brdf: &dyn Brdf, v: Vec3, samples: usize, seed: u64) -> [f64; 3] {
+        let mut rng = SplitMix64::new(seed);
+        let mut acc = [0.0f64; 3];
+        for _ in 0..samples {
+            let l = hemisphere(&mut rng);
+            let f = brdf.eval(Vec3::Z, l, v);
+            for c in 0..3 {
+                acc[c] += f[c] as f64 * l.z;
+            }
+        }
+        acc.map(|a| a * 2.0 * std::f64::consts::PI / samples as f64)
+    }
+
+    /// View directions from normal incidence to 85°.
+    pub fn views() -> Vec<Vec3> {
+        [0.0f64, 30.0, 60.0, 75.0, 85.0]
+            .iter()
+            .map(|d| {
+                let t = d.to_radians();
+                Vec3::new(t.sin(), 0.0, t.cos())
+            })
+            .collect()
+    }
+
+    /// `f(n,l,v) == f(n,v,l)` on seeded random pairs.
+    pub fn assert_reciprocal(brdf: &dyn Brdf) {
+        let mut rng = SplitMix64::new(7);
+        for _ in 0..1000 {
+            let (l, v) = (hemisphere(&mut rng), hemisphere(&mut rng));
+            let (a, b) = (brdf.eval(Vec3::Z, l, v), brdf.eval(Vec3::Z, v, l));
+            for c in 0..3 {
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-5 * a[c].abs().max(1.0),
+                    "{a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radiance_sums_lights_tints_diffuse_only_and_adds_ambient() {
+        let brdf = Phong::povray([0.6; 3], [0.5; 3], 10.0);
+        let n = Vec3::Z;
+        let l = Vec3::new(0.6, 0.0, 0.8);
+        let v = Vec3::Z;
+        let lighting = Lighting {
+            lights: vec![
+                DirectionalLight {
+                    dir: l,
+                    intensity: [2.0, 1.0, 0.5],
+                },
+                // Behind the surface: ignored.
+                DirectionalLight {
+                    dir: -Vec3::Z,
+                    intensity: [9.0; 3],
+                },
+            ],
+            ambient: [0.1, 0.2, 0.3],
+            background: [0.0; 4],
+        };
+        let tint = [1.0, 0.5, 0.0];
+        let got = radiance(&brdf, &lighting, n, v, tint);
+        // Mirror of v=+z is +z; r·l = 0.8.
+        let spec = 0.5 * 0.8f64.powf(10.0);
+        for c in 0..3 {
+            let e = lighting.lights[0].intensity[c] as f64;
+            let want = tint[c] as f64
+                * (0.6 / std::f64::consts::PI * e * 0.8 + lighting.ambient[c] as f64)
+                + spec * e;
+            assert!(
+                (got[c] as f64 - want).abs() < 1e-5,
+                "c{c}: {} vs {want}",
+                got[c]
+            );
+        }
+    }
+}
