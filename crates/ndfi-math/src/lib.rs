@@ -2,9 +2,13 @@
 //! seeded hashing for deterministic sampling, and (later) the direction maps.
 
 mod image;
+pub mod normal_map;
+pub mod octa;
 mod rng;
 mod vec3;
 
 pub use image::Image;
+pub use normal_map::{NormalBins, NormalMapping};
+pub use octa::ViewGrid;
 pub use rng::{hash_u64, SplitMix64};
 pub use vec3::Vec3;

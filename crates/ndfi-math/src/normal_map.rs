@@ -1,0 +1,461 @@
+//! Normal bins: the `B×B` histogram grid over the visible hemisphere of a view
+//! (DESIGN §3, "Normal bins").
+//!
+//! Normals are in the view basis (`right`, `up'`, `ω`), so a visible normal has
+//! `n_z ≥ 0` and is fixed by its projection `(n_x, n_y)` onto the unit disc.
+//! Bin `b = j·B + i`, with `i` growing with `n_x` and `j` with `n_y`.
+//!
+//! **Measure.** An NDF counts *projected* area: for an orthographic view the
+//! samples of a pixel are uniform in the image plane, and a sphere's visible
+//! normals are then uniform over the unit disc in `(n_x, n_y)`. Areas in that
+//! disc are projected solid angles, `∫ n·ω dω`. Both mappings are described in
+//! this measure, and [`NormalBins::area_fraction`] is a bin's share of the disc.
+//!
+//! * [`NormalMapping::Disc`] (the thesis's mapping): `i = ⌊(n_x+1)/2·B⌋`,
+//!   `j = ⌊(n_y+1)/2·B⌋`. Cells outside the disc are never hit (≈21% of them).
+//! * [`NormalMapping::EqualArea`]: the Shirley–Chiu concentric map from the
+//!   unit disc to `[-1,1]²`, then the same `B×B` grid. The concentric map
+//!   preserves area, so every bin covers exactly `1/B²` of the disc: equal
+//!   *projected* solid angle, and a single sphere fills every bin equally.
+//!   (Equal plain solid angle would instead be the Lambert azimuthal map; we
+//!   chose the measure the histogram actually counts.)
+//!
+//! **Representative normal** `n_b`: the centroid of the bin's region within the
+//! disc, in `(n_x, n_y)`, lifted to the hemisphere by `n_z = √(1 − x² − y²)`.
+//! That is the projected-area-weighted mean of the bin's `(n_x, n_y)`. For
+//! `Disc` it is computed in closed form, for `EqualArea` by a fixed midpoint
+//! rule over the cell, so it is deterministic. A `Disc` bin entirely outside
+//! the disc has no region; its representative is its cell centre pushed onto
+//! the rim (`n_z = 0`), and it always has weight zero.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+use crate::Vec3;
+
+/// How a visible normal is assigned to one of `B×B` bins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NormalMapping {
+    /// The thesis mapping, `((n_x+1)/2·B, (n_y+1)/2·B)`.
+    Disc,
+    /// Concentric (Shirley–Chiu) disc → square: equal projected area per bin.
+    EqualArea,
+}
+
+impl NormalMapping {
+    pub const ALL: [NormalMapping; 2] = [NormalMapping::Disc, NormalMapping::EqualArea];
+
+    /// The name used on the command line and in imposter files.
+    pub fn name(self) -> &'static str {
+        match self {
+            NormalMapping::Disc => "disc",
+            NormalMapping::EqualArea => "equal-area",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// The mapping written out, for file metadata, so that other tools can
+    /// re-implement it without reading this code.
+    pub fn formula(self) -> &'static str {
+        match self {
+            NormalMapping::Disc => {
+                "n in view basis (right, up', omega), n_z >= 0; i = floor((n_x+1)/2*B), \
+                 j = floor((n_y+1)/2*B), each clamped to [0,B-1]; bin = j*B + i"
+            }
+            NormalMapping::EqualArea => {
+                "n in view basis, n_z >= 0; (x,y) = (n_x,n_y), r = hypot(x,y); \
+                 if |x| > |y|: a = sign(x)*r, b = a*(4/pi)*atan(y/x) \
+                 else: b = sign(y)*r, a = b*(4/pi)*atan(x/y) (a = b = 0 at r = 0) \
+                 [inverse Shirley-Chiu concentric map, equal area in the (n_x,n_y) disc]; \
+                 i = floor((a+1)/2*B), j = floor((b+1)/2*B), clamped to [0,B-1]; bin = j*B + i"
+            }
+        }
+    }
+
+    /// The square coordinates `[-1,1]²` of a normal's projection `(x, y)`.
+    #[inline]
+    pub fn to_square(self, x: f64, y: f64) -> (f64, f64) {
+        match self {
+            NormalMapping::Disc => (x, y),
+            NormalMapping::EqualArea => concentric_disc_to_square(x, y),
+        }
+    }
+
+    /// The bin of a visible normal with projection `(x, y)` among `bins×bins`.
+    #[inline]
+    pub fn bin(self, x: f64, y: f64, bins: u32) -> u32 {
+        let (a, b) = self.to_square(x, y);
+        let cell = |t: f64| {
+            // `as` saturates NaN and negatives to 0; the min catches t = 1.
+            (((t + 1.0) * 0.5 * bins as f64) as u32).min(bins - 1)
+        };
+        cell(b) * bins + cell(a)
+    }
+}
+
+/// Shirley–Chiu concentric map, square `[-1,1]²` → unit disc (area × π/4).
+pub fn concentric_square_to_disc(a: f64, b: f64) -> (f64, f64) {
+    if a == 0.0 && b == 0.0 {
+        return (0.0, 0.0);
+    }
+    let (r, phi) = if a.abs() > b.abs() {
+        (a, FRAC_PI_4 * (b / a))
+    } else {
+        (b, FRAC_PI_2 - FRAC_PI_4 * (a / b))
+    };
+    (r * phi.cos(), r * phi.sin())
+}
+
+/// Inverse of [`concentric_square_to_disc`]: unit disc → square `[-1,1]²`.
+pub fn concentric_disc_to_square(x: f64, y: f64) -> (f64, f64) {
+    let r = x.hypot(y);
+    if r == 0.0 {
+        return (0.0, 0.0);
+    }
+    let k = 4.0 / PI;
+    if x.abs() > y.abs() {
+        let a = r.copysign(x);
+        (a, a * k * (y / x).atan())
+    } else {
+        let b = r.copysign(y);
+        (b * k * (x / y).atan(), b)
+    }
+}
+
+/// The `B×B` bins of one mapping with their representative normals and areas,
+/// computed once per `(mapping, B)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NormalBins {
+    mapping: NormalMapping,
+    bins: u32,
+    representatives: Vec<Vec3>,
+    area_fractions: Vec<f64>,
+}
+
+/// Midpoint-rule nodes per cell side for the `EqualArea` centroids: about
+/// 512² nodes over the whole square whatever `B`, at least 8 per side.
+fn nodes_per_side(bins: u32) -> u32 {
+    (512 / bins).max(8)
+}
+
+impl NormalBins {
+    /// Largest supported `B`; 65 536 bins per pixel is already far beyond use.
+    pub const MAX_BINS: u32 = 256;
+
+    /// # Panics
+    /// If `bins` is 0 or above [`Self::MAX_BINS`] (callers validate user input).
+    pub fn new(mapping: NormalMapping, bins: u32) -> Self {
+        assert!(
+            (1..=Self::MAX_BINS).contains(&bins),
+            "normal bins per side must be in 1..={}",
+            Self::MAX_BINS
+        );
+        let n = bins as usize;
+        let mut representatives = Vec::with_capacity(n * n);
+        let mut area_fractions = Vec::with_capacity(n * n);
+        let edge = |k: u32| -1.0 + 2.0 * k as f64 / bins as f64;
+        for j in 0..bins {
+            for i in 0..bins {
+                let cell = [edge(i), edge(i + 1), edge(j), edge(j + 1)];
+                let (area, cx, cy) = match mapping {
+                    NormalMapping::Disc => rect_disc_moments(cell),
+                    NormalMapping::EqualArea => concentric_cell_centroid(cell, bins),
+                };
+                area_fractions.push(area / PI);
+                representatives.push(if area > 0.0 {
+                    lift(cx, cy)
+                } else {
+                    let c = Vec3::new(0.5 * (cell[0] + cell[1]), 0.5 * (cell[2] + cell[3]), 0.0);
+                    c.normalize()
+                });
+            }
+        }
+        NormalBins {
+            mapping,
+            bins,
+            representatives,
+            area_fractions,
+        }
+    }
+
+    pub fn mapping(&self) -> NormalMapping {
+        self.mapping
+    }
+
+    /// Bins per side, `B`.
+    pub fn bins(&self) -> u32 {
+        self.bins
+    }
+
+    /// Number of bins, `B²`.
+    pub fn len(&self) -> usize {
+        self.representatives.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.representatives.is_empty()
+    }
+
+    /// The bin of a view-basis normal (only `n.x`, `n.y` are used).
+    #[inline]
+    pub fn bin(&self, n: Vec3) -> u32 {
+        self.mapping.bin(n.x, n.y, self.bins)
+    }
+
+    /// The representative normal `n_b` (unit, `n_z ≥ 0`).
+    pub fn representative(&self, b: u32) -> Vec3 {
+        self.representatives[b as usize]
+    }
+
+    /// All representative normals in bin order.
+    pub fn representatives(&self) -> &[Vec3] {
+        &self.representatives
+    }
+
+    /// The bin's share of the unit disc's area in `(n_x, n_y)`: its projected
+    /// solid angle over π. Sums to 1 over all bins. For an orthographic
+    /// sphere this is the expected fraction of its samples in the bin.
+    pub fn area_fraction(&self, b: u32) -> f64 {
+        self.area_fractions[b as usize]
+    }
+}
+
+fn lift(x: f64, y: f64) -> Vec3 {
+    Vec3::new(x, y, (1.0 - x * x - y * y).max(0.0).sqrt())
+}
+
+/// Area and centroid of the rectangle `[x0,x1]×[y0,y1]` ∩ unit disc, in closed
+/// form. Splits `x` where the circle crosses `y = y0` or `y = y1`; on each piece
+/// the upper bound is `y1` or `h = √(1−x²)` and the lower `y0` or `−h`.
+fn rect_disc_moments([x0, x1, y0, y1]: [f64; 4]) -> (f64, f64, f64) {
+    let h = |x: f64| (1.0 - x * x).max(0.0).sqrt();
+    // Antiderivatives: ∫h, ∫x·h, ∫h² (= ∫(1−x²)).
+    let int_h = |x: f64| 0.5 * (x * h(x) + x.clamp(-1.0, 1.0).asin());
+    let int_xh = |x: f64| -(1.0 - x * x).max(0.0).powf(1.5) / 3.0;
+    let int_h2 = |x: f64| x - x * x * x / 3.0;
+    let (lo_x, hi_x) = (x0.max(-1.0), x1.min(1.0));
+    let mut cuts = vec![lo_x, hi_x];
+    for y in [y0, y1] {
+        if y.abs() < 1.0 {
+            let c = h(y);
+            cuts.extend([c, -c].into_iter().filter(|c| *c > lo_x && *c < hi_x));
+        }
+    }
+    cuts.sort_by(f64::total_cmp);
+    let (mut area, mut mx, mut my) = (0.0, 0.0, 0.0);
+    for w in cuts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b <= a {
+            continue;
+        }
+        let hm = h(0.5 * (a + b));
+        // Between cuts h − y1 keeps its sign (ties only where the circle is
+        // tangent to the line, and then it is the tighter bound).
+        let (top_is_circle, bottom_is_circle) = (hm <= y1, -hm >= y0);
+        let (top, bottom) = (y1.min(hm), y0.max(-hm));
+        if top <= bottom {
+            continue;
+        }
+        let d = |f: &dyn Fn(f64) -> f64| f(b) - f(a);
+        let dx = b - a;
+        let dx2 = 0.5 * (b * b - a * a);
+        // ∫top, ∫x·top, ∫top²; the bottom side mirrors with −h.
+        let (t0, t1, t2) = if top_is_circle {
+            (d(&int_h), d(&int_xh), d(&int_h2))
+        } else {
+            (y1 * dx, y1 * dx2, y1 * y1 * dx)
+        };
+        let (b0, b1, b2) = if bottom_is_circle {
+            (-d(&int_h), -d(&int_xh), d(&int_h2))
+        } else {
+            (y0 * dx, y0 * dx2, y0 * y0 * dx)
+        };
+        area += t0 - b0;
+        mx += t1 - b1;
+        my += 0.5 * (t2 - b2);
+    }
+    if area > 0.0 {
+        (area, mx / area, my / area)
+    } else {
+        (0.0, 0.0, 0.0)
+    }
+}
+
+/// Area (exactly π/B²) and centroid of a concentric-map cell's image, the
+/// centroid by a midpoint rule over the cell (the map's Jacobian is constant).
+fn concentric_cell_centroid([a0, a1, b0, b1]: [f64; 4], bins: u32) -> (f64, f64, f64) {
+    let k = nodes_per_side(bins);
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for q in 0..k {
+        let b = b0 + (b1 - b0) * (q as f64 + 0.5) / k as f64;
+        for p in 0..k {
+            let a = a0 + (a1 - a0) * (p as f64 + 0.5) / k as f64;
+            let (x, y) = concentric_square_to_disc(a, b);
+            sx += x;
+            sy += y;
+        }
+    }
+    let n = (k * k) as f64;
+    let b = bins as f64;
+    (PI / (b * b), sx / n, sy / n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SplitMix64;
+
+    /// Bin counts of an `n×n` midpoint grid over `[-1,1]²`, keeping points in
+    /// the disc: an estimate of area fractions independent of the closed forms.
+    fn grid_counts(mapping: NormalMapping, bins: u32, n: u32) -> (Vec<u64>, u64) {
+        let mut counts = vec![0u64; (bins * bins) as usize];
+        let mut inside = 0;
+        for q in 0..n {
+            let y = -1.0 + 2.0 * (q as f64 + 0.5) / n as f64;
+            for p in 0..n {
+                let x = -1.0 + 2.0 * (p as f64 + 0.5) / n as f64;
+                if x * x + y * y < 1.0 {
+                    counts[mapping.bin(x, y, bins) as usize] += 1;
+                    inside += 1;
+                }
+            }
+        }
+        (counts, inside)
+    }
+
+    #[test]
+    fn concentric_map_round_trips() {
+        let mut r = SplitMix64::new(7);
+        for _ in 0..10_000 {
+            let (a, b) = (r.next_f64() * 2.0 - 1.0, r.next_f64() * 2.0 - 1.0);
+            let (x, y) = concentric_square_to_disc(a, b);
+            assert!(x * x + y * y <= 1.0 + 1e-12);
+            let (a2, b2) = concentric_disc_to_square(x, y);
+            assert!((a - a2).abs() < 1e-12 && (b - b2).abs() < 1e-12, "{a} {b}");
+        }
+        assert_eq!(concentric_square_to_disc(1.0, 0.0), (1.0, 0.0));
+        let (x, y) = concentric_square_to_disc(1.0, 1.0);
+        assert!((x - 0.5f64.sqrt()).abs() < 1e-15 && (y - 0.5f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn equal_area_reaches_every_bin_equally() {
+        for bins in [1, 2, 3, 8, 16] {
+            let (counts, inside) = grid_counts(NormalMapping::EqualArea, bins, 1600);
+            let expect = inside as f64 / (bins * bins) as f64;
+            for (b, &c) in counts.iter().enumerate() {
+                // Boundary cells of a 1600² grid: relative error well below 2%.
+                assert!(
+                    (c as f64 - expect).abs() < 0.02 * expect,
+                    "B={bins} bin {b}: {c} vs {expect}"
+                );
+            }
+            let nb = NormalBins::new(NormalMapping::EqualArea, bins);
+            assert!((0..nb.len() as u32).all(|b| nb.area_fraction(b) == 1.0 / (bins * bins) as f64));
+        }
+    }
+
+    #[test]
+    fn disc_area_fractions_match_closed_form_and_counts() {
+        // Hand-checked cases first.
+        let one = NormalBins::new(NormalMapping::Disc, 1);
+        assert!((one.area_fraction(0) - 1.0).abs() < 1e-14);
+        let four = NormalBins::new(NormalMapping::Disc, 4);
+        // Cell [0,0.5]² lies inside the disc: area 0.25.
+        assert!((four.area_fraction(2 * 4 + 2) - 0.25 / PI).abs() < 1e-14);
+        // Corner cell [0.5,1]²: ∫_{0.5}^{√0.75} (√(1−x²) − 0.5) dx.
+        let h = |x: f64| (1.0 - x * x).sqrt();
+        let f = |x: f64| 0.5 * (x * h(x) + x.asin());
+        let c = 0.75f64.sqrt();
+        let corner = f(c) - f(0.5) - 0.5 * (c - 0.5);
+        assert!((four.area_fraction(15) - corner / PI).abs() < 1e-14);
+        for bins in [2, 3, 5, 8, 13] {
+            let nb = NormalBins::new(NormalMapping::Disc, bins);
+            let total: f64 = (0..nb.len() as u32).map(|b| nb.area_fraction(b)).sum();
+            assert!((total - 1.0).abs() < 1e-12, "B={bins}: {total}");
+            // A multiple of every B here, so grid cells never straddle bin edges.
+            let n = 1560;
+            let (counts, _) = grid_counts(NormalMapping::Disc, bins, n);
+            let cell_area = 4.0 / (n as f64 * n as f64);
+            for (b, &c) in counts.iter().enumerate() {
+                let est = c as f64 * cell_area / PI;
+                assert!(
+                    (est - nb.area_fraction(b as u32)).abs() < 2e-4,
+                    "B={bins} bin {b}: grid {est} vs closed form {}",
+                    nb.area_fraction(b as u32)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn disc_cells_outside_the_disc_are_never_hit() {
+        let bins = 8;
+        let nb = NormalBins::new(NormalMapping::Disc, bins);
+        let (counts, _) = grid_counts(NormalMapping::Disc, bins, 1000);
+        let mut empty = 0;
+        for j in 0..bins {
+            for i in 0..bins {
+                let b = j * bins + i;
+                // The cell's point nearest the origin.
+                let near = |k: u32| {
+                    let (lo, hi) = (-1.0 + k as f64 * 0.25, -1.0 + (k + 1) as f64 * 0.25);
+                    if lo > 0.0 {
+                        lo
+                    } else if hi < 0.0 {
+                        -hi
+                    } else {
+                        0.0
+                    }
+                };
+                if near(i).hypot(near(j)) >= 1.0 {
+                    empty += 1;
+                    assert_eq!(counts[b as usize], 0);
+                    assert_eq!(nb.area_fraction(b), 0.0);
+                    assert_eq!(nb.representative(b).z, 0.0);
+                } else {
+                    assert!(counts[b as usize] > 0);
+                }
+            }
+        }
+        // B = 8: only the corner cell itself ((0.75, 0.75) is 1.06 from the
+        // origin); its neighbours reach to 0.90.
+        assert_eq!(empty, 4);
+    }
+
+    #[test]
+    fn representatives_are_unit_and_fall_in_their_own_bin() {
+        for mapping in NormalMapping::ALL {
+            for bins in [1, 2, 3, 4, 5, 8, 16, 32] {
+                let nb = NormalBins::new(mapping, bins);
+                for b in 0..nb.len() as u32 {
+                    let n = nb.representative(b);
+                    assert!((n.length() - 1.0).abs() < 1e-12 && n.z >= 0.0);
+                    if nb.area_fraction(b) > 0.0 {
+                        assert_eq!(nb.bin(n), b, "{mapping:?} B={bins} {n:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn disc_centroid_of_a_full_cell_is_its_centre() {
+        let nb = NormalBins::new(NormalMapping::Disc, 4);
+        let n = nb.representative(2 * 4 + 2);
+        assert!((n.x - 0.25).abs() < 1e-14 && (n.y - 0.25).abs() < 1e-14);
+        // B = 1: the whole disc, centroid at the origin: the view direction.
+        let n = NormalBins::new(NormalMapping::Disc, 1).representative(0);
+        assert!(n.x.abs() < 1e-14 && n.y.abs() < 1e-14 && (n.z - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for m in NormalMapping::ALL {
+            assert_eq!(NormalMapping::from_name(m.name()), Some(m));
+        }
+        assert_eq!(NormalMapping::from_name("square"), None);
+    }
+}
