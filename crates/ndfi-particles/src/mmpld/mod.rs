@@ -25,6 +25,8 @@
 //!   unscaled (MegaMol's `VertexData_Impl<short>` is a plain `static_cast<float>`).
 //! - The global colour is four bytes; MegaMol itself keeps only RGB of it. We
 //!   keep all four, as stated.
+//! - Unknown vertex or colour type bytes are errors here; MegaMol would read
+//!   them as NONE and misparse the rest of the frame.
 //! - Lists without a stored global radius (NONE, FLOAT_XYZR) get MegaMol's
 //!   default of 0.05 as [`ListInfo::radius`](crate::ListInfo::radius).
 //! - Before MegaMol commit fc4e784 (Dec 2019) only version 102 carried the frame

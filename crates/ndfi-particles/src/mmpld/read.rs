@@ -587,28 +587,14 @@ fn decode_list(path: &Path, bytes: &[u8], l: &ListLayout) -> Result<ParticleSet>
         ));
     }
     let vs = l.vertex.size();
-    let colours = |f: &dyn Fn(&[u8]) -> [f32; 4]| {
-        let mut out = vec![[0.0f32; 4]; n];
-        for (o, c) in out.iter_mut().zip(data.chunks_exact(stride)) {
-            *o = f(c.get(vs..).unwrap_or(&[]));
-        }
-        out
-    };
-    let intensities = |f: &dyn Fn(&[u8]) -> f32| {
-        let mut out = vec![0.0f32; n];
-        for (o, c) in out.iter_mut().zip(data.chunks_exact(stride)) {
-            *o = f(c.get(vs..).unwrap_or(&[]));
-        }
-        out
-    };
-    // `get` cannot miss below: each chunk holds the colour after the vertex.
-    let byte = |c: &[u8], i: usize| c.get(i).copied().unwrap_or(0);
-    let ushort = |c: &[u8], i: usize| u16::from_le_bytes([byte(c, 2 * i), byte(c, 2 * i + 1)]);
-    let float = |c: &[u8], i: usize| f32_at(c, 4 * i);
+    let (colours, intensities) = (
+        |f: fn(&[u8]) -> [f32; 4]| decode_records(data, stride, vs, n, f),
+        |f: fn(&[u8]) -> f32| decode_records(data, stride, vs, n, f),
+    );
     match l.colour {
         ColourType::None => {}
         ColourType::Uint8Rgb => {
-            set.color = Some(colours(&|c| {
+            set.color = Some(colours(|c| {
                 [
                     u8_unit(byte(c, 0)),
                     u8_unit(byte(c, 1)),
@@ -618,20 +604,20 @@ fn decode_list(path: &Path, bytes: &[u8], l: &ListLayout) -> Result<ParticleSet>
             }))
         }
         ColourType::Uint8Rgba => {
-            set.color = Some(colours(&|c| [0, 1, 2, 3].map(|i| u8_unit(byte(c, i)))))
+            set.color = Some(colours(|c| [0, 1, 2, 3].map(|i| u8_unit(byte(c, i)))))
         }
         ColourType::FloatRgb => {
-            set.color = Some(colours(&|c| [float(c, 0), float(c, 1), float(c, 2), 1.0]))
+            set.color = Some(colours(|c| [float(c, 0), float(c, 1), float(c, 2), 1.0]))
         }
-        ColourType::FloatRgba => set.color = Some(colours(&|c| [0, 1, 2, 3].map(|i| float(c, i)))),
+        ColourType::FloatRgba => set.color = Some(colours(|c| [0, 1, 2, 3].map(|i| float(c, i)))),
         ColourType::UshortRgba => {
-            set.color = Some(colours(&|c| {
+            set.color = Some(colours(|c| {
                 [0, 1, 2, 3].map(|i| ushort(c, i) as f32 / 65535.0)
             }))
         }
-        ColourType::FloatI => set.intensity = Some(intensities(&|c| float(c, 0))),
+        ColourType::FloatI => set.intensity = Some(intensities(|c| float(c, 0))),
         ColourType::DoubleI => {
-            set.intensity = Some(intensities(&|c| {
+            set.intensity = Some(intensities(|c| {
                 let mut b = [0u8; 8];
                 if let Some(s) = c.first_chunk::<8>() {
                     b = *s;
@@ -652,6 +638,34 @@ fn decode_list(path: &Path, bytes: &[u8], l: &ListLayout) -> Result<ParticleSet>
 
 /// The f32 at byte `o` of `b` (NaN if `b` is too short, which the callers'
 /// layouts rule out; NaN then fails validation rather than panicking).
+/// Decodes the attribute behind the vertex of each record; `f` sees the
+/// record from byte `vs` on.
+fn decode_records<T: Copy + Default>(
+    data: &[u8],
+    stride: usize,
+    vs: usize,
+    n: usize,
+    f: fn(&[u8]) -> T,
+) -> Vec<T> {
+    let mut out = vec![T::default(); n];
+    for (o, c) in out.iter_mut().zip(data.chunks_exact(stride)) {
+        *o = f(c.get(vs..).unwrap_or(&[]));
+    }
+    out
+}
+
+// Field readers for colour records. `get` cannot miss with the fixed layouts;
+// a miss would give 0 (or NaN), never a panic.
+fn byte(c: &[u8], i: usize) -> u8 {
+    c.get(i).copied().unwrap_or(0)
+}
+fn ushort(c: &[u8], i: usize) -> u16 {
+    u16::from_le_bytes([byte(c, 2 * i), byte(c, 2 * i + 1)])
+}
+fn float(c: &[u8], i: usize) -> f32 {
+    f32_at(c, 4 * i)
+}
+
 #[inline(always)]
 fn f32_at(b: &[u8], o: usize) -> f32 {
     b.get(o..)
