@@ -19,7 +19,10 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let set = args.input.read(&args.file)?;
-    print!("{}", describe(&args.file.display().to_string(), &set, args.res));
+    print!(
+        "{}",
+        describe(&args.file.display().to_string(), &set, args.res)
+    );
     Ok(())
 }
 
@@ -48,7 +51,11 @@ pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
             .map(|v| format!(" {v}"))
             .unwrap_or_default()
     );
-    let _ = writeln!(o, "frames:      {} (showing frame {})", src.frames, src.frame);
+    let _ = writeln!(
+        o,
+        "frames:      {} (showing frame {})",
+        src.frames, src.frame
+    );
     for (k, v) in &src.notes {
         let _ = writeln!(o, "  {k}: {v}");
     }
@@ -56,11 +63,7 @@ pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
     let _ = writeln!(o, "lists:       {}", set.lists.len());
     const SHOWN: usize = 16;
     for (i, l) in set.lists.iter().enumerate().take(SHOWN) {
-        let mut line = format!(
-            "  list {i}: {} particles, {}",
-            l.range.len(),
-            l.description
-        );
+        let mut line = format!("  list {i}: {} particles, {}", l.range.len(), l.description);
         if set.radius.is_none() {
             let _ = write!(line, ", radius {}", l.radius);
         }
@@ -117,10 +120,7 @@ pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
         bs.center.x, bs.center.y, bs.center.z, bs.radius
     );
     if let Some((rmin, rmean, rmax)) = set.radius_stats() {
-        let _ = writeln!(
-            o,
-            "radius:      min {rmin}, mean {rmean:.4}, max {rmax}"
-        );
+        let _ = writeln!(o, "radius:      min {rmin}, mean {rmean:.4}, max {rmax}");
     }
     let ppp = set.particles_per_pixel(res);
     let _ = writeln!(
