@@ -1,0 +1,128 @@
+//! Bounding volume hierarchy over spheres: top-down object-median splits on
+//! the longest centroid axis, built in parallel. Leaves hold up to
+//! [`LEAF`] spheres and split sizes are rounded to multiples of it, so almost
+//! every leaf is full and the node count is a fixed function of `n`
+//! (which lets both halves be built in parallel into preassigned slots).
+
+use rayon::join;
+
+pub(crate) const LEAF: usize = 8;
+const LEAF_FLAG: u32 = 1 << 31;
+/// Subtrees smaller than this are built on the current thread.
+const PAR_MIN: usize = 1 << 14;
+
+/// 32 bytes. Interior: `a` = offset of the right child from this node (left is the next
+/// node). Leaf: `a` = first sphere, `b` = count | LEAF_FLAG.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub(crate) struct Node {
+    pub lo: [f32; 3],
+    pub a: u32,
+    pub hi: [f32; 3],
+    pub b: u32,
+}
+
+impl Node {
+    #[inline]
+    pub fn leaf(&self) -> Option<(usize, usize)> {
+        (self.b & LEAF_FLAG != 0).then_some((self.a as usize, (self.b & !LEAF_FLAG) as usize))
+    }
+}
+
+/// Number of spheres in the left child of a node over `n > LEAF` spheres.
+#[inline]
+fn left_size(n: usize) -> usize {
+    (n / 2).div_ceil(LEAF) * LEAF
+}
+
+/// Nodes in a subtree over `n` spheres.
+fn node_count(n: usize) -> usize {
+    if n <= LEAF {
+        1
+    } else {
+        let l = left_size(n);
+        1 + node_count(l) + node_count(n - l)
+    }
+}
+
+/// One sphere relative to the frame centre, with the particle it came from.
+/// 20 bytes: the tree reorders these in place, no separate index array.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub(crate) struct Prim {
+    pub c: [f32; 3],
+    pub r: f32,
+    pub id: u32,
+}
+
+/// Builds the tree over `prims`, reordering them in place. Returns the
+/// nodes, root first.
+pub(crate) fn build(prims: &mut [Prim]) -> Vec<Node> {
+    if prims.is_empty() {
+        return Vec::new();
+    }
+    let mut nodes = vec![Node::default(); node_count(prims.len())];
+    build_rec(prims, 0, &mut nodes);
+    nodes
+}
+
+fn build_rec(prims: &mut [Prim], first: usize, nodes: &mut [Node]) {
+    let n = prims.len();
+    if n <= LEAF {
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        for s in prims.iter() {
+            for k in 0..3 {
+                lo[k] = lo[k].min(s.c[k] - s.r);
+                hi[k] = hi[k].max(s.c[k] + s.r);
+            }
+        }
+        nodes[0] = Node {
+            lo,
+            a: first as u32,
+            hi,
+            b: n as u32 | LEAF_FLAG,
+        };
+        return;
+    }
+    // Longest axis of the centroid bounds.
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for s in prims.iter() {
+        for k in 0..3 {
+            lo[k] = lo[k].min(s.c[k]);
+            hi[k] = hi[k].max(s.c[k]);
+        }
+    }
+    let ext = [0, 1, 2].map(|k| hi[k] - lo[k]);
+    let axis = if ext[0] >= ext[1] && ext[0] >= ext[2] {
+        0
+    } else if ext[1] >= ext[2] {
+        1
+    } else {
+        2
+    };
+    let l = left_size(n);
+    // Ties broken by particle id: the tree depends on the set only.
+    prims.select_nth_unstable_by(l, |a, b| {
+        a.c[axis].total_cmp(&b.c[axis]).then(a.id.cmp(&b.id))
+    });
+
+    let (root, rest) = nodes.split_first_mut().expect("node slot");
+    let (left_nodes, right_nodes) = rest.split_at_mut(node_count(l));
+    let (lp, rp) = prims.split_at_mut(l);
+    if n >= PAR_MIN {
+        join(
+            || build_rec(lp, first, left_nodes),
+            || build_rec(rp, first + l, right_nodes),
+        );
+    } else {
+        build_rec(lp, first, left_nodes);
+        build_rec(rp, first + l, right_nodes);
+    }
+    let (a, b) = (&left_nodes[0], &right_nodes[0]);
+    *root = Node {
+        lo: [0, 1, 2].map(|k| a.lo[k].min(b.lo[k])),
+        a: (1 + left_nodes.len()) as u32,
+        hi: [0, 1, 2].map(|k| a.hi[k].max(b.hi[k])),
+        b: axis as u32,
+    };
+}

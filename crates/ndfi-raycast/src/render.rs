@@ -1,0 +1,189 @@
+use std::ops::Range;
+
+use ndfi_math::{Image, Vec3};
+use ndfi_particles::ParticleSet;
+use ndfi_shade::{radiance, Brdf, Lighting};
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::sample::sample_offset;
+use crate::trace::Scene;
+
+/// Where a hit's albedo tint comes from.
+#[derive(Clone, Copy, Debug)]
+pub enum ColorSource<'a> {
+    /// Tint 1: the BRDF's own albedo.
+    White,
+    /// One tint for every particle.
+    Uniform([f32; 3]),
+    /// The set's colour of each particle (per particle, else its list's, else
+    /// white), RGB only; opacity is ignored (particles are opaque, DESIGN §1).
+    Particles(&'a ParticleSet),
+}
+
+impl ColorSource<'_> {
+    #[inline]
+    fn tint(&self, particle: u32) -> [f32; 3] {
+        match self {
+            ColorSource::White => [1.0; 3],
+            ColorSource::Uniform(c) => *c,
+            ColorSource::Particles(set) => {
+                let c = set.color_of(particle as usize);
+                [c[0], c[1], c[2]]
+            }
+        }
+    }
+}
+
+/// Box-filtered shading of rows `rows` into `out` (row-major, `width` per
+/// row): each pixel is `(1/S²) Σ_{hit samples} L(n_s)` plus
+/// `(1 − coverage)·background` in RGB; alpha is
+/// `coverage + (1 − coverage)·background.a`, i.e. the coverage for a
+/// transparent background. Samples are summed in f64 in sample order.
+#[allow(clippy::too_many_arguments)]
+pub fn render_rows(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+    rows: Range<u32>,
+    out: &mut [[f32; 4]],
+) {
+    let w = cam.width() as usize;
+    let y0 = rows.start;
+    let inv = 1.0 / (s * s) as f64;
+    let bg = lighting.background;
+    let omega = cam.basis().omega;
+    scene.trace_rows(cam, s, rows, &mut |x, y, hits| {
+        let (mut acc, mut covered) = ([0.0f64; 3], 0u32);
+        for (k, h) in hits.iter().enumerate() {
+            let Some(h) = h else { continue };
+            let v = match cam {
+                Camera::Ortho(_) => omega,
+                Camera::Perspective(_) => {
+                    let (ox, oy) = sample_offset(s, k as u32);
+                    let d = cam.ray(x as f64 + ox, y as f64 + oy).dir;
+                    -Vec3::from_f32(d)
+                }
+            };
+            let l = radiance(brdf, lighting, h.normal, v, colors.tint(h.particle));
+            for c in 0..3 {
+                acc[c] += l[c] as f64;
+            }
+            covered += 1;
+        }
+        let cov = covered as f64 * inv;
+        let mut px = [0.0f32; 4];
+        for c in 0..3 {
+            px[c] = (acc[c] * inv + (1.0 - cov) * bg[c] as f64) as f32;
+        }
+        px[3] = (cov + (1.0 - cov) * bg[3] as f64) as f32;
+        out[(y - y0) as usize * w + x as usize] = px;
+    });
+}
+
+/// Rows per parallel block: whole splat tiles, at least 8 rows.
+fn row_block(s: u32) -> u32 {
+    let tp = Scene::tile_pixels(s);
+    tp * 8u32.div_ceil(tp)
+}
+
+/// Supersampled render with `s×s` samples per pixel (`s = 1`: direct
+/// particle rendering at pixel centres). Parallel over row blocks; the image
+/// is bit-identical for any thread count.
+pub fn render(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+) -> Image {
+    let mut img = Image::new(cam.width(), cam.height(), [0.0; 4]);
+    render_into(scene, cam, s, brdf, lighting, colors, 0, &mut img.pixels);
+    img
+}
+
+/// Renders rows `y0..` into `out` (whole rows), in parallel blocks.
+#[allow(clippy::too_many_arguments)]
+fn render_into(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+    y0: u32,
+    out: &mut [[f32; 4]],
+) {
+    let w = cam.width() as usize;
+    if w == 0 {
+        return;
+    }
+    let block = row_block(s) as usize;
+    out.par_chunks_mut(block * w)
+        .enumerate()
+        .for_each(|(b, chunk)| {
+            let start = y0 + (b * block) as u32;
+            let rows = start..start + (chunk.len() / w) as u32;
+            render_rows(scene, cam, s, brdf, lighting, colors, rows, chunk);
+        });
+}
+
+/// The thesis's pyramid (§3.2.2): renders `cam` at `2^levels` times its
+/// resolution and halves by 2×2 boxes `levels` times. Returns levels
+/// `1..=levels` (index 0 is half the finest resolution, the last is `cam`'s
+/// resolution). The finest level is never held whole: it is rendered in
+/// horizontal strips, each reduced at once into the level-1 image, so memory
+/// is about one strip plus level 1.
+#[allow(clippy::too_many_arguments)]
+pub fn render_pyramid(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+    levels: u32,
+) -> Vec<Image> {
+    if levels == 0 {
+        return vec![render(scene, cam, s, brdf, lighting, colors)];
+    }
+    let scale = 1u32 << levels;
+    let fine = cam.with_resolution(cam.width() * scale, cam.height() * scale);
+    let (fw, fh) = (fine.width(), fine.height());
+    let mut level1 = Image::new(fw / 2, fh / 2, [0.0; 4]);
+    // Strip height: even, whole row blocks, ~16 MiB of RGBA f32.
+    let block = row_block(s);
+    let want = ((16usize << 20) / (16 * fw as usize).max(1)).max(2) as u32;
+    let strip_h = (want / (2 * block)).max(1) * 2 * block;
+    let mut strip = Image::new(fw, strip_h.min(fh), [0.0; 4]);
+    let mut y = 0;
+    while y < fh {
+        let h = strip_h.min(fh - y);
+        strip.height = h;
+        strip.pixels.truncate((fw * h) as usize);
+        render_into(
+            scene,
+            &fine,
+            s,
+            brdf,
+            lighting,
+            colors,
+            y,
+            &mut strip.pixels,
+        );
+        let half = strip.downsample2x2();
+        let at = (y / 2 * level1.width) as usize;
+        level1.pixels[at..at + half.pixels.len()].copy_from_slice(&half.pixels);
+        y += h;
+    }
+    let mut out = vec![level1];
+    for _ in 1..levels {
+        let next = out.last().expect("level").downsample2x2();
+        out.push(next);
+    }
+    out
+}

@@ -1,0 +1,408 @@
+//! Analytic and brute-force checks of cameras, first hits and renders.
+
+use ndfi_math::{Image, SplitMix64, Vec3};
+use ndfi_particles::ParticleSet;
+use ndfi_raycast::*;
+use ndfi_shade::{DirectionalLight, Lambert, Lighting, Phong};
+
+/// Seeded spheres in a cube of half-size 5 with per-particle radii in [0.2, 1).
+fn random_spheres(n: usize, seed: u64) -> ParticleSet {
+    let mut rng = SplitMix64::new(seed);
+    let pos: Vec<[f32; 3]> = (0..n)
+        .map(|_| [0; 3].map(|_| (rng.next_f64() * 10.0 - 5.0) as f32))
+        .collect();
+    let mut set = ParticleSet::from_positions(&pos, 1.0);
+    set.radius = Some(
+        (0..n)
+            .map(|_| (0.2 + 0.8 * rng.next_f64()) as f32)
+            .collect(),
+    );
+    set
+}
+
+fn lighting() -> Lighting {
+    Lighting {
+        lights: vec![DirectionalLight::from_az_el(30.0, 40.0, [2.0, 1.8, 1.5])],
+        ambient: [0.05; 3],
+        background: [0.1, 0.2, 0.3, 0.0],
+    }
+}
+
+fn cameras(set: &ParticleSet, w: u32, h: u32) -> Vec<Camera> {
+    let frame = set.bounding_sphere();
+    let mut out = Vec::new();
+    for (az, el) in [(0.0, 0.0), (37.0, 21.0), (200.0, -60.0), (0.0, 90.0)] {
+        let b = ViewBasis::from_az_el(az, el);
+        out.push(Camera::ortho(frame, b, w, h));
+        out.push(Camera::perspective(
+            frame,
+            b,
+            2.5 * frame.radius,
+            50.0,
+            w,
+            h,
+        ));
+    }
+    out
+}
+
+/// Nearest entering hit with t > 0 in f64 over all spheres: (t, particle).
+fn brute(set: &ParticleSet, frame_c: Vec3, ray: &Ray) -> Option<(f64, usize)> {
+    let o = Vec3::from_f32(ray.origin);
+    let d = Vec3::from_f32(ray.dir).normalize();
+    let mut best: Option<(f64, usize)> = None;
+    for i in 0..set.len() {
+        let p = Vec3::from_f32(set.position(i)) - frame_c;
+        let r = set.radius_of(i) as f64;
+        let oc = p - o;
+        let b = oc.dot(d);
+        let l = oc - d * b;
+        let disc = r * r - l.dot(l);
+        if disc < 0.0 {
+            continue;
+        }
+        let t = b - disc.sqrt();
+        if t > 0.0 && best.is_none_or(|(bt, _)| t < bt) {
+            best = Some((t, i));
+        }
+    }
+    best
+}
+
+/// Every reported hit lies on its sphere with a consistent normal, and no
+/// sphere is hit closer; misses are misses up to grazing rounding.
+fn check_against_brute_force(
+    set: &ParticleSet,
+    cam: &Camera,
+    hits_of: impl Fn(&mut dyn FnMut(u32, u32, &[Option<Hit>])),
+) -> usize {
+    let c = set.bounding_sphere().center;
+    let eps = 1e-4 * set.bounding_sphere().radius;
+    let s = 2;
+    let mut n_hits = 0;
+    hits_of(&mut |x, y, hits| {
+        assert_eq!(hits.len(), 4);
+        for (k, h) in hits.iter().enumerate() {
+            let (ox, oy) = sample_offset(s, k as u32);
+            let ray = cam.ray(x as f64 + ox, y as f64 + oy);
+            let want = brute(set, c, &ray);
+            match (h, want) {
+                (Some(h), Some((bt, _))) => {
+                    n_hits += 1;
+                    let i = h.particle as usize;
+                    let p = Vec3::from_f32(set.position(i)) - c;
+                    let q = Vec3::from_f32(ray.origin)
+                        + Vec3::from_f32(ray.dir).normalize() * h.t as f64;
+                    let r = set.radius_of(i) as f64;
+                    assert!(
+                        ((q - p).length() - r).abs() < eps,
+                        "hit off its sphere at ({x},{y},{k})"
+                    );
+                    assert!(
+                        (h.t as f64) < bt + eps,
+                        "closer hit exists at ({x},{y},{k}): {} vs {bt}",
+                        h.t
+                    );
+                    assert!(
+                        ((h.t as f64) - bt).abs() < eps,
+                        "({x},{y},{k}): t {} vs brute {bt}",
+                        h.t
+                    );
+                    let n = (q - p) / r;
+                    assert!(
+                        (h.normal - n).length() < 1e-3,
+                        "normal {:?} vs {n:?}",
+                        h.normal
+                    );
+                    assert!((h.normal.length() - 1.0).abs() < 1e-6);
+                    assert!((cam.basis().to_world(h.view_normal) - h.normal).length() < 1e-5);
+                    if matches!(cam, Camera::Ortho(_)) {
+                        assert!(h.view_normal.z >= 0.0);
+                    }
+                }
+                (None, None) => {}
+                (got, want) => {
+                    // Only a grazing ray may disagree: recheck its margin.
+                    let (i, _) = match (got, want) {
+                        (Some(h), _) => (h.particle as usize, 0),
+                        (_, Some((_, i))) => (i, 0),
+                        _ => unreachable!(),
+                    };
+                    let p = Vec3::from_f32(set.position(i)) - c;
+                    let o = Vec3::from_f32(ray.origin);
+                    let d = Vec3::from_f32(ray.dir).normalize();
+                    let l = (p - o) - d * (p - o).dot(d);
+                    let r = set.radius_of(i) as f64;
+                    assert!(
+                        (l.length() - r).abs() < eps,
+                        "({x},{y},{k}) got {got:?} want {want:?}"
+                    );
+                }
+            }
+        }
+    });
+    n_hits
+}
+
+#[test]
+fn hits_match_brute_force_for_splat_and_rays() {
+    let set = random_spheres(300, 11);
+    let scene = Scene::new(&set);
+    for cam in cameras(&set, 37, 29) {
+        let h = cam.height();
+        let a = check_against_brute_force(&set, &cam, |sink| {
+            scene.trace_rows(&cam, 2, 0..h, &mut |x, y, hs| sink(x, y, hs))
+        });
+        let b = check_against_brute_force(&set, &cam, |sink| {
+            scene.trace_rows_by_rays(&cam, 2, 0..h, &mut |x, y, hs| sink(x, y, hs))
+        });
+        assert!(a > 500, "too few hits to mean anything: {a}");
+        assert!(a.abs_diff(b) <= 2, "splat {a} vs rays {b}");
+    }
+}
+
+#[test]
+fn single_sphere_coverage_is_its_area() {
+    let r = 3.0f32;
+    let set = ParticleSet::from_positions(&[[1.0, 2.0, 3.0]], r);
+    let scene = Scene::new(&set);
+    let frame = set.bounding_sphere();
+    assert_eq!(frame.radius, r as f64);
+    let (w, s) = (64u32, 4u32);
+    let cam = Camera::ortho(frame, ViewBasis::from_az_el(10.0, 20.0), w, w);
+    let light = Lighting {
+        lights: vec![],
+        ambient: [1.0; 3],
+        background: [0.0; 4],
+    };
+    let img = render(
+        &scene,
+        &cam,
+        s,
+        &Lambert { albedo: [1.0; 3] },
+        &light,
+        ColorSource::White,
+    );
+    let covered: f64 = img.pixels.iter().map(|p| p[3] as f64).sum();
+    // Pixel area (2R/W)²; the disc is πr². Lattice-count error ~ perimeter·spacing.
+    let pixel_area = (2.0 * r as f64 / w as f64).powi(2);
+    let want = std::f64::consts::PI * (r as f64).powi(2) / pixel_area;
+    assert!(
+        (covered - want).abs() < 0.003 * want,
+        "covered {covered} vs {want}"
+    );
+    // Ambient-only shading of a white sphere: RGB = coverage.
+    assert!(img.pixels.iter().all(|p| (p[0] - p[3]).abs() < 1e-6));
+    assert_eq!(img.get(w / 2, w / 2)[3], 1.0);
+    assert_eq!(img.get(0, 0)[3], 0.0);
+}
+
+/// Positions on a 1/8 grid and radii 1/2, 1/4: exactly representable in f32
+/// after a translation by 10⁵.
+fn grid_set(offset: [f32; 3]) -> ParticleSet {
+    let mut rng = SplitMix64::new(5);
+    let pos: Vec<[f32; 3]> = (0..400)
+        .map(|_| [0, 1, 2].map(|k| ((rng.next_u64() % 64) as f32 - 32.0) / 8.0 + offset[k]))
+        .collect();
+    let mut set = ParticleSet::from_positions(&pos, 0.5);
+    set.radius = Some(
+        (0..400)
+            .map(|i| if i % 3 == 0 { 0.25 } else { 0.5 })
+            .collect(),
+    );
+    set
+}
+
+#[test]
+fn image_is_invariant_under_translation_by_1e5() {
+    let a = grid_set([0.0; 3]);
+    let b = grid_set([1e5, -1e5, 1e5]);
+    for i in 0..a.len() {
+        assert_eq!(
+            a.x[i] as f64 + 1e5,
+            b.x[i] as f64,
+            "setup: not exactly representable"
+        );
+    }
+    let (sa, sb) = (Scene::new(&a), Scene::new(&b));
+    let brdf = Phong::povray([0.7; 3], [0.3; 3], 20.0);
+    for (ca, cb) in cameras(&a, 40, 40).into_iter().zip(cameras(&b, 40, 40)) {
+        let ia = render(&sa, &ca, 2, &brdf, &lighting(), ColorSource::White);
+        let ib = render(&sb, &cb, 2, &brdf, &lighting(), ColorSource::White);
+        assert!(ia.pixels.iter().any(|p| p[3] > 0.0));
+        assert_eq!(ia, ib, "{ca:?}");
+    }
+}
+
+#[test]
+fn output_is_bit_identical_for_any_thread_count_and_row_split() {
+    let set = random_spheres(2000, 3);
+    let scene = Scene::new(&set);
+    let brdf = Phong::povray([0.7; 3], [0.3; 3], 20.0);
+    let run = |threads: usize| -> Vec<Image> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            cameras(&set, 45, 33)
+                .iter()
+                .map(|cam| {
+                    render(
+                        &Scene::new(&set),
+                        cam,
+                        3,
+                        &brdf,
+                        &lighting(),
+                        ColorSource::White,
+                    )
+                })
+                .collect()
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    // An arbitrary caller split of the rows gives the same pixels.
+    for (cam, whole) in cameras(&set, 45, 33).iter().zip(&one) {
+        let w = cam.width() as usize;
+        let mut top = vec![[0.0; 4]; 7 * w];
+        let mut rest = vec![[0.0; 4]; (cam.height() as usize - 7) * w];
+        render_rows(
+            &scene,
+            cam,
+            3,
+            &brdf,
+            &lighting(),
+            ColorSource::White,
+            0..7,
+            &mut top,
+        );
+        render_rows(
+            &scene,
+            cam,
+            3,
+            &brdf,
+            &lighting(),
+            ColorSource::White,
+            7..cam.height(),
+            &mut rest,
+        );
+        top.extend(rest);
+        assert_eq!(&top, &whole.pixels);
+    }
+}
+
+#[test]
+fn per_particle_colour_tints_the_diffuse_term() {
+    let mut set = ParticleSet::from_positions(&[[0.0, 0.0, 0.0]], 1.0);
+    set.color = Some(vec![[1.0, 0.5, 0.0, 1.0]]);
+    let scene = Scene::new(&set);
+    let cam = Camera::ortho(set.bounding_sphere(), ViewBasis::from_az_el(0.0, 0.0), 8, 8);
+    let light = Lighting {
+        lights: vec![],
+        ambient: [0.8; 3],
+        background: [0.0; 4],
+    };
+    let img = render(
+        &scene,
+        &cam,
+        1,
+        &Lambert { albedo: [1.0; 3] },
+        &light,
+        ColorSource::Particles(&set),
+    );
+    assert_eq!(img.get(4, 4), [0.8, 0.4, 0.0, 1.0]);
+}
+
+#[test]
+fn camera_basis_is_orthonormal_right_handed_with_stated_conventions() {
+    let close = |a: Vec3, b: Vec3| (a - b).length() < 1e-12;
+    for az in [0.0, 45.0, 90.0, 180.0, 271.0] {
+        for el in [-90.0, -89.0, -30.0, 0.0, 30.0, 89.9999, 90.0] {
+            let b = ViewBasis::from_az_el(az, el);
+            for v in [b.omega, b.right, b.up] {
+                assert!((v.length() - 1.0).abs() < 1e-12);
+            }
+            assert!(b.omega.dot(b.right).abs() < 1e-12 && b.omega.dot(b.up).abs() < 1e-12);
+            assert!(b.right.dot(b.up).abs() < 1e-12);
+            assert!(
+                close(b.right.cross(b.up), b.omega),
+                "not right-handed at {az},{el}"
+            );
+        }
+    }
+    let b = ViewBasis::from_az_el(0.0, 0.0);
+    assert!(close(b.omega, Vec3::X) && close(b.right, Vec3::Y) && close(b.up, Vec3::Z));
+    // Straight down: fallback up +y gives a map view.
+    let b = ViewBasis::from_direction(Vec3::Z, Vec3::Z);
+    assert!(close(b.omega, Vec3::Z) && close(b.right, Vec3::X) && close(b.up, Vec3::Y));
+    let b = ViewBasis::from_az_el(0.0, 90.0);
+    assert!(close(b.omega, Vec3::Z) && (b.up.z).abs() < 1e-12);
+}
+
+#[test]
+fn ortho_framing_puts_the_bounding_sphere_exactly_in_the_square() {
+    let set = random_spheres(50, 9);
+    let frame = set.bounding_sphere();
+    let b = ViewBasis::from_az_el(33.0, 12.0);
+    let cam = Camera::ortho(frame, b, 100, 100);
+    let uv = |px: f64, py: f64| {
+        let o = Vec3::from_f32(cam.ray(px, py).origin);
+        (o.dot(b.right), o.dot(b.up), o.dot(b.omega))
+    };
+    let tol = 1e-6 * frame.radius;
+    let (u, v, w) = uv(0.0, 0.0);
+    assert!(
+        (u + frame.radius).abs() < tol
+            && (v - frame.radius).abs() < tol
+            && (w - frame.radius).abs() < tol
+    );
+    let (u, v, _) = uv(100.0, 100.0);
+    assert!((u - frame.radius).abs() < tol && (v + frame.radius).abs() < tol);
+    let (u, v, _) = uv(50.0, 50.0);
+    assert!(u.abs() < tol && v.abs() < tol);
+    assert!(close3(cam.ray(3.0, 4.0).dir, -b.omega));
+}
+
+fn close3(a: [f32; 3], b: Vec3) -> bool {
+    (Vec3::from_f32(a) - b).length() < 1e-6
+}
+
+#[test]
+fn sample_offsets_are_the_stratified_centres() {
+    assert_eq!(sample_offsets(1).collect::<Vec<_>>(), vec![(0.5, 0.5)]);
+    let v: Vec<_> = sample_offsets(4).collect();
+    assert_eq!(v.len(), 16);
+    assert_eq!(v[0], (0.125, 0.125));
+    assert_eq!(v[1], (0.375, 0.125));
+    assert_eq!(v[4], (0.125, 0.375));
+}
+
+#[test]
+fn pyramid_equals_full_render_downsampled() {
+    let set = random_spheres(3000, 4);
+    let scene = Scene::new(&set);
+    let brdf = Lambert { albedo: [0.8; 3] };
+    let cam = Camera::ortho(
+        set.bounding_sphere(),
+        ViewBasis::from_az_el(20.0, 30.0),
+        12,
+        10,
+    );
+    let levels = render_pyramid(&scene, &cam, 2, &brdf, &lighting(), ColorSource::White, 3);
+    assert_eq!(levels.len(), 3);
+    let full = render(
+        &scene,
+        &cam.with_resolution(96, 80),
+        2,
+        &brdf,
+        &lighting(),
+        ColorSource::White,
+    );
+    let mut want = full.downsample2x2();
+    for got in &levels {
+        assert_eq!(got, &want);
+        want = want.downsample2x2();
+    }
+    assert_eq!((levels[2].width, levels[2].height), (12, 10));
+}
