@@ -11,6 +11,7 @@ pub mod mmpld;
 mod read;
 mod set;
 pub mod synth;
+mod text;
 pub mod xyz;
 
 pub use error::{Location, ParticleError, Result};
