@@ -129,6 +129,23 @@ fn lammps_unwrapped_keeps_file_order_without_ids() {
 }
 
 #[test]
+fn lammps_element_column_and_scaled_unwrapped() {
+    // `xsu` may leave the box (an unwrapped image): 1.5 of lx=2 from xlo=-1 is 2.
+    let text =
+        "ITEM: TIMESTEP\n3\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-1 1\n0 4\n0 1\n\
+                ITEM: ATOMS element xsu ysu zsu\nCu 1.5 0.25 0\nAu 0.5 -0.5 1\n";
+    let s = lammps::parse(
+        Path::new("e.dump"),
+        text.as_bytes(),
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(positions(&s), [[2.0, 1.0, 0.0], [0.0, -2.0, 1.0]]);
+    assert_eq!(s.kind.as_deref(), Some(&[1, 2][..]));
+    assert_eq!(note(&s, "types"), "1=Cu, 2=Au");
+}
+
+#[test]
 fn radius_by_type_through_read_path() {
     let opts = ReadOptions {
         radius: RadiusRule {
