@@ -131,9 +131,13 @@ fn smooth_shell_lies_on_the_sphere() {
 
 #[test]
 fn checkerboard_has_two_levels_in_equal_shares() {
-    let shell = SphereShell::new(Micro::Checkerboard, 80_000);
+    // Relief 1.5: levels at ±0.75 d, so the scale is applied exactly once.
+    let shell = SphereShell {
+        relief: 1.5,
+        ..SphereShell::new(Micro::Checkerboard, 80_000)
+    };
     let s = synth::generate(&SynthKind::SphereShell(shell.clone()), 0);
-    let d = shell.spacing();
+    let d = 1.5 * shell.spacing();
     let surface = s.lists[0].range.clone();
     let (mut up, mut down) = (0usize, 0usize);
     for i in surface.clone() {

@@ -56,6 +56,10 @@ pub struct SphereShell {
     pub radius: f32,
     /// Particle radius; `None` gives `d/2`, touching neighbours in a ring.
     pub particle_radius: Option<f32>,
+    /// Scale of the pattern's displacement (1 = the amplitudes of [`Micro`]).
+    /// Above 1 the steepest steps exceed one spacing per column and the two
+    /// layers may leave slits at cliffs and checker edges.
+    pub relief: f32,
 }
 
 impl SphereShell {
@@ -71,6 +75,7 @@ impl SphereShell {
             n,
             radius: 1.0,
             particle_radius: None,
+            relief: 1.0,
         }
     }
 
@@ -97,6 +102,11 @@ impl SphereShell {
     /// `h` at ring coordinate `v` (`θ = v·π/N`): the checkerboard bands are
     /// whole rings, so they are decided on `v` exactly, not on a rounded `θ`.
     fn displacement_at(&self, v: f64, phi: f64) -> f64 {
+        self.relief as f64 * self.unit_displacement_at(v, phi)
+    }
+
+    /// `h` at relief 1.
+    fn unit_displacement_at(&self, v: f64, phi: f64) -> f64 {
         let d = self.spacing();
         let r = self.radius as f64;
         let n_rings = self.ring_count() as f64;
