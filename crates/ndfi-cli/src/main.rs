@@ -30,6 +30,8 @@ enum Command {
     Gen(cmd::gen::Args),
     /// Describe a particle file: format, frames, lists, counts, bounds, radii, scale.
     Info(cmd::info::Args),
+    /// Ray-cast sphere glyphs: direct (1 spp) or supersampled ground truth.
+    Render(cmd::render::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -47,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),
+        Command::Render(a) => cmd::render::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -3,5 +3,8 @@
 //! This crate re-exports the focused crates so applications (the CLI, the
 //! viewer) depend on one name.
 
+pub use ndfi_image as image;
 pub use ndfi_math as math;
 pub use ndfi_particles as particles;
+pub use ndfi_raycast as raycast;
+pub use ndfi_shade as shade;

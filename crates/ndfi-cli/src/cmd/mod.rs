@@ -1,3 +1,4 @@
 pub mod demo;
 pub mod gen;
 pub mod info;
+pub mod render;
