@@ -1,0 +1,359 @@
+//! The NDF bake (DESIGN §3): for each view, the ray caster's `S×S` samples of
+//! every pixel are binned by their visible normal, then the mip chain is built
+//! and the view's slices of every level are streamed to the file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
+use ndfi_particles::{BoundingSphere, ParticleSet};
+use ndfi_raycast::{Camera, Scene, ViewBasis};
+use rayon::prelude::*;
+
+use crate::error::{NdfError, Result};
+use crate::format::{
+    keys, level_resolutions, Dtype, ImposterWriter, Layout, FORMAT_NAME, FORMAT_VERSION, MAX_RES,
+    MAX_VIEWS,
+};
+
+/// The world's up hint for every view basis (DESIGN §2: `+z` up).
+pub const UP: Vec3 = Vec3::Z;
+/// Most memory one view's slices may take (see [`BakeParams::peak_slice_bytes`]).
+pub const MAX_SLICE_BYTES: u64 = 16 << 30;
+/// Most samples per pixel side accepted (`S² ≤ 65 536` samples a pixel).
+pub const MAX_SPP: u32 = 256;
+
+/// Everything that decides an imposter's contents.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeParams {
+    /// Imposter side `W` in pixels at level 0. Any `W ≥ 1`; levels halve it
+    /// rounding down (an odd side drops its last row and column), to 1×1.
+    pub res: u32,
+    /// View cells per side `V` of the octahedral grid (`V²` views).
+    pub views: u32,
+    /// Views over the upper hemisphere only, instead of the full sphere.
+    pub hemisphere: bool,
+    /// Normal bins per side `B` (`B²` bins a pixel).
+    pub bins: u32,
+    /// Samples per pixel side `S` (`S²` stratified samples a pixel).
+    pub spp: u32,
+    pub mapping: NormalMapping,
+    pub dtype: Dtype,
+    /// Name of the dataset's file, recorded in the metadata (may be empty).
+    pub source: String,
+}
+
+impl Default for BakeParams {
+    fn default() -> Self {
+        BakeParams {
+            res: 256,
+            views: 8,
+            hemisphere: false,
+            bins: 8,
+            spp: 4,
+            mapping: NormalMapping::Disc,
+            dtype: Dtype::F32,
+            source: String::new(),
+        }
+    }
+}
+
+impl BakeParams {
+    /// Checks every field's range and that the file's size fits in 64 bits.
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &str, v: u32, hi: u32| {
+            if (1..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(NdfError::Params(format!(
+                    "{name} = {v} is outside 1..={hi}"
+                )))
+            }
+        };
+        check("res", self.res, MAX_RES)?;
+        check("views", self.views, MAX_VIEWS)?;
+        check("bins", self.bins, NormalBins::MAX_BINS)?;
+        check("spp", self.spp, MAX_SPP)?;
+        if self.file_data_bytes().is_none() {
+            return Err(NdfError::Params("imposter size overflows 64 bits".into()));
+        }
+        if self.peak_slice_bytes() > MAX_SLICE_BYTES {
+            return Err(NdfError::Params(format!(
+                "one view slice of every level needs {} bytes, above the limit of {MAX_SLICE_BYTES}",
+                self.peak_slice_bytes()
+            )));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn layout(&self) -> Layout {
+        Layout {
+            dtype: self.dtype,
+            views: self.views,
+            bins: self.bins,
+            level_res: level_resolutions(self.res),
+        }
+    }
+
+    /// Bytes of tensor data in the file (excluding the header).
+    pub fn file_data_bytes(&self) -> Option<u64> {
+        self.layout().offsets()?.last().map(|o| o.1)
+    }
+
+    /// Peak bytes the bake holds besides the scene: one f32 view slice of
+    /// every level, `Σ_l W_l²·B²·4 ≈ (4/3)·W²·B²·4`, plus a 1 MiB write buffer.
+    /// At the defaults (W 256, B 8) that is about 21 MiB.
+    pub fn peak_slice_bytes(&self) -> u64 {
+        let layout = self.layout();
+        (0..layout.level_res.len())
+            .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
+            .fold(1 << 20, u64::saturating_add)
+    }
+}
+
+/// What a finished bake did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeSummary {
+    pub path: PathBuf,
+    /// Side length of every level, finest first.
+    pub level_res: Vec<u32>,
+    pub views: usize,
+    /// Size of the file written.
+    pub file_bytes: u64,
+    /// Samples traced: `V²·(W·S)²`.
+    pub samples: u64,
+    /// Samples that hit a sphere.
+    pub hits: u64,
+    /// See [`BakeParams::peak_slice_bytes`].
+    pub peak_slice_bytes: u64,
+    /// Memory held by the scene (spheres and tree).
+    pub scene_bytes: u64,
+    pub seconds: f64,
+}
+
+/// The orthographic camera of view direction `omega`, framed by `frame`
+/// exactly as every other ndfi renderer frames it.
+pub fn view_camera(frame: BoundingSphere, omega: Vec3, res: u32) -> Camera {
+    Camera::ortho(frame, ViewBasis::from_direction(omega, UP), res, res)
+}
+
+/// Level 0 of one view: `[W, W, B, B]` row-major, `NDF[p][b] = count/S²`.
+///
+/// Parallel over bands of rows (one splat tile high); each pixel's bins are
+/// integer counts divided once, so the result is bit-identical for any
+/// thread count.
+pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (Vec<f32>, u64) {
+    let w = cam.width() as usize;
+    let b2 = bins.len();
+    let band = Scene::tile_pixels(spp) as usize;
+    let s2 = (spp * spp) as f32;
+    let mut slice = vec![0.0f32; w * w * b2];
+    let hits = slice
+        .par_chunks_mut(band * w * b2)
+        .enumerate()
+        .map(|(band_index, chunk)| {
+            let y0 = (band_index * band) as u32;
+            let y1 = y0 + (chunk.len() / (w * b2)) as u32;
+            let mut counts = vec![0u32; b2];
+            let mut hits = 0u64;
+            scene.trace_rows(cam, spp, y0..y1, &mut |x, y, samples| {
+                counts.fill(0);
+                for h in samples.iter().flatten() {
+                    counts[bins.bin(h.view_normal) as usize] += 1;
+                    hits += 1;
+                }
+                let at = ((y - y0) as usize * w + x as usize) * b2;
+                for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
+                    *dst = c as f32 / s2;
+                }
+            });
+            hits
+        })
+        .sum();
+    (slice, hits)
+}
+
+/// One mip step of a `[w, w, B², …]` slice: pixel `(x, y)` of the result is
+/// `((a + b) + (c + d)) · 0.25` of the pixels `a = (2x, 2y)`, `b = (2x+1, 2y)`,
+/// `c = (2x, 2y+1)`, `d = (2x+1, 2y+1)`, bin by bin, in f32. An odd side drops
+/// its last row and column.
+pub fn downsample_ndf(src: &[f32], w: usize, b2: usize) -> Vec<f32> {
+    let w2 = (w / 2).max(1);
+    if w < 2 {
+        return src.to_vec();
+    }
+    let mut dst = vec![0.0f32; w2 * w2 * b2];
+    dst.par_chunks_mut(w2 * b2)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let px = |xx: usize, yy: usize| &src[(yy * w + xx) * b2..(yy * w + xx + 1) * b2];
+            for x in 0..w2 {
+                let (a, b) = (px(2 * x, 2 * y), px(2 * x + 1, 2 * y));
+                let (c, d) = (px(2 * x, 2 * y + 1), px(2 * x + 1, 2 * y + 1));
+                for (k, out) in row[x * b2..(x + 1) * b2].iter_mut().enumerate() {
+                    *out = ((a[k] + b[k]) + (c[k] + d[k])) * 0.25;
+                }
+            }
+        });
+    dst
+}
+
+/// The full mip chain of one view's level-0 slice, finest first.
+pub fn mip_chain(level0: Vec<f32>, res: u32, b2: usize) -> Vec<Vec<f32>> {
+    let sizes = level_resolutions(res);
+    let mut levels = vec![level0];
+    for pair in sizes.windows(2) {
+        let next = downsample_ndf(levels.last().unwrap(), pair[0] as usize, b2);
+        debug_assert_eq!(next.len(), (pair[1] as usize).pow(2) * b2);
+        levels.push(next);
+    }
+    levels
+}
+
+fn view_map_formula(hemisphere: bool) -> &'static str {
+    if hemisphere {
+        "upper-hemisphere octahedral: (a,b) = 2*(u,v)-1, px = (a+b)/2, py = (a-b)/2, \
+         omega = normalize(px, py, 1-|px|-|py|); view (i,j) is the cell centre \
+         (u,v) = ((i+0.5)/V, (j+0.5)/V); file order k = j*V + i"
+    } else {
+        "full-sphere octahedral: (px,py) = 2*(u,v)-1, z = 1-|px|-|py|; if z < 0: \
+         (px,py) = ((1-|py|)*sign(px), (1-|px|)*sign(py)); omega = normalize(px, py, z); \
+         view (i,j) is the cell centre (u,v) = ((i+0.5)/V, (j+0.5)/V); file order k = j*V + i"
+    }
+}
+
+fn metadata(
+    set: &ParticleSet,
+    p: &BakeParams,
+    frame: BoundingSphere,
+    bins: &NormalBins,
+) -> BTreeMap<String, String> {
+    let v3 = |v: Vec3| format!("{} {} {}", v.x, v.y, v.z);
+    let mut m = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        m.insert(k.to_string(), v);
+    };
+    put(keys::FORMAT, FORMAT_NAME.into());
+    put(keys::FORMAT_VERSION, FORMAT_VERSION.into());
+    put(keys::NDFI_VERSION, env!("CARGO_PKG_VERSION").into());
+    put(keys::RES, p.res.to_string());
+    put(keys::VIEWS, p.views.to_string());
+    put(keys::HEMISPHERE, p.hemisphere.to_string());
+    put(keys::BINS, p.bins.to_string());
+    put(keys::SPP, p.spp.to_string());
+    put(keys::MAPPING, p.mapping.name().into());
+    put(keys::DTYPE, p.dtype.name().into());
+    put(
+        keys::SAMPLING,
+        "S*S stratified samples at ((i+0.5)/S, (j+0.5)/S) of each pixel, no jitter \
+         (no seed); orthographic rays along -omega; first hit wins; \
+         NDF[p][b] = hits in bin b / S^2"
+            .into(),
+    );
+    put(
+        keys::LEVEL_RES,
+        level_resolutions(p.res)
+            .iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(" "),
+    );
+    put(
+        keys::LAYOUT,
+        "level l: [view_j, view_i, row (0 = top), column, bin_j (n_y), bin_i (n_x)]; \
+         level l+1 pixel = ((a+b)+(c+d))*0.25 of its 2x2 block in level l (f32), \
+         odd sides drop the last row and column"
+            .into(),
+    );
+    put(keys::VIEW_MAP, view_map_formula(p.hemisphere).into());
+    put(
+        keys::NORMAL_BASIS,
+        "view basis: f = -omega, right = normalize(f x up), up' = right x f \
+         (when omega is parallel to up: up = +y, or +z if omega is parallel to y); \
+         n = (n.right, n.up', n.omega), n_z >= 0; pixel columns grow along right, rows along -up'"
+            .into(),
+    );
+    for mapping in NormalMapping::ALL {
+        put(
+            &format!("{}{}", keys::MAPPING_PREFIX, mapping.name()),
+            mapping.formula().into(),
+        );
+    }
+    let reps: Vec<[f64; 3]> = bins
+        .representatives()
+        .iter()
+        .map(|n| n.to_array())
+        .collect();
+    put(
+        keys::NORMAL_REPRESENTATIVES,
+        serde_json::to_string(&reps).expect("finite numbers"),
+    );
+    put(keys::CENTER, v3(frame.center));
+    put(keys::RADIUS, frame.radius.to_string());
+    put(keys::UP, v3(UP));
+    put(keys::CHECKSUM, format!("fnv1a64:{:016x}", set.checksum()));
+    put(keys::PARTICLES, set.len().to_string());
+    put(keys::SOURCE, p.source.clone());
+    m
+}
+
+/// Bakes `set` into the imposter file `out` (written as `out.partial`, renamed
+/// when complete). Views are baked one at a time in file order; after each,
+/// its slices of every level are written and `progress(done, total)` is called.
+/// The set must be valid (as every reader returns it) and non-empty.
+pub fn bake(
+    set: &ParticleSet,
+    params: &BakeParams,
+    out: &Path,
+    progress: &dyn Fn(usize, usize),
+) -> Result<BakeSummary> {
+    params.validate()?;
+    if set.is_empty() {
+        return Err(NdfError::Params("the particle set is empty".into()));
+    }
+    let start = Instant::now();
+    let frame = set.bounding_sphere();
+    let scene = Scene::with_frame(set, frame);
+    let bins = NormalBins::new(params.mapping, params.bins);
+    let grid = ViewGrid::new(params.views, params.hemisphere);
+    let layout = params.layout();
+    let mut writer = ImposterWriter::create(out, metadata(set, params, frame, &bins), layout)?;
+    let directions = grid.directions();
+    let mut hits = 0;
+    let mut result = Ok(());
+    for (k, &omega) in directions.iter().enumerate() {
+        let cam = view_camera(frame, omega, params.res);
+        let (level0, view_hits) = bake_view(&scene, &cam, params.spp, &bins);
+        hits += view_hits;
+        let levels = mip_chain(level0, params.res, bins.len());
+        result = levels
+            .iter()
+            .enumerate()
+            .try_for_each(|(l, data)| writer.write_view(l, k, data));
+        if result.is_err() {
+            break;
+        }
+        progress(k + 1, directions.len());
+    }
+    if let Err(e) = result {
+        writer.abandon();
+        return Err(e);
+    }
+    writer.finish()?;
+    let file_bytes = std::fs::metadata(out)
+        .map_err(|e| NdfError::io(out, e))?
+        .len();
+    let per_side = params.res as u64 * params.spp as u64;
+    Ok(BakeSummary {
+        path: out.to_path_buf(),
+        level_res: level_resolutions(params.res),
+        views: directions.len(),
+        file_bytes,
+        samples: directions.len() as u64 * per_side * per_side,
+        hits,
+        peak_slice_bytes: params.peak_slice_bytes(),
+        scene_bytes: scene.memory_bytes() as u64,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,45 @@
+use std::path::PathBuf;
+
+/// Every failure names the file and, where it can, the byte offset at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum NdfError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}{}: {message}", path.display(), offset.map(|o| format!(" at byte offset {o}")).unwrap_or_default())]
+    Format {
+        path: PathBuf,
+        /// Byte offset from the start of the file, when the fault has one.
+        offset: Option<u64>,
+        message: String,
+    },
+    #[error("{}: incomplete imposter (state `{state}`): the bake that wrote it did not finish", path.display())]
+    Incomplete { path: PathBuf, state: String },
+    #[error("invalid bake parameters: {0}")]
+    Params(String),
+}
+
+impl NdfError {
+    pub(crate) fn format(
+        path: &std::path::Path,
+        offset: Option<u64>,
+        m: impl Into<String>,
+    ) -> Self {
+        NdfError::Format {
+            path: path.to_path_buf(),
+            offset,
+            message: m.into(),
+        }
+    }
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        NdfError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+pub type Result<T, E = NdfError> = std::result::Result<T, E>;

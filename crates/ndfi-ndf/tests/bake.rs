@@ -1,0 +1,184 @@
+//! The bake against analytic expectations: a single sphere seen
+//! orthographically has visible normals uniform over the unit disc.
+
+mod common;
+
+use common::{bake_open, random_spheres, scratch, unit_sphere};
+use ndfi_math::{NormalBins, NormalMapping};
+use ndfi_ndf::{bake, downsample_ndf, BakeParams, Imposter};
+
+fn params(res: u32, views: u32, bins: u32, spp: u32, mapping: NormalMapping) -> BakeParams {
+    BakeParams {
+        res,
+        views,
+        bins,
+        spp,
+        mapping,
+        ..BakeParams::default()
+    }
+}
+
+/// Largest deviation, over every view, of the coarsest (1×1) histogram from
+/// the analytic one: bin area ∩ disc / π times the covered fraction π/4.
+fn coarsest_error(mapping: NormalMapping, spp: u32) -> f64 {
+    let p = params(8, 2, 8, spp, mapping);
+    let imp = bake_open(
+        &unit_sphere(),
+        &p,
+        &format!("sphere-{}-{spp}.ndf", mapping.name()),
+    );
+    let bins = NormalBins::new(mapping, 8);
+    let last = imp.info().levels.len() - 1;
+    assert_eq!(imp.info().levels[last].res, 1);
+    let mut worst: f64 = 0.0;
+    for view in 0..4 {
+        let h = imp.view_slice(last, view).unwrap();
+        for (b, &v) in h.iter().enumerate() {
+            let expect = bins.area_fraction(b as u32) * std::f64::consts::FRAC_PI_4;
+            worst = worst.max((v as f64 - expect).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn disc_histogram_of_a_sphere_converges_to_the_disc_areas() {
+    let (e4, e16) = (
+        coarsest_error(NormalMapping::Disc, 4),
+        coarsest_error(NormalMapping::Disc, 16),
+    );
+    // Samples per side: 32 and 128. Bin edges fall between samples, so only
+    // the rim of the disc contributes sampling error.
+    assert!(e16 < e4, "S=16 error {e16} not below S=4 error {e4}");
+    assert!(e4 < 2e-3 && e16 < 2e-4, "errors {e4} {e16}");
+}
+
+#[test]
+fn equal_area_histogram_of_a_sphere_is_flat() {
+    let (e4, e16) = (
+        coarsest_error(NormalMapping::EqualArea, 4),
+        coarsest_error(NormalMapping::EqualArea, 16),
+    );
+    assert!(e16 < e4, "S=16 error {e16} not below S=4 error {e4}");
+    // Each bin expects π/4/64 ≈ 0.0123.
+    assert!(e4 < 4e-3 && e16 < 1e-3, "errors {e4} {e16}");
+}
+
+#[test]
+fn coverage_is_a_fraction_and_empty_pixels_stay_empty() {
+    let imp = bake_open(
+        &unit_sphere(),
+        &params(8, 2, 8, 4, NormalMapping::Disc),
+        "coverage.ndf",
+    );
+    let b2 = 64;
+    for view in 0..4 {
+        let s = imp.view_slice(0, view).unwrap();
+        let cov: Vec<f32> = s.chunks(b2).map(|p| p.iter().sum()).collect();
+        assert!(
+            cov.iter().all(|c| (0.0..=1.0 + 1e-6).contains(c)),
+            "{cov:?}"
+        );
+        // Pixel squares of side 0.25 on [-1,1]²: the four centre pixels lie
+        // inside the unit disc, the four corner pixels entirely outside it.
+        for (x, y) in [(3, 3), (4, 3), (3, 4), (4, 4)] {
+            assert_eq!(cov[y * 8 + x], 1.0, "view {view} pixel ({x},{y})");
+        }
+        for (x, y) in [(0, 0), (7, 0), (0, 7), (7, 7)] {
+            assert!(s[(y * 8 + x) * b2..][..b2].iter().all(|v| *v == 0.0));
+        }
+        // Total coverage is the disc's share of the square.
+        let total: f64 = cov.iter().map(|c| *c as f64).sum::<f64>() / 64.0;
+        assert!(
+            (total - std::f64::consts::FRAC_PI_4).abs() < 0.01,
+            "{total}"
+        );
+    }
+}
+
+#[test]
+fn mip_levels_are_exact_two_by_two_means() {
+    // 12 → 6 → 3 → 1: the last step drops a row and a column.
+    let imp = bake_open(
+        &random_spheres(200, 5),
+        &params(12, 2, 4, 2, NormalMapping::EqualArea),
+        "mips.ndf",
+    );
+    let res: Vec<u32> = imp.info().levels.iter().map(|l| l.res).collect();
+    assert_eq!(res, vec![12, 6, 3, 1]);
+    let mut nonzero = false;
+    for view in 0..4 {
+        for l in 0..res.len() - 1 {
+            let fine = imp.view_slice(l, view).unwrap();
+            let coarse = imp.view_slice(l + 1, view).unwrap();
+            let w = res[l] as usize;
+            let w2 = res[l + 1] as usize;
+            for y in 0..w2 {
+                for x in 0..w2 {
+                    for b in 0..16 {
+                        let at = |xx: usize, yy: usize| fine[(yy * w + xx) * 16 + b];
+                        let expect = ((at(2 * x, 2 * y) + at(2 * x + 1, 2 * y))
+                            + (at(2 * x, 2 * y + 1) + at(2 * x + 1, 2 * y + 1)))
+                            * 0.25;
+                        let got = coarse[(y * w2 + x) * 16 + b];
+                        assert_eq!(got.to_bits(), expect.to_bits(), "view {view} level {l}");
+                        nonzero |= got > 0.0;
+                    }
+                }
+            }
+            assert_eq!(downsample_ndf(&fine, w, 16), coarse.to_vec());
+        }
+    }
+    assert!(nonzero);
+}
+
+#[test]
+fn file_is_bit_identical_for_one_and_two_threads() {
+    let set = random_spheres(300, 9);
+    let p = params(16, 2, 8, 3, NormalMapping::Disc);
+    let run = |threads: usize, name: &str| {
+        let out = scratch(name);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| bake(&set, &p, &out, &|_, _| {})).unwrap();
+        std::fs::read(&out).unwrap()
+    };
+    let (a, b) = (run(1, "threads1.ndf"), run(2, "threads2.ndf"));
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "files differ between 1 and 2 threads");
+}
+
+#[test]
+fn progress_counts_every_view_in_order() {
+    let seen = std::cell::RefCell::new(Vec::new());
+    let out = scratch("progress.ndf");
+    let s = bake(
+        &unit_sphere(),
+        &params(4, 3, 2, 1, NormalMapping::Disc),
+        &out,
+        &|done, total| seen.borrow_mut().push((done, total)),
+    )
+    .unwrap();
+    assert_eq!(*seen.borrow(), (1..=9).map(|k| (k, 9)).collect::<Vec<_>>());
+    assert_eq!(s.samples, 9 * 16);
+    assert_eq!(s.file_bytes, std::fs::metadata(&out).unwrap().len());
+    assert!(Imposter::open(&out).is_ok());
+}
+
+#[test]
+fn invalid_parameters_are_refused_before_writing() {
+    let out = scratch("bad-params.ndf");
+    for p in [
+        params(0, 2, 8, 4, NormalMapping::Disc),
+        params(8, 0, 8, 4, NormalMapping::Disc),
+        params(8, 2, 0, 4, NormalMapping::Disc),
+        params(8, 2, 8, 0, NormalMapping::Disc),
+        params(1 << 15, 2, 256, 4, NormalMapping::Disc),
+    ] {
+        let e = bake(&unit_sphere(), &p, &out, &|_, _| {}).unwrap_err();
+        assert!(matches!(e, ndfi_ndf::NdfError::Params(_)), "{e}");
+    }
+    assert!(!out.exists() && !ndfi_ndf::partial_path(&out).exists());
+}
