@@ -1,9 +1,12 @@
 //! Reading and writing [`Image`]s. Rendering happens in linear RGB; PNG files
 //! hold sRGB-encoded values (what a person sees), EXR files hold linear floats.
 
+mod montage;
+
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageBuffer, Rgba, Rgba32FImage};
+pub use montage::montage;
 pub use ndfi_math::Image;
 
 #[derive(Debug, thiserror::Error)]
