@@ -396,10 +396,10 @@ impl Imposter {
     /// borrowed from the map for F32 on little-endian hosts, else converted.
     /// `None` if either index is out of range.
     pub fn view_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
-        let n = self.layout.view_len(level)? as usize;
-        if view >= (self.info.views as usize).pow(2) {
+        if level >= self.info.levels.len() || view >= (self.info.views as usize).pow(2) {
             return None;
         }
+        let n = self.layout.view_len(level)? as usize;
         let size = self.info.dtype.size() as usize;
         let bytes = &self.level_bytes(level)?[view * n * size..(view + 1) * n * size];
         Some(decode(bytes, self.info.dtype))
@@ -513,7 +513,7 @@ fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             state: state.to_string(),
         });
     }
-    fn num<T: std::str::FromStr>(
+    fn num<T>(
         k: &str,
         v: &str,
         lo: T,
@@ -521,7 +521,7 @@ fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         e: &dyn Fn(String) -> NdfError,
     ) -> Result<T>
     where
-        T: PartialOrd + std::fmt::Display,
+        T: std::str::FromStr + PartialOrd + std::fmt::Display,
     {
         match v.parse::<T>() {
             Ok(x) if x >= lo && x <= hi => Ok(x),
