@@ -198,12 +198,8 @@ impl Camera {
                 }
             }
             Camera::Perspective(c) => {
-                let t = (0.5 * c.fov_y_deg.to_radians()).tan();
-                let (w, h) = (c.width as f64, c.height as f64);
-                // `centred` scales by the shorter side; fov spans the height.
-                let k = t * w.min(h) / h;
-                let d =
-                    (-c.basis.omega + c.basis.right * (a * k) + c.basis.up * (b * k)).normalize();
+                let (x, y) = Self::persp_xy(c, a, b);
+                let d = (-c.basis.omega + c.basis.right * x + c.basis.up * y).normalize();
                 Ray {
                     origin: f32v(c.basis.omega * c.distance),
                     dir: f32v(d),
@@ -212,14 +208,26 @@ impl Camera {
         }
     }
 
-    /// Image-plane `(u, v)` of an orthographic sample, or `None` for perspective.
-    pub(crate) fn ortho_sample_uv(&self, px: f64, py: f64) -> Option<(f64, f64)> {
+    /// Perspective image-plane coordinates at unit distance along `f`: the
+    /// ray through a sample has direction `normalize(f + x·right + y·up')`.
+    #[inline]
+    fn persp_xy(c: &PerspectiveCamera, a: f64, b: f64) -> (f64, f64) {
+        let t = (0.5 * c.fov_y_deg.to_radians()).tan();
+        let (w, h) = (c.width as f64, c.height as f64);
+        // `centred` scales by the shorter side; fov spans the height.
+        let k = t * w.min(h) / h;
+        (a * k, b * k)
+    }
+
+    /// Plane coordinates of image point `(px, py)` that the tile splatter
+    /// bins by: orthographic `(u, v)` in world units, perspective `(x, y)`
+    /// of [`Self::persp_xy`]. Both grow to the right and upwards.
+    #[inline]
+    pub(crate) fn plane_xy(&self, px: f64, py: f64) -> (f64, f64) {
+        let (a, b) = self.centred(px, py);
         match self {
-            Camera::Ortho(c) => {
-                let (a, b) = self.centred(px, py);
-                Some(Self::ortho_uv(c, a, b))
-            }
-            Camera::Perspective(_) => None,
+            Camera::Ortho(c) => Self::ortho_uv(c, a, b),
+            Camera::Perspective(c) => Self::persp_xy(c, a, b),
         }
     }
 }

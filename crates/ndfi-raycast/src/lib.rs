@@ -9,6 +9,7 @@ mod bvh;
 mod camera;
 mod render;
 mod sample;
+mod splat;
 mod trace;
 
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};

@@ -1,0 +1,443 @@
+//! Tile splatter: the sample grid is cut into tiles of about 32×32 samples;
+//! for each tile the tree is walked nearest-first, every sphere that can touch
+//! the tile is tested against the tile's samples it may cover, and a per-tile
+//! z-buffer keeps the nearest (ties: lower particle index). Once a tile is
+//! fully covered, subtrees behind its farthest sample are skipped. The only
+//! difference between cameras is the [`Kernel`]: how a box or sphere bounds
+//! in the image plane and how one sample meets a sphere.
+
+use ndfi_math::Vec3;
+
+use crate::bvh::{Node, Prim};
+use crate::camera::{Camera, OrthoCamera, PerspectiveCamera};
+use crate::sample::sample_offset;
+use crate::trace::{Hit, Scene};
+
+/// Samples per side of a tile (its z-buffer stays in L1).
+pub(crate) const TILE_SAMPLES: u32 = 32;
+
+type V3 = [f32; 3];
+
+#[inline]
+fn dot(a: V3, b: V3) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn f32v(v: Vec3) -> V3 {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// Where something may appear: a nearest possible key and a closed range of
+/// plane coordinates `[x0, x1] × [y0, y1]`.
+struct Bound {
+    near: f32,
+    x: [f32; 2],
+    y: [f32; 2],
+}
+
+/// Keys order hits: smaller is nearer; `f32::INFINITY` is a miss.
+trait Kernel {
+    fn node(&self, n: &Node) -> Option<Bound>;
+    fn sphere(&self, p: &Prim) -> Option<Bound>;
+    /// Key of sample (`col`, `row`) of the tile on `p`.
+    fn key(&self, p: &Prim, col: usize, row: usize) -> f32;
+    fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit;
+}
+
+/// Orthographic: plane coordinates are `(u, v)`; key `= −(ω-depth of the hit)`.
+struct Ortho<'a> {
+    basis: [V3; 3],
+    abs_basis: [V3; 3],
+    cam: &'a OrthoCamera,
+    xs: &'a [f32],
+    ys: &'a [f32],
+}
+
+impl Kernel for Ortho<'_> {
+    #[inline]
+    fn node(&self, n: &Node) -> Option<Bound> {
+        let c = [0, 1, 2].map(|k| 0.5 * (n.lo[k] + n.hi[k]));
+        let e = [0, 1, 2].map(|k| 0.5 * (n.hi[k] - n.lo[k]));
+        let [r, u, w] = self.basis;
+        let [ar, au, aw] = self.abs_basis;
+        let (cu, eu, cv, ev) = (dot(c, r), dot(e, ar), dot(c, u), dot(e, au));
+        Some(Bound {
+            near: -(dot(c, w) + dot(e, aw)),
+            x: [cu - eu, cu + eu],
+            y: [cv - ev, cv + ev],
+        })
+    }
+    #[inline]
+    fn sphere(&self, p: &Prim) -> Option<Bound> {
+        let [r, u, w] = self.basis;
+        let (pu, pv) = (dot(p.c, r), dot(p.c, u));
+        Some(Bound {
+            near: -(dot(p.c, w) + p.r),
+            x: [pu - p.r, pu + p.r],
+            y: [pv - p.r, pv + p.r],
+        })
+    }
+    #[inline]
+    fn key(&self, p: &Prim, col: usize, row: usize) -> f32 {
+        let [r, u, w] = self.basis;
+        let (dx, dy) = (self.xs[col] - dot(p.c, r), self.ys[row] - dot(p.c, u));
+        let d2 = dx * dx + dy * dy;
+        let r2 = p.r * p.r;
+        if d2 >= r2 {
+            f32::INFINITY
+        } else {
+            -(dot(p.c, w) + (r2 - d2).sqrt())
+        }
+    }
+    fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit {
+        // DESIGN §3: n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²)).
+        let [r, u, _] = self.basis;
+        let (dx, dy) = (
+            (self.xs[col] - dot(p.c, r)) / p.r,
+            (self.ys[row] - dot(p.c, u)) / p.r,
+        );
+        let nz = (1.0 - dx * dx - dy * dy).max(0.0).sqrt();
+        let view_normal = Vec3::new(dx as f64, dy as f64, nz as f64);
+        Hit {
+            t: self.cam.frame.radius as f32 + key,
+            particle: p.id,
+            normal: self.cam.basis.to_world(view_normal).normalize(),
+            view_normal,
+        }
+    }
+}
+
+/// Perspective: plane coordinates are `(x, y)` at unit distance along `f`;
+/// key = ray distance `t`, computed exactly as the ray tracer does.
+struct Persp<'a> {
+    basis: [V3; 3],
+    eye: V3,
+    cam: &'a PerspectiveCamera,
+    dirs: &'a [V3],
+    cols: usize,
+}
+
+impl Persp<'_> {
+    /// Bound of a sphere (centre `c`, radius `r`, relative to `c` of the
+    /// frame) on the plane: per axis, the two tangents from the eye.
+    #[inline]
+    fn bound(&self, c: V3, r: f32) -> Option<Bound> {
+        let oc = [c[0] - self.eye[0], c[1] - self.eye[1], c[2] - self.eye[2]];
+        let [rt, up, om] = self.basis;
+        let (x, y, z) = (dot(oc, rt), dot(oc, up), -dot(oc, om));
+        let near = (dot(oc, oc).sqrt() - r).max(0.0);
+        if z < -r {
+            return None; // wholly behind the eye
+        }
+        let all = [f32::NEG_INFINITY, f32::INFINITY];
+        if z <= r {
+            return Some(Bound {
+                near,
+                x: all,
+                y: all,
+            });
+        }
+        let den = z * z - r * r;
+        let axis = |a: f32| {
+            let s = a * a + den;
+            if s <= 0.0 {
+                return all;
+            }
+            let h = r * s.sqrt();
+            let (lo, hi) = ((a * z - h) / den, (a * z + h) / den);
+            // Rounding margin; the exact per-sample test decides.
+            let m = 1e-5 * (1.0 + lo.abs().max(hi.abs()));
+            [lo - m, hi + m]
+        };
+        Some(Bound {
+            near,
+            x: axis(x),
+            y: axis(y),
+        })
+    }
+}
+
+impl Kernel for Persp<'_> {
+    #[inline]
+    fn node(&self, n: &Node) -> Option<Bound> {
+        let c = [0, 1, 2].map(|k| 0.5 * (n.lo[k] + n.hi[k]));
+        let e = [0, 1, 2].map(|k| 0.5 * (n.hi[k] - n.lo[k]));
+        self.bound(c, dot(e, e).sqrt())
+    }
+    #[inline]
+    fn sphere(&self, p: &Prim) -> Option<Bound> {
+        self.bound(p.c, p.r)
+    }
+    #[inline]
+    fn key(&self, p: &Prim, col: usize, row: usize) -> f32 {
+        ray_sphere(self.eye, self.dirs[row * self.cols + col], p).unwrap_or(f32::INFINITY)
+    }
+    fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit {
+        let d = self.dirs[row * self.cols + col];
+        let normal = surface_normal(self.eye, d, key, p);
+        Hit {
+            t: key,
+            particle: p.id,
+            normal,
+            view_normal: self.cam.basis.to_view(normal),
+        }
+    }
+}
+
+/// Entering intersection `t > 0` of a unit ray with a sphere; the one formula
+/// both the ray tracer and the perspective splatter use.
+#[inline]
+pub(crate) fn ray_sphere(o: V3, d: V3, p: &Prim) -> Option<f32> {
+    let oc = [p.c[0] - o[0], p.c[1] - o[1], p.c[2] - o[2]];
+    let b = dot(oc, d);
+    // Perpendicular offset first: stable when the sphere is far.
+    let l = [oc[0] - b * d[0], oc[1] - b * d[1], oc[2] - b * d[2]];
+    let disc = p.r * p.r - dot(l, l);
+    if disc < 0.0 {
+        return None;
+    }
+    let t = b - disc.sqrt();
+    (t > 0.0).then_some(t)
+}
+
+/// Unit normal at the hit `o + t·d` of sphere `p`.
+#[inline]
+pub(crate) fn surface_normal(o: V3, d: V3, t: f32, p: &Prim) -> Vec3 {
+    let q = [0, 1, 2].map(|k| (o[k] + t * d[k] - p.c[k]) as f64);
+    Vec3::new(q[0], q[1], q[2]).normalize()
+}
+
+/// Per-call scratch: plane coordinates of the tile's sample columns and rows,
+/// perspective directions, and the z-buffer.
+#[derive(Default)]
+struct Tile {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    dirs: Vec<V3>,
+    key: Vec<f32>,
+    slot: Vec<u32>,
+}
+
+pub(crate) fn tile_pixels(s: u32) -> u32 {
+    (TILE_SAMPLES / s).max(1)
+}
+
+/// The tile-splatting implementation of [`Scene::trace_rows`].
+pub(crate) fn splat_rows(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    rows: std::ops::Range<u32>,
+    sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
+) {
+    let tp = tile_pixels(s);
+    let mut tile = Tile::default();
+    let basis = cam.basis();
+    let b32 = [f32v(basis.right), f32v(basis.up), f32v(basis.omega)];
+    let mut hits = vec![None; (s * s) as usize];
+    let mut ty = rows.start;
+    while ty < rows.end {
+        let th = tp.min(rows.end - ty);
+        let mut tx = 0;
+        while tx < cam.width() {
+            let tw = tp.min(cam.width() - tx);
+            // Sample positions, through the camera's one mapping.
+            let px = |c: u32| (tx + c / s) as f64 + sample_offset(s, c % s).0;
+            let py = |r: u32| (ty + r / s) as f64 + sample_offset(s, (r % s) * s).1;
+            let (cols, nrows) = ((tw * s) as usize, (th * s) as usize);
+            tile.xs.clear();
+            tile.ys.clear();
+            tile.xs
+                .extend((0..tw * s).map(|c| cam.plane_xy(px(c), 0.0).0 as f32));
+            tile.ys
+                .extend((0..th * s).map(|r| cam.plane_xy(0.0, py(r)).1 as f32));
+            tile.key.clear();
+            tile.key.resize(cols * nrows, f32::INFINITY);
+            tile.slot.clear();
+            tile.slot.resize(cols * nrows, u32::MAX);
+            let Tile {
+                xs,
+                ys,
+                dirs,
+                key,
+                slot,
+            } = &mut tile;
+            let mut emit = |k: &dyn Fn(&Prim, usize, usize, f32) -> Hit,
+                            key: &[f32],
+                            slot: &[u32]| {
+                for ppy in 0..th {
+                    for ppx in 0..tw {
+                        for (i, h) in hits.iter_mut().enumerate() {
+                            let i = i as u32;
+                            let (c, r) = ((ppx * s + i % s) as usize, (ppy * s + i / s) as usize);
+                            let sl = slot[r * cols + c];
+                            *h = (sl != u32::MAX)
+                                .then(|| k(&scene.prims[sl as usize], c, r, key[r * cols + c]));
+                        }
+                        sink(tx + ppx, ty + ppy, &hits);
+                    }
+                }
+            };
+            match cam {
+                Camera::Ortho(o) => {
+                    let k = Ortho {
+                        basis: b32,
+                        abs_basis: b32.map(|v| v.map(f32::abs)),
+                        cam: o,
+                        xs,
+                        ys,
+                    };
+                    splat_tile(scene, &k, xs, ys, key, slot);
+                    emit(&|p, c, r, z| k.hit(p, c, r, z), key, slot);
+                }
+                Camera::Perspective(p) => {
+                    dirs.clear();
+                    for r in 0..th * s {
+                        for c in 0..tw * s {
+                            dirs.push(cam.ray(px(c), py(r)).dir);
+                        }
+                    }
+                    let eye = cam.ray(0.0, 0.0).origin;
+                    let k = Persp {
+                        basis: b32,
+                        eye,
+                        cam: p,
+                        dirs,
+                        cols,
+                    };
+                    splat_tile(scene, &k, xs, ys, key, slot);
+                    emit(&|p, c, r, t| k.hit(p, c, r, t), key, slot);
+                }
+            }
+            tx += tw;
+        }
+        ty += th;
+    }
+}
+
+/// Fills `key`/`slot` (row-major over `xs × ys`) with the nearest sphere per sample.
+fn splat_tile<K: Kernel>(
+    scene: &Scene,
+    k: &K,
+    xs: &[f32],
+    ys: &[f32],
+    key: &mut [f32],
+    slot: &mut [u32],
+) {
+    let (cols, rows) = (xs.len(), ys.len());
+    if scene.nodes.is_empty() || cols == 0 || rows == 0 {
+        return;
+    }
+    let (x0, x1) = (xs[0], xs[cols - 1]);
+    let (y1, y0) = (ys[0], ys[rows - 1]);
+    let dx = if cols > 1 {
+        (x1 - x0) / (cols - 1) as f32
+    } else {
+        1.0
+    };
+    let dy = if rows > 1 {
+        (y1 - y0) / (rows - 1) as f32
+    } else {
+        1.0
+    };
+    let overlaps = |b: &Bound| b.x[1] >= x0 && b.x[0] <= x1 && b.y[1] >= y0 && b.y[0] <= y1;
+
+    let mut empty = cols * rows;
+    // Key of the farthest sample once the tile is full; only ever shrinks.
+    let mut far = f32::INFINITY;
+    let mut stale = 0u32;
+    let mut stack = [(0u32, 0.0f32); 64];
+    let mut sp = 0;
+    let mut cur = k
+        .node(&scene.nodes[0])
+        .filter(overlaps)
+        .map(|b| (0u32, b.near));
+    loop {
+        let Some((ni, near)) = cur.take().or_else(|| {
+            while sp > 0 {
+                sp -= 1;
+                if stack[sp].1 <= far {
+                    return Some(stack[sp]);
+                }
+            }
+            None
+        }) else {
+            break;
+        };
+        if near > far {
+            continue;
+        }
+        let node = &scene.nodes[ni as usize];
+        let Some((first, count)) = node.leaf() else {
+            let (l, r) = (ni + 1, ni + node.a);
+            let bl = k
+                .node(&scene.nodes[l as usize])
+                .filter(|b| overlaps(b) && b.near <= far);
+            let br = k
+                .node(&scene.nodes[r as usize])
+                .filter(|b| overlaps(b) && b.near <= far);
+            cur = match (bl, br) {
+                (Some(a), Some(b)) => {
+                    let (n, f) = if a.near <= b.near {
+                        ((l, a.near), (r, b.near))
+                    } else {
+                        ((r, b.near), (l, a.near))
+                    };
+                    stack[sp] = f;
+                    sp += 1;
+                    Some(n)
+                }
+                (Some(a), None) => Some((l, a.near)),
+                (None, Some(b)) => Some((r, b.near)),
+                (None, None) => None,
+            };
+            continue;
+        };
+        let mut changed = false;
+        for (j, p) in scene.prims[first..first + count].iter().enumerate() {
+            let Some(b) = k.sphere(p).filter(|b| b.near <= far) else {
+                continue;
+            };
+            // Conservative index ranges (one sample of slack), then the exact test.
+            let c0 = ((b.x[0] - x0) / dx).floor().max(0.0) as usize;
+            let c1 = ((b.x[1] - x0) / dx).ceil().min((cols - 1) as f32);
+            let r0 = ((y1 - b.y[1]) / dy).floor().max(0.0) as usize;
+            let r1 = ((y1 - b.y[0]) / dy).ceil().min((rows - 1) as f32);
+            if !(c1 >= c0 as f32 && r1 >= r0 as f32) {
+                continue;
+            }
+            let (c1, r1) = (c1 as usize, r1 as usize);
+            let me = (first + j) as u32;
+            for row in r0..=r1 {
+                let (krow, srow) = (
+                    &mut key[row * cols..][..cols],
+                    &mut slot[row * cols..][..cols],
+                );
+                for col in c0..=c1 {
+                    let z = k.key(p, col, row);
+                    let cur = krow[col];
+                    if z < cur
+                        || (z == cur
+                            && z != f32::INFINITY
+                            && p.id < scene.prims[srow[col] as usize].id)
+                    {
+                        if cur == f32::INFINITY {
+                            empty -= 1;
+                        }
+                        krow[col] = z;
+                        srow[col] = me;
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if empty == 0 && changed {
+            stale += 1;
+            if far == f32::INFINITY || stale >= 8 {
+                far = key.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                stale = 0;
+            }
+        }
+    }
+}
