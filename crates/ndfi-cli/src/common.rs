@@ -301,6 +301,7 @@ impl ShadingArgs {
             lights,
             ambient: self.ambient,
             background: self.background,
+            env: None,
         }
     }
 

@@ -3,6 +3,7 @@
 
 mod cmd;
 mod common;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
@@ -24,12 +25,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Bake an NDF imposter: per-pixel, per-view normal distributions with a mip chain.
+    Bake(cmd::bake::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
     Demo(cmd::demo::Args),
     /// Generate a synthetic dataset and write it as MMPLD.
     Gen(cmd::gen::Args),
     /// Describe a particle file: format, frames, lists, counts, bounds, radii, scale.
     Info(cmd::info::Args),
+    /// Print (and draw) one pixel's normal histogram from an imposter.
+    NdfDump(cmd::ndf_dump::Args),
     /// Ray-cast sphere glyphs: direct (1 spp) or supersampled ground truth.
     Render(cmd::render::Args),
 }
@@ -46,6 +51,8 @@ fn main() -> std::process::ExitCode {
         }
     }
     let result = match cli.command {
+        Command::Bake(a) => cmd::bake::run(a),
+        Command::NdfDump(a) => cmd::ndf_dump::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),

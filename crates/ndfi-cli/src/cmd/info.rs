@@ -1,14 +1,16 @@
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::io::Read;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
+use ndfi::ndf::{Imposter, FORMAT_NAME};
 use ndfi::particles::ParticleSet;
 
 use crate::common::InputArgs;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Particle file (.mmpld, LAMMPS dump, .xyz; .gz allowed).
+    /// Particle file (.mmpld, LAMMPS dump, .xyz; .gz allowed) or imposter (.ndf).
     pub file: PathBuf,
     #[command(flatten)]
     pub input: InputArgs,
@@ -18,6 +20,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    if is_imposter(&args.file) {
+        let imp = Imposter::open(&args.file)?;
+        print!("{}", describe_imposter(&imp));
+        return Ok(());
+    }
     let set = args.input.read(&args.file)?;
     print!(
         "{}",
@@ -136,4 +143,100 @@ fn fmt_box6(b: &[f32; 6]) -> String {
         "({}, {}, {}) – ({}, {}, {})",
         b[0], b[1], b[2], b[3], b[4], b[5]
     )
+}
+
+/// An imposter is recognised by its extension or by the format name in its
+/// safetensors header (which starts within the first few hundred bytes).
+fn is_imposter(path: &Path) -> bool {
+    if path.extension().is_some_and(|e| e == "ndf") {
+        return true;
+    }
+    let mut head = [0u8; 512];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    n > 8
+        && head[8] == b'{'
+        && head[..n]
+            .windows(FORMAT_NAME.len())
+            .any(|w| w == FORMAT_NAME.as_bytes())
+}
+
+/// A description of an imposter file for `ndfi info`.
+pub fn describe_imposter(imp: &Imposter) -> String {
+    let i = imp.info();
+    let mut o = String::new();
+    let _ = writeln!(o, "file:        {}", imp.path().display());
+    let _ = writeln!(
+        o,
+        "format:      ndfi imposter (safetensors), written by ndfi {}",
+        i.ndfi_version
+    );
+    let _ = writeln!(
+        o,
+        "views:       {}×{} octahedral over the {}",
+        i.views,
+        i.views,
+        if i.hemisphere {
+            "upper hemisphere"
+        } else {
+            "full sphere"
+        }
+    );
+    let _ = writeln!(
+        o,
+        "pixels:      {}×{} at level 0, {} levels",
+        i.res,
+        i.res,
+        i.levels.len()
+    );
+    let _ = writeln!(
+        o,
+        "bins:        {}×{} ({})",
+        i.bins,
+        i.bins,
+        i.mapping.name()
+    );
+    let _ = writeln!(o, "samples:     {}×{} per pixel", i.spp, i.spp);
+    let _ = writeln!(o, "dtype:       {}", i.dtype.name());
+    let _ = writeln!(
+        o,
+        "framing:     centre ({:.4}, {:.4}, {:.4}), radius {:.4}, up ({}, {}, {})",
+        i.frame.center.x,
+        i.frame.center.y,
+        i.frame.center.z,
+        i.frame.radius,
+        i.up.x,
+        i.up.y,
+        i.up.z
+    );
+    let _ = writeln!(
+        o,
+        "dataset:     {} particles from `{}`, checksum {:016x}",
+        i.particles, i.source, i.dataset_checksum
+    );
+    let total: u64 = i.levels.iter().map(|l| l.bytes).sum();
+    let _ = writeln!(
+        o,
+        "data:        {:.2} MiB (+ {} header bytes)",
+        total as f64 / 1048576.0,
+        i.header_bytes
+    );
+    for (k, l) in i.levels.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "  level{k}: {}×{} pixels, shape [{}, {}, {}, {}, {}, {}], {:.2} MiB at offset {}",
+            l.res,
+            l.res,
+            i.views,
+            i.views,
+            l.res,
+            l.res,
+            i.bins,
+            i.bins,
+            l.bytes as f64 / 1048576.0,
+            l.offset
+        );
+    }
+    o
 }

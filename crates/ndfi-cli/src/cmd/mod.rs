@@ -1,4 +1,6 @@
+pub mod bake;
 pub mod demo;
 pub mod gen;
 pub mod info;
+pub mod ndf_dump;
 pub mod render;

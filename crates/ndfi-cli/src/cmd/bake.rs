@@ -1,0 +1,107 @@
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use ndfi::math::NormalMapping;
+use ndfi::ndf::{bake, BakeParams, Dtype};
+
+use crate::common::InputArgs;
+use crate::progress;
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MappingName {
+    /// The thesis mapping ((n_x+1)/2·B, (n_y+1)/2·B); bins outside the unit disc stay empty.
+    Disc,
+    /// Concentric (Shirley–Chiu) map of the projected-normal disc: every bin used, equal areas.
+    EqualArea,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DtypeName {
+    F32,
+    F16,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Particle file (.mmpld, LAMMPS dump, .xyz; .gz allowed).
+    pub data: PathBuf,
+    /// Imposter file to write (safetensors-compatible).
+    #[arg(short, long, value_name = "OUT.ndf")]
+    pub output: PathBuf,
+    /// Imposter side W in pixels at mip level 0.
+    #[arg(long, default_value_t = 256)]
+    pub res: u32,
+    /// V: V×V octahedral view directions over the sphere.
+    #[arg(long, default_value_t = 8)]
+    pub views: u32,
+    /// B: B×B normal bins per pixel.
+    #[arg(long, default_value_t = 8)]
+    pub bins: u32,
+    /// S: S×S stratified samples per pixel.
+    #[arg(long, default_value_t = 4)]
+    pub spp: u32,
+    /// Normal-bin mapping.
+    #[arg(long, value_enum, default_value_t = MappingName::Disc)]
+    pub mapping: MappingName,
+    /// Bake only the upper hemisphere of view directions (z ≥ 0).
+    #[arg(long)]
+    pub hemisphere: bool,
+    /// Storage type of the histograms.
+    #[arg(long, value_enum, default_value_t = DtypeName::F32)]
+    pub dtype: DtypeName,
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let set = args.input.read(&args.data)?;
+    let params = BakeParams {
+        res: args.res,
+        views: args.views,
+        hemisphere: args.hemisphere,
+        bins: args.bins,
+        spp: args.spp,
+        mapping: match args.mapping {
+            MappingName::Disc => NormalMapping::Disc,
+            MappingName::EqualArea => NormalMapping::EqualArea,
+        },
+        dtype: match args.dtype {
+            DtypeName::F32 => Dtype::F32,
+            DtypeName::F16 => Dtype::F16,
+        },
+        source: args
+            .data
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    };
+    params.validate()?;
+    let views = (params.views as u64).pow(2);
+    eprintln!(
+        "baking {} particles: {views} views, {}² pixels, {}² bins, {}² samples/pixel; file {:.1} MiB, peak slice memory {:.1} MiB",
+        set.len(),
+        params.res,
+        params.bins,
+        params.spp,
+        params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
+        params.peak_slice_bytes() as f64 / 1048576.0,
+    );
+    let pb = progress::bar(views, "bake");
+    pb.set_message("views");
+    let summary = bake(&set, &params, &args.output, &|done, _| {
+        pb.set_position(done as u64)
+    })
+    .with_context(|| format!("baking {}", args.output.display()))?;
+    pb.finish_and_clear();
+    eprintln!(
+        "{}: {} levels ({}…1), {:.1} MiB, {:.2} s, {:.1} M samples/s, {:.1}% of samples hit",
+        summary.path.display(),
+        summary.level_res.len(),
+        summary.level_res[0],
+        summary.file_bytes as f64 / 1048576.0,
+        summary.seconds,
+        summary.samples as f64 / summary.seconds / 1e6,
+        100.0 * summary.hits as f64 / summary.samples.max(1) as f64
+    );
+    Ok(())
+}
