@@ -4,6 +4,11 @@
 //! (defaults: 1 000 000 particles, W 256, V 2, S 4, `sphere-sawtooth`).
 //! Scene build and file writing are included in the bake time; dataset
 //! generation is not.
+//!
+//! Measured (release, shared 2-core box, 2 rayon threads, commit after fae2312):
+//! 1 000 525 sphere-sawtooth particles, W 256, V 4, B 8, S 4: 16.8 M samples
+//! in 4.05 s = 4.14 M samples/s (V 2: 3.54 M/s, scene build included),
+//! 341 MiB file, 22.3 MiB of slices held, 26.7 MiB scene.
 
 use std::time::Instant;
 
