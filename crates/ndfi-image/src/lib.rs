@@ -35,27 +35,9 @@ pub enum BitDepth {
     Sixteen,
 }
 
-/// sRGB transfer function (IEC 61966-2-1), linear [0,1] → encoded [0,1].
-#[inline]
-pub fn linear_to_srgb(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// Inverse of [`linear_to_srgb`].
-#[inline]
-pub fn srgb_to_linear(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.040_45 {
-        v / 12.92
-    } else {
-        ((v + 0.055) / 1.055).powf(2.4)
-    }
-}
+// The sRGB curve lives in ndfi-math (shared with ndfi-metrics); re-exported
+// so `ndfi_image::{linear_to_srgb, srgb_to_linear}` keep working.
+pub use ndfi_math::{linear_to_srgb, srgb_to_linear};
 
 /// The sRGB-encoded image a person sees (alpha stays linear), as f32 in [0,1].
 pub fn to_srgb(img: &Image) -> Image {

@@ -1,12 +1,14 @@
 //! Small, dependency-free numerics shared by every ndfi crate: 3-vectors,
 //! seeded hashing for deterministic sampling, and (later) the direction maps.
 
+mod color;
 mod image;
 pub mod normal_map;
 pub mod octa;
 mod rng;
 mod vec3;
 
+pub use color::{linear_to_srgb, srgb_to_linear};
 pub use image::Image;
 pub use normal_map::{NormalBins, NormalMapping};
 pub use octa::ViewGrid;
