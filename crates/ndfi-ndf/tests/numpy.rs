@@ -1,0 +1,98 @@
+//! The README promises a one-line numpy load of an imposter. This test runs
+//! exactly that line in Python (numpy + safetensors, installed in a venv by
+//! `.ci/run`, found through `NDFI_PYTHON`) and checks shapes and values
+//! against the Rust reader.
+
+mod common;
+
+use std::process::Command;
+
+use common::{bake_open, random_spheres};
+use ndfi_ndf::BakeParams;
+
+fn python() -> Option<String> {
+    if let Ok(p) = std::env::var("NDFI_PYTHON") {
+        return Some(p);
+    }
+    // Outside CI a developer may have both packages on the system python.
+    let ok = Command::new("python3")
+        .args(["-c", "import numpy, safetensors"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then(|| "python3".to_string())
+}
+
+#[test]
+fn numpy_loads_the_imposter_in_one_line() {
+    let Some(py) = python() else {
+        // In CI a missing interpreter is a failure, never a silent pass.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must provide numpy + safetensors (NDFI_PYTHON); see .ci/run"
+        );
+        eprintln!("SKIPPED: no python with numpy + safetensors (set NDFI_PYTHON)");
+        return;
+    };
+    let params = BakeParams {
+        res: 12,
+        views: 3,
+        bins: 4,
+        spp: 3,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&random_spheres(40, 7), &params, "numpy.ndf");
+    let info = imp.info();
+    // Rust-side reference: total mass and one value of every level.
+    let mut expect = Vec::new();
+    for (l, lv) in info.levels.iter().enumerate() {
+        let mut total = 0.0f64;
+        for v in 0..9 {
+            total += imp
+                .view_slice(l, v)
+                .unwrap()
+                .iter()
+                .map(|x| *x as f64)
+                .sum::<f64>();
+        }
+        let probe = imp.pixel(l, 4, lv.res / 2, lv.res / 2).unwrap()[5];
+        expect.push((lv.res, total, probe));
+    }
+    let script = format!(
+        r#"
+from safetensors.numpy import load_file
+t = load_file({path:?})
+import json
+out = []
+for l in range({levels}):
+    a = t[f"level{{l}}"]
+    w = a.shape[2]
+    out.append([list(a.shape), str(a.dtype), float(a.astype("float64").sum()),
+                float(a[4 // 3, 4 % 3, w // 2, w // 2].reshape(-1)[5])])
+print(json.dumps(out))
+"#,
+        path = imp.path().to_string_lossy(),
+        levels = info.levels.len()
+    );
+    let out = Command::new(&py)
+        .args(["-c", &script])
+        .output()
+        .expect("run python");
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let got: Vec<(Vec<u64>, String, f64, f64)> = serde_json::from_str(text.trim()).unwrap();
+    assert_eq!(got.len(), expect.len());
+    for ((shape, dtype, total, probe), (res, etotal, eprobe)) in got.iter().zip(&expect) {
+        let r = *res as u64;
+        assert_eq!(shape, &vec![3, 3, r, r, 4, 4]);
+        assert_eq!(dtype, "float32");
+        assert!(
+            (total - etotal).abs() <= 1e-9 * etotal.abs().max(1.0),
+            "{total} vs {etotal}"
+        );
+        assert_eq!(*probe as f32, *eprobe);
+    }
+}
