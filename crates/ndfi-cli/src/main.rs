@@ -27,6 +27,8 @@ struct Cli {
 enum Command {
     /// Bake an NDF imposter: per-pixel, per-view normal distributions with a mip chain.
     Bake(cmd::bake::Args),
+    /// Compare two images: RMSE, PSNR, SSIM, FLIP, and a difference image.
+    Compare(cmd::compare::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
     Demo(cmd::demo::Args),
     /// Generate a synthetic dataset and write it as MMPLD.
@@ -53,6 +55,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Bake(a) => cmd::bake::run(a),
         Command::NdfDump(a) => cmd::ndf_dump::run(a),
+        Command::Compare(a) => cmd::compare::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),

@@ -5,6 +5,7 @@
 
 pub use ndfi_image as image;
 pub use ndfi_math as math;
+pub use ndfi_metrics as metrics;
 pub use ndfi_ndf as ndf;
 pub use ndfi_particles as particles;
 pub use ndfi_raycast as raycast;

@@ -1,4 +1,5 @@
 pub mod bake;
+pub mod compare;
 pub mod demo;
 pub mod gen;
 pub mod info;
