@@ -10,8 +10,10 @@
 //! ([`BakeParams::peak_slice_bytes`]); the file is streamed view by view.
 
 mod bake;
+mod effective;
 mod error;
 mod format;
+mod render;
 
 pub use bake::{
     bake, bake_view, downsample_ndf, mip_chain, view_camera, BakeParams, BakeSummary,
@@ -22,3 +24,7 @@ pub use format::{
     keys, level_resolutions, partial_path, Dtype, Imposter, ImposterInfo, LevelInfo, FORMAT_NAME,
     FORMAT_VERSION, MAX_HEADER_BYTES, MAX_RES, MAX_VIEWS,
 };
+pub use effective::{
+    effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
+};
+pub use render::{levels_for, render_imposter, shade_view, views_for, MipChoice, ViewInterp};

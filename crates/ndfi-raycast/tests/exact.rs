@@ -25,6 +25,7 @@ fn lighting() -> Lighting {
         lights: vec![DirectionalLight::from_az_el(30.0, 40.0, [2.0, 1.8, 1.5])],
         ambient: [0.05; 3],
         background: [0.1, 0.2, 0.3, 0.0],
+        env: None,
     }
 }
 
@@ -174,6 +175,7 @@ fn single_sphere_coverage_is_its_area() {
         lights: vec![],
         ambient: [1.0; 3],
         background: [0.0; 4],
+        env: None,
     };
     let img = render(
         &scene,
@@ -302,6 +304,7 @@ fn per_particle_colour_tints_the_diffuse_term() {
         lights: vec![],
         ambient: [0.8; 3],
         background: [0.0; 4],
+        env: None,
     };
     let img = render(
         &scene,

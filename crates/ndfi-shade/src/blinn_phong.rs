@@ -1,6 +1,6 @@
 use ndfi_math::Vec3;
 
-use crate::{Brdf, Lobes, SpecularNorm};
+use crate::{Brdf, EnvWeights, Lobes, SpecularNorm};
 
 /// Blinn-Phong: a Lambert lobe `kd/π` plus a highlight in `cos β = max(0, n·h)`
 /// with the half vector `h = normalize(l + v)`:
@@ -62,6 +62,15 @@ impl Brdf for BlinnPhong {
         Lobes {
             diffuse,
             specular: self.ks.map(|k| k * lobe as f32),
+        }
+    }
+
+    /// Mirror weight `ks`: the highlight's peak reflectance (POV form) and
+    /// the energy-normalised lobe's total at normal incidence.
+    fn env_weights(&self, _n: Vec3, _v: Vec3) -> EnvWeights {
+        EnvWeights {
+            diffuse: self.kd.map(|k| k * std::f32::consts::FRAC_1_PI),
+            specular: self.ks,
         }
     }
 }

@@ -14,14 +14,20 @@
 //!   reflects exactly 1 (the furnace property).
 
 mod blinn_phong;
+mod env;
+mod ggx;
 mod lambert;
 mod light;
 mod phong;
+mod slice;
 
 pub use blinn_phong::BlinnPhong;
+pub use env::{EnvError, EnvLight, EnvMap, Environment, CUBE_FACES};
+pub use ggx::Ggx;
 pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
 pub use phong::Phong;
+pub use slice::{bin_radiance, shade_slice, shade_slice_into, BinRadiance};
 
 use ndfi_math::Vec3;
 
@@ -45,6 +51,29 @@ pub trait Brdf: Send + Sync {
         let b = self.lobes(n, l, v);
         [0, 1, 2].map(|c| b.diffuse[c] + b.specular[c])
     }
+
+    /// How the BRDF answers a distant environment (thesis §4.3.2), per normal:
+    /// see [`EnvWeights`]. The default takes the diffuse lobe as constant
+    /// (its value at `l = n`) and has no mirror term.
+    fn env_weights(&self, n: Vec3, v: Vec3) -> EnvWeights {
+        EnvWeights {
+            diffuse: self.lobes(n, n, v).diffuse,
+            specular: [0.0; 3],
+        }
+    }
+}
+
+/// The environment response of one normal: outgoing radiance is
+/// `tint ⊙ diffuse ⊙ E(n) + specular ⊙ L_env(r)`, with `E(n)` the
+/// environment's irradiance and `r = 2(n·v)n − v` the mirror direction.
+/// `diffuse` is a BRDF value (1/sr, Lambert's `albedo/π`), `specular` a
+/// dimensionless reflectance. A single normal is a perfect mirror here: the
+/// blur of glossy reflections comes from the spread of the NDF's normals,
+/// not from prefiltering the map.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnvWeights {
+    pub diffuse: [f32; 3],
+    pub specular: [f32; 3],
 }
 
 /// How a specular lobe is scaled.
@@ -66,7 +95,10 @@ pub enum SpecularNorm {
 /// where `(diffuse_j, specular_j) = brdf.lobes(n, l_j, v)`. The tint (per-particle
 /// colour times 1, or white) multiplies the diffuse lobe and the ambient term,
 /// never the highlight. Lights with `n·l ≤ 0` contribute nothing (no shadows,
-/// DESIGN §1). The background is not part of this: renderers composite it.
+/// DESIGN §1). With `lighting.env`, the environment adds
+/// `tint ⊙ w.diffuse ⊙ E(n) + w.specular ⊙ L_env(2(n·v)n − v)` with
+/// `w = brdf.env_weights(n, v)` (see [`EnvWeights`]). The background is not
+/// part of this: renderers composite it.
 pub fn radiance(
     brdf: &dyn Brdf,
     lighting: &Lighting,
@@ -84,6 +116,18 @@ pub fn radiance(
         for c in 0..3 {
             out[c] +=
                 (albedo_tint[c] * b.diffuse[c] + b.specular[c]) * light.intensity[c] * cos as f32;
+        }
+    }
+    if let Some(env) = &lighting.env {
+        let w = brdf.env_weights(n, v);
+        let e = env.irradiance(n);
+        let mirror = if w.specular == [0.0; 3] {
+            [0.0; 3]
+        } else {
+            env.radiance(reflect(v, n))
+        };
+        for c in 0..3 {
+            out[c] += albedo_tint[c] * w.diffuse[c] * e[c] + w.specular[c] * mirror[c];
         }
     }
     out
@@ -175,6 +219,7 @@ mod tests {
             ],
             ambient: [0.1, 0.2, 0.3],
             background: [0.0; 4],
+            env: None,
         };
         let tint = [1.0, 0.5, 0.0];
         let got = radiance(&brdf, &lighting, n, v, tint);

@@ -1,5 +1,7 @@
 use ndfi_math::Vec3;
 
+use crate::EnvLight;
+
 /// Unit direction for an azimuth/elevation pair in degrees (DESIGN §2):
 /// `ω = (cos el·cos az, cos el·sin az, sin el)`, `+z` up; az = 0, el = 0 is `+x`.
 pub fn az_el_direction(az_deg: f64, el_deg: f64) -> Vec3 {
@@ -34,6 +36,26 @@ pub struct Lighting {
     pub ambient: [f32; 3],
     /// Linear RGBA composited behind uncovered pixel fractions.
     pub background: [f32; 4],
+    /// A distant environment lighting the glyphs (not drawn as background).
+    pub env: Option<EnvLight>,
+}
+
+impl Lighting {
+    /// Lights, ambient and background, no environment.
+    pub fn new(lights: Vec<DirectionalLight>, ambient: [f32; 3], background: [f32; 4]) -> Self {
+        Lighting {
+            lights,
+            ambient,
+            background,
+            env: None,
+        }
+    }
+
+    /// The same lighting with `env` added.
+    pub fn with_env(mut self, env: EnvLight) -> Self {
+        self.env = Some(env);
+        self
+    }
 }
 
 #[cfg(test)]

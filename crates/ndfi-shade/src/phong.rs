@@ -1,6 +1,6 @@
 use ndfi_math::Vec3;
 
-use crate::{reflect, Brdf, Lobes, SpecularNorm};
+use crate::{reflect, Brdf, EnvWeights, Lobes, SpecularNorm};
 
 /// Phong: a Lambert lobe `kd/π` plus a highlight around the mirror direction
 /// `r = 2(n·v)n − v` of the viewer, with `cos α = max(0, r·l)`:
@@ -59,6 +59,15 @@ impl Brdf for Phong {
         Lobes {
             diffuse,
             specular: self.ks.map(|k| k * lobe as f32),
+        }
+    }
+
+    /// Mirror weight `ks`: the highlight's peak reflectance (POV form) and
+    /// the energy-normalised lobe's total at normal incidence.
+    fn env_weights(&self, _n: Vec3, _v: Vec3) -> EnvWeights {
+        EnvWeights {
+            diffuse: self.kd.map(|k| k * std::f32::consts::FRAC_1_PI),
+            specular: self.ks,
         }
     }
 }

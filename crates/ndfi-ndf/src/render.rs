@@ -1,0 +1,206 @@
+//! Rendering an imposter (thesis §4.3, DESIGN §4): pick baked views and mip
+//! levels for the requested direction and size, shade each chosen slice with
+//! its own view basis, and blend.
+//!
+//! Shading is linear in the NDF and the bin radiances are the same for every
+//! pixel of a slice, so "interpolate the NDFs, then shade" equals "shade each
+//! slice, then interpolate the images" up to float rounding. We do the
+//! latter: each slice is read once at its own resolution (the GEMV), and the
+//! resampling touches only 4-channel pixels instead of `B²` bins.
+
+use ndfi_math::{Image, Vec3};
+use ndfi_raycast::ViewBasis;
+use ndfi_shade::{bin_radiance, shade_slice, Brdf, Lighting};
+
+use crate::format::Imposter;
+
+/// Which mip level(s) to shade.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MipChoice {
+    /// From the footprint: the two levels with `W_l ≥ out ≥ W_{l+1}`, mixed
+    /// linearly in `log2` of the side (trilinear with the in-level bilinear);
+    /// exactly level `l` when `out == W_l`. Larger than level 0 magnifies it.
+    Auto,
+    /// Exactly this level (clamped to the coarsest), resampled to the output.
+    Level(usize),
+}
+
+/// How directions between baked views are handled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewInterp {
+    /// The baked view whose octahedral cell contains the direction (thesis).
+    Nearest,
+    /// The four views around it with `ViewGrid::bilinear` weights, each shaded
+    /// with its own basis, the images blended.
+    Blend,
+}
+
+/// The baked views (file index, basis, weight) used for direction `omega`.
+pub fn views_for(imp: &Imposter, omega: Vec3, interp: ViewInterp) -> Vec<(usize, ViewBasis, f64)> {
+    let info = imp.info();
+    let grid = info.view_grid();
+    let cells: Vec<((u32, u32), f64)> = match interp {
+        ViewInterp::Nearest => vec![(grid.nearest(omega), 1.0)],
+        ViewInterp::Blend => grid.bilinear(omega).to_vec(),
+    };
+    let mut out: Vec<(usize, ViewBasis, f64)> = Vec::with_capacity(4);
+    for ((i, j), w) in cells {
+        if w <= 0.0 {
+            continue;
+        }
+        let k = (j * grid.v + i) as usize;
+        // The fold can name one cell twice; shade it once.
+        if let Some(e) = out.iter_mut().find(|e| e.0 == k) {
+            e.2 += w;
+        } else {
+            let basis = ViewBasis::from_direction(grid.direction(i, j), info.up);
+            out.push((k, basis, w));
+        }
+    }
+    out
+}
+
+/// The levels (index, weight) for an output of side `out_res`.
+pub fn levels_for(level_res: &[u32], out_res: u32, mip: MipChoice) -> Vec<(usize, f64)> {
+    let last = level_res.len() - 1;
+    match mip {
+        MipChoice::Level(l) => vec![(l.min(last), 1.0)],
+        MipChoice::Auto => {
+            let out = out_res as f64;
+            if out >= level_res[0] as f64 {
+                return vec![(0, 1.0)];
+            }
+            for l in 0..last {
+                let (hi, lo) = (level_res[l] as f64, level_res[l + 1] as f64);
+                if out == hi {
+                    return vec![(l, 1.0)];
+                }
+                if out > lo {
+                    let t = (hi / out).log2() / (hi / lo).log2();
+                    return vec![(l, 1.0 - t), (l + 1, t)];
+                }
+            }
+            vec![(last, 1.0)]
+        }
+    }
+}
+
+/// Shades view `view` (file index) of level `level` at its own resolution,
+/// seen along `basis` (its baked basis), tint white (an NDF carries no
+/// particle colour). `None` if an index is out of range.
+pub fn shade_view(
+    imp: &Imposter,
+    level: usize,
+    view: usize,
+    basis: &ViewBasis,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+) -> Option<Image> {
+    let info = imp.info();
+    let w = info.levels.get(level)?.res as usize;
+    let slice = imp.view_slice(level, view)?;
+    let rad = bin_radiance(
+        &info.normal_bins(),
+        [basis.right, basis.up, basis.omega],
+        brdf,
+        lighting,
+        [1.0; 3],
+    );
+    Some(shade_slice(&slice, w, &rad, lighting.background))
+}
+
+/// Renders the imposter seen from `omega` (unit, scene → camera) at
+/// `out_res × out_res`, framed like every other ndfi view (the bounding
+/// sphere fills the square). Lights are world-space; each baked view's bin
+/// normals are lifted to world with that view's basis.
+#[allow(clippy::too_many_arguments)]
+pub fn render_imposter(
+    imp: &Imposter,
+    omega: Vec3,
+    out_res: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    mip: MipChoice,
+    interp: ViewInterp,
+) -> Image {
+    let info = imp.info();
+    let res: Vec<u32> = info.levels.iter().map(|l| l.res).collect();
+    let mut out = Image::new(out_res, out_res, [0.0; 4]);
+    for (view, basis, wv) in views_for(imp, omega, interp) {
+        for (level, wl) in levels_for(&res, out_res, mip) {
+            let img = shade_view(imp, level, view, &basis, brdf, lighting)
+                .expect("indices come from the validated header");
+            accumulate_resampled(&img, (wv * wl) as f32, &mut out);
+        }
+    }
+    out
+}
+
+/// `out += weight · bilinear(src)` sampled at the output's pixel centres
+/// (edges clamped); an equal size adds `src` itself.
+fn accumulate_resampled(src: &Image, weight: f32, out: &mut Image) {
+    let (sw, dw) = (src.width as usize, out.width as usize);
+    if sw == dw {
+        for (o, s) in out.pixels.iter_mut().zip(&src.pixels) {
+            for c in 0..4 {
+                o[c] += weight * s[c];
+            }
+        }
+        return;
+    }
+    let scale = sw as f64 / dw as f64;
+    let last = (sw - 1) as f64;
+    // Per output column: left source index and fraction (same for rows).
+    let taps: Vec<(usize, usize, f32)> = (0..dw)
+        .map(|x| {
+            let f = ((x as f64 + 0.5) * scale - 0.5).clamp(0.0, last);
+            let x0 = f.floor() as usize;
+            (x0, (x0 + 1).min(sw - 1), (f - x0 as f64) as f32)
+        })
+        .collect();
+    for (y, &(y0, y1, ty)) in taps.iter().enumerate() {
+        for (x, &(x0, x1, tx)) in taps.iter().enumerate() {
+            let p = |xx: usize, yy: usize| src.pixels[yy * sw + xx];
+            let (a, b, c, d) = (p(x0, y0), p(x1, y0), p(x0, y1), p(x1, y1));
+            let o = &mut out.pixels[y * dw + x];
+            for k in 0..4 {
+                let top = a[k] + (b[k] - a[k]) * tx;
+                let bot = c[k] + (d[k] - c[k]) * tx;
+                o[k] += weight * (top + (bot - top) * ty);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_levels_follow_the_footprint() {
+        let res = [64, 32, 16, 8, 4, 2, 1];
+        assert_eq!(levels_for(&res, 64, MipChoice::Auto), vec![(0, 1.0)]);
+        assert_eq!(levels_for(&res, 200, MipChoice::Auto), vec![(0, 1.0)]);
+        assert_eq!(levels_for(&res, 16, MipChoice::Auto), vec![(2, 1.0)]);
+        let mid = levels_for(&res, 24, MipChoice::Auto);
+        assert_eq!((mid[0].0, mid[1].0), (1, 2));
+        assert!((mid[1].1 - (32f64 / 24.0).log2()).abs() < 1e-12);
+        assert_eq!(levels_for(&res, 1, MipChoice::Auto), vec![(6, 1.0)]);
+        assert_eq!(levels_for(&res, 9, MipChoice::Level(99)), vec![(6, 1.0)]);
+    }
+
+    #[test]
+    fn equal_size_resampling_is_the_identity_and_halving_is_a_box() {
+        let mut src = Image::new(4, 4, [0.0; 4]);
+        for (i, p) in src.pixels.iter_mut().enumerate() {
+            *p = [i as f32, 1.0, 0.0, 1.0];
+        }
+        let mut same = Image::new(4, 4, [0.0; 4]);
+        accumulate_resampled(&src, 1.0, &mut same);
+        assert_eq!(same, src);
+        // Halving samples exactly between four texels: their mean.
+        let mut half = Image::new(2, 2, [0.0; 4]);
+        accumulate_resampled(&src, 1.0, &mut half);
+        assert_eq!(half, src.downsample2x2());
+    }
+}

@@ -1,0 +1,183 @@
+//! Shading a view slice of an NDF imposter (DESIGN §4): the `B²` bin radiances
+//! are computed once per view and frame, then every pixel is the dot product
+//! of its NDF with them, `I(p) = Σ_b NDF[p][b]·L(n_b) + (1 − coverage)·bg`.
+//! The slice is read once, contiguously, so this is memory-bandwidth bound.
+
+use ndfi_math::{Image, NormalBins, Vec3};
+use rayon::prelude::*;
+
+use crate::{radiance, Brdf, Lighting};
+
+/// `L(n_b)` of every bin of one view, channel-separated so the per-pixel dot
+/// product runs over contiguous arrays. Each has `B²` entries in bin order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BinRadiance {
+    pub r: Vec<f32>,
+    pub g: Vec<f32>,
+    pub b: Vec<f32>,
+}
+
+impl BinRadiance {
+    pub fn len(&self) -> usize {
+        self.r.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.r.is_empty()
+    }
+}
+
+/// The radiance of every bin's representative normal for the baked view with
+/// basis `frame = [right, up', ω]` (world vectors): `n_b` is lifted to world
+/// as `right·x + up'·y + ω·z`, seen from `v = ω`, lit by `lighting` (world
+/// space lights and environment) with surface tint `tint`. Exactly the
+/// [`radiance`] the ground truth evaluates per sample.
+pub fn bin_radiance(
+    bins: &NormalBins,
+    frame: [Vec3; 3],
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    tint: [f32; 3],
+) -> BinRadiance {
+    let [right, up, omega] = frame;
+    let n = bins.len();
+    let mut out = BinRadiance {
+        r: Vec::with_capacity(n),
+        g: Vec::with_capacity(n),
+        b: Vec::with_capacity(n),
+    };
+    for nb in bins.representatives() {
+        let world = (right * nb.x + up * nb.y + omega * nb.z).normalize();
+        let l = radiance(brdf, lighting, world, omega, tint);
+        out.r.push(l[0]);
+        out.g.push(l[1]);
+        out.b.push(l[2]);
+    }
+    out
+}
+
+/// Shades a `[w, w, B²]` slice (row 0 at the top) into a `w×w` image. RGB is
+/// `Σ_b NDF·L(n_b) + (1 − c)·bg.rgb` and alpha `c + (1 − c)·bg.a`, with `c`
+/// the coverage `Σ_b NDF`, as `ndfi_raycast::render` composites. Sums are f32
+/// in a fixed order (8 interleaved partial sums, then a fixed tree), so the
+/// image is bit-identical for any thread count.
+///
+/// Panics if `ndf.len() != w²·B²` (a programming error: slices come from a
+/// validated imposter).
+pub fn shade_slice(ndf: &[f32], w: usize, rad: &BinRadiance, background: [f32; 4]) -> Image {
+    let mut img = Image::new(w as u32, w as u32, [0.0; 4]);
+    shade_slice_into(ndf, w, rad, background, &mut img.pixels);
+    img
+}
+
+/// [`shade_slice`] into a caller's `w²` pixels (no allocation per frame).
+pub fn shade_slice_into(
+    ndf: &[f32],
+    w: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
+    let b2 = rad.len();
+    assert_eq!(ndf.len(), w * w * b2, "slice is not [w, w, B²]");
+    assert_eq!(out.len(), w * w, "output is not w²");
+    if w == 0 {
+        return;
+    }
+    out.par_chunks_mut(w)
+        .zip(ndf.par_chunks(w * b2))
+        .for_each(|(row, src)| {
+            for (px, hist) in row.iter_mut().zip(src.chunks_exact(b2)) {
+                let [r, g, b, c] = dot4(hist, rad);
+                let open = 1.0 - c;
+                *px = [
+                    r + open * background[0],
+                    g + open * background[1],
+                    b + open * background[2],
+                    c + open * background[3],
+                ];
+            }
+        });
+}
+
+const LANES: usize = 8;
+
+/// `(Σ h·r, Σ h·g, Σ h·b, Σ h)` with `LANES` interleaved partial sums, so the
+/// compiler keeps them in vector registers without reassociating anything.
+#[inline]
+fn dot4(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
+    let mut acc = [[0.0f32; LANES]; 4];
+    let full = h.len() / LANES * LANES;
+    let (hc, ht) = h.split_at(full);
+    let chunks = hc
+        .chunks_exact(LANES)
+        .zip(rad.r.chunks_exact(LANES))
+        .zip(rad.g.chunks_exact(LANES))
+        .zip(rad.b.chunks_exact(LANES));
+    for (((hh, r), g), b) in chunks {
+        for k in 0..LANES {
+            acc[0][k] += hh[k] * r[k];
+            acc[1][k] += hh[k] * g[k];
+            acc[2][k] += hh[k] * b[k];
+            acc[3][k] += hh[k];
+        }
+    }
+    for (k, &hh) in ht.iter().enumerate() {
+        let i = full + k;
+        acc[0][k] += hh * rad.r[i];
+        acc[1][k] += hh * rad.g[i];
+        acc[2][k] += hh * rad.b[i];
+        acc[3][k] += hh;
+    }
+    acc.map(|a| ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7])))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dot_matches_f64_reference_for_odd_bin_counts() {
+        for b2 in [1usize, 9, 64, 81, 256] {
+            let h: Vec<f32> = (0..b2).map(|i| ((i * 7 % 13) as f32) / 100.0).collect();
+            let rad = BinRadiance {
+                r: (0..b2).map(|i| i as f32 * 0.5).collect(),
+                g: vec![1.0; b2],
+                b: (0..b2).map(|i| (i % 3) as f32).collect(),
+            };
+            let got = dot4(&h, &rad);
+            let want = [&rad.r, &rad.g, &rad.b].map(|ch| {
+                h.iter()
+                    .zip(ch.iter())
+                    .map(|(a, b)| *a as f64 * *b as f64)
+                    .sum::<f64>()
+            });
+            for c in 0..3 {
+                assert!((got[c] as f64 - want[c]).abs() <= 1e-5 * want[c].max(1.0));
+            }
+            assert!((got[3] as f64 - want[1]).abs() <= 1e-5 * want[1].max(1.0));
+        }
+    }
+
+    #[test]
+    fn uncovered_pixels_show_the_background() {
+        let rad = BinRadiance {
+            r: vec![2.0; 4],
+            g: vec![0.0; 4],
+            b: vec![0.0; 4],
+        };
+        // 2×2 pixels of 4 bins: empty, half covered in bin 1, full in bin 3, quarter.
+        let ndf = [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.5, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [0.25, 0.0, 0.0, 0.0],
+        ]
+        .concat();
+        let bg = [0.0, 0.0, 1.0, 0.5];
+        let img = shade_slice(&ndf, 2, &rad, bg);
+        assert_eq!(img.get(0, 0), bg);
+        assert_eq!(img.get(1, 0), [1.0, 0.0, 0.5, 0.75]);
+        assert_eq!(img.get(0, 1), [2.0, 0.0, 0.0, 1.0]);
+        assert_eq!(img.get(1, 1), [0.5, 0.0, 0.75, 0.625]);
+    }
+}
