@@ -75,6 +75,13 @@ impl Kernel {
     }
 }
 
+/// Voxels per side of an empty-space block.
+pub const BLOCK: usize = 8;
+
+fn block_dims(dims: [usize; 3]) -> [usize; 3] {
+    dims.map(|n| n.div_ceil(BLOCK))
+}
+
 /// Dimensions of the mip chain from `dims`: each level halves (rounding up)
 /// until every axis is 1.
 pub fn mip_dims(dims: [u64; 3]) -> Vec<[u64; 3]> {
@@ -89,11 +96,14 @@ pub fn mip_dims(dims: [u64; 3]) -> Vec<[u64; 3]> {
 
 /// Bytes a volume of `dims` voxels holds with all its mip levels
 /// (saturating): `16 · Σ_l n_x,l·n_y,l·n_z,l ≤ 16·8/7·n_x·n_y·n_z` plus
-/// rounding of odd sizes.
+/// rounding of odd sizes, and one occupancy byte per block of `BLOCK³`.
 pub fn state_bytes(dims: [u64; 3]) -> u64 {
+    let b = BLOCK as u64;
     mip_dims(dims).iter().fold(0u64, |acc, d| {
         let n = d[0].saturating_mul(d[1]).saturating_mul(d[2]);
+        let blocks = d.iter().fold(1u64, |m, &k| m.saturating_mul(k.div_ceil(b)));
         acc.saturating_add(n.saturating_mul(VOXEL_BYTES))
+            .saturating_add(blocks)
     })
 }
 
@@ -106,6 +116,8 @@ pub struct Grid {
     voxel: f32,
     lo: [f32; 3],
     data: Vec<Voxel>,
+    /// [`Grid::occupancy`], blocks x fastest.
+    occupied: Vec<bool>,
 }
 
 impl Grid {
@@ -124,12 +136,65 @@ impl Grid {
                 }
             }
         }
-        Grid {
+        Grid::new(dims, voxel, lo, data)
+    }
+
+    /// Wraps voxel records and computes which blocks are empty.
+    fn new(dims: [usize; 3], voxel: f32, lo: [f32; 3], data: Vec<Voxel>) -> Grid {
+        let mut g = Grid {
             dims,
             voxel,
             lo,
             data,
+            occupied: Vec::new(),
+        };
+        g.occupied = g.occupancy();
+        g
+    }
+
+    /// Per block of `BLOCK³` voxels: does any voxel within one voxel of the
+    /// block have `ρ > 0`? Densities are never negative, so a trilinear
+    /// sample anywhere inside an unoccupied block is exactly zero.
+    fn occupancy(&self) -> Vec<bool> {
+        let b = block_dims(self.dims);
+        let [nx, ny, nz] = self.dims;
+        let span =
+            |bi: usize, n: usize| (bi * BLOCK).saturating_sub(1)..((bi + 1) * BLOCK + 1).min(n);
+        (0..b[0] * b[1] * b[2])
+            .into_par_iter()
+            .map(|idx| {
+                let (bx, by, bz) = (idx % b[0], idx / b[0] % b[1], idx / (b[0] * b[1]));
+                span(bz, nz)
+                    .any(|k| span(by, ny).any(|j| span(bx, nx).any(|i| self.get(i, j, k)[0] > 0.0)))
+            })
+            .collect()
+    }
+
+    /// If the block of `BLOCK³` voxels containing `p` is unoccupied, the ray
+    /// distance from `p` along `d` to the block's exit.
+    #[inline]
+    pub fn empty_run(&self, p: [f32; 3], d: [f32; 3]) -> Option<f32> {
+        let b = block_dims(self.dims);
+        let edge = BLOCK as f32 * self.voxel;
+        let mut bi = [0usize; 3];
+        for a in 0..3 {
+            let u = ((p[a] - self.lo[a]) / edge).floor();
+            if !(u >= 0.0 && u < b[a] as f32) {
+                return None;
+            }
+            bi[a] = u as usize;
         }
+        if self.occupied[(bi[2] * b[1] + bi[1]) * b[0] + bi[0]] {
+            return None;
+        }
+        let mut exit = f32::INFINITY;
+        for a in 0..3 {
+            if d[a] != 0.0 {
+                let wall = self.lo[a] + (bi[a] + usize::from(d[a] > 0.0)) as f32 * edge;
+                exit = exit.min((wall - p[a]) / d[a]);
+            }
+        }
+        Some(exit.max(0.0))
     }
 
     pub fn dims(&self) -> [usize; 3] {
@@ -189,12 +254,7 @@ impl Grid {
                     }
                 }
             });
-        Grid {
-            dims: d,
-            voxel: 2.0 * self.voxel,
-            lo: self.lo,
-            data,
-        }
+        Grid::new(d, 2.0 * self.voxel, self.lo, data)
     }
 
     /// Trilinear interpolation of the voxel records at `p` (relative to the
@@ -228,7 +288,7 @@ impl Grid {
     }
 
     pub fn memory_bytes(&self) -> u64 {
-        self.data.len() as u64 * VOXEL_BYTES
+        self.data.len() as u64 * VOXEL_BYTES + self.occupied.len() as u64
     }
 }
 
@@ -467,12 +527,7 @@ fn splat(set: &ParticleSet, center: Vec3, g: &Layout, sigma_scale: f64) -> Grid 
                 }
             }
         });
-    Grid {
-        dims,
-        voxel: h,
-        lo: g.lo.map(|v| v as f32),
-        data,
-    }
+    Grid::new(dims, h, g.lo.map(|v| v as f32), data)
 }
 
 /// The separable factors of one kernel along one axis.

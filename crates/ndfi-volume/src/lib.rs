@@ -29,7 +29,8 @@ mod march;
 pub use blend::{render_blend, BlendParams};
 pub use error::VolumeError;
 pub use grid::{
-    mip_dims, state_bytes, Grid, Kernel, Volume, VolumeParams, Voxel, KERNEL_CUTOFF, VOXEL_BYTES,
+    mip_dims, state_bytes, Grid, Kernel, Volume, VolumeParams, Voxel, BLOCK, KERNEL_CUTOFF,
+    VOXEL_BYTES,
 };
 pub use march::{
     composite_back_to_front, render_volume, Accum, Footprint, Sample, Shading, TransferFunction,

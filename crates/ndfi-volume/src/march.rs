@@ -183,6 +183,15 @@ impl Volume {
             let level = self.level_for(footprint.at(t));
             let grid = self.level(level);
             let step = (0.5 * grid.voxel()).min(t1 - t);
+            // Skip whole steps through empty blocks: their samples are 0.
+            let p = [0, 1, 2].map(|a| o[a] + t * d[a]);
+            if let Some(run) = grid.empty_run(p, d) {
+                let n = (run / step).floor();
+                if n >= 1.0 {
+                    t += n * step;
+                    continue;
+                }
+            }
             let tm = t + 0.5 * step;
             let v = grid.sample([0, 1, 2].map(|a| o[a] + tm * d[a]));
             t += step;

@@ -574,3 +574,26 @@ fn blend_limits_are_volume_and_direct_rendering() {
         assert!(hits > 20, "{hits}");
     }
 }
+
+/// Empty-space skipping only skips blocks whose one-voxel surround is zero,
+/// so a trilinear sample in a skipped block is exactly 0.
+#[test]
+fn empty_blocks_include_their_one_voxel_surround() {
+    let g = Grid::from_fn([40, 40, 40], 1.0, [0.0; 3], |i, j, k| {
+        if (i, j, k) == (16, 20, 20) {
+            [1.0, 0.0, 0.0, 0.0]
+        } else {
+            [0.0; 4]
+        }
+    });
+    let d = [1.0, 0.0, 0.0];
+    // Block x 0 (voxels 0..8) is empty: the run ends at its wall x = 8.
+    assert_eq!(g.empty_run([3.0, 20.5, 20.5], d), Some(5.0));
+    // Blocks x 1 and 2 see voxel 16 (block 1 through its surround).
+    assert_eq!(g.empty_run([12.0, 20.5, 20.5], d), None);
+    assert_eq!(g.empty_run([17.0, 20.5, 20.5], d), None);
+    assert!(g.sample([15.9, 20.5, 20.5])[0] > 0.0);
+    // Block x 3 starts at voxel 24: empty again.
+    assert_eq!(g.empty_run([25.0, 20.5, 20.5], [-1.0, 0.0, 0.0]), Some(1.0));
+    assert_eq!(g.empty_run([-1.0, 20.5, 20.5], d), None);
+}
