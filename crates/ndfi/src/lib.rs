@@ -10,3 +10,4 @@ pub use ndfi_ndf as ndf;
 pub use ndfi_particles as particles;
 pub use ndfi_raycast as raycast;
 pub use ndfi_shade as shade;
+pub use ndfi_volume as volume;

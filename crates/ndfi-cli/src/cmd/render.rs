@@ -4,8 +4,53 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use ndfi::image::{write_image, BitDepth};
 use ndfi::raycast::{render, render_pyramid, Scene};
+use ndfi::volume::{
+    render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
+};
 
-use crate::common::{InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{parse_list, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Sphere glyphs, ray cast (1 spp: direct particle rendering; S×S: ground truth).
+    Direct,
+    /// Gaussian-splatted density volume, ray marched with gradient shading (thesis §3.1).
+    Volume,
+    /// Volume for small particles, crisp glyphs where particles cover enough pixels (§3.1.2).
+    Blend,
+}
+
+/// Volume and blend parameters.
+#[derive(clap::Args, Clone, Debug)]
+pub struct VolumeArgs {
+    /// Volume grid resolution along the longest box side (default: voxel ≈ mean particle radius, within --volume-max-mib).
+    #[arg(long, value_name = "N")]
+    pub volume_grid: Option<u32>,
+    /// Memory budget of the volume and its mip levels, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = 1024)]
+    pub volume_max_mib: u64,
+    /// Transfer function: density scale of the linear opacity ramp.
+    #[arg(long, default_value_t = 1.0, value_parser = positive_f32)]
+    pub tf_density_scale: f32,
+    /// Transfer function: opacity scale (1 = the extinction of opaque spheres at that volume fraction).
+    #[arg(long, default_value_t = 1.0, value_parser = positive_f32)]
+    pub tf_opacity_scale: f32,
+    /// Transfer function: albedo colour of the volume, linear R,G,B or grey.
+    #[arg(long, value_name = "RGB", value_parser = parse_rgb, default_value = "1")]
+    pub tf_color: [f32; 3],
+    /// Blend thresholds VOLUME_PX,PARTICLE_PX: particle radius in pixels below which only
+    /// the volume shows, and above which only the glyph shows.
+    #[arg(long, value_name = "V,P", value_parser = parse_blend, default_value = "1,4")]
+    pub blend_px: (f32, f32),
+}
+
+fn parse_blend(s: &str) -> Result<(f32, f32), String> {
+    let v = parse_list(s, 2, 2)?;
+    if !(v[0] >= 0.0 && v[1] > v[0]) {
+        return Err("need 0 ≤ VOLUME_PX < PARTICLE_PX".into());
+    }
+    Ok((v[0] as f32, v[1] as f32))
+}
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -31,6 +76,11 @@ pub struct Args {
     /// 16-bit PNG instead of 8-bit.
     #[arg(long)]
     pub png16: bool,
+    /// Rendering method.
+    #[arg(long, value_enum, default_value_t = Method::Direct)]
+    pub method: Method,
+    #[command(flatten)]
+    pub volume: VolumeArgs,
     #[command(flatten)]
     pub input: InputArgs,
     #[command(flatten)]
@@ -64,6 +114,9 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         BitDepth::Eight
     };
+    if args.method != Method::Direct {
+        return run_volume(&args, &set, &scene, &cam, brdf.as_ref(), &lighting, depth);
+    }
     let t1 = Instant::now();
     let images = if args.pyramid == 0 {
         vec![render(
@@ -120,4 +173,67 @@ fn level_path(out: &Path, width: u32) -> PathBuf {
     let stem = out.file_stem().unwrap_or_default().to_string_lossy();
     let ext = out.extension().unwrap_or_default().to_string_lossy();
     out.with_file_name(format!("{stem}-{width}.{ext}"))
+}
+
+fn run_volume(
+    args: &Args,
+    set: &ndfi::particles::ParticleSet,
+    scene: &Scene,
+    cam: &ndfi::raycast::Camera,
+    brdf: &dyn ndfi::shade::Brdf,
+    lighting: &ndfi::shade::Lighting,
+    depth: BitDepth,
+) -> Result<()> {
+    if args.pyramid > 0 || args.spp > 1 {
+        bail!("--pyramid and --spp apply to --method direct only");
+    }
+    let v = &args.volume;
+    let params = VolumeParams {
+        grid: v.volume_grid,
+        max_bytes: v.volume_max_mib.saturating_mul(1 << 20),
+        ..VolumeParams::default()
+    };
+    let t0 = Instant::now();
+    let vol = Volume::build(set, &params)
+        .with_context(|| format!("volume of {}", args.data.display()))?;
+    let t_build = t0.elapsed();
+    let tf = TransferFunction {
+        density_scale: v.tf_density_scale,
+        opacity_scale: v.tf_opacity_scale,
+        color: v.tf_color,
+    };
+    let t1 = Instant::now();
+    let img = match args.method {
+        Method::Blend => render_blend(
+            &vol,
+            scene,
+            set,
+            cam,
+            brdf,
+            lighting,
+            &tf,
+            BlendParams {
+                volume_px: v.blend_px.0,
+                particle_px: v.blend_px.1,
+            },
+        ),
+        _ => render_volume(&vol, cam, brdf, lighting, &tf),
+    };
+    write_image(&args.output, &img, depth)?;
+    let dims = vol.level(0).dims();
+    eprintln!(
+        "{}: {}×{} {:?} render; volume {}×{}×{} ({:.0} MiB, {} levels) built in {:.2} s, rendered in {:.2} s",
+        args.output.display(),
+        img.width,
+        img.height,
+        args.method,
+        dims[0],
+        dims[1],
+        dims[2],
+        vol.memory_bytes() as f64 / 1048576.0,
+        vol.levels().len(),
+        t_build.as_secs_f64(),
+        t1.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
