@@ -1,5 +1,6 @@
 //! Throughput of the first-hit queries at 1M particles (not a test).
 //! `cargo run --release -p ndfi-raycast --example raycast_bench [N] [RUNS]`
+//! (`BENCH_CASE="gas ortho"` runs only the matching cases).
 
 use std::time::Instant;
 
@@ -85,6 +86,8 @@ fn rays_per_s(scene: &Scene, cam: &Camera, s: u32, runs: usize) -> (f64, f64, f6
 }
 
 fn main() {
+    // Optional case filter, e.g. `gas ortho 1024`.
+    let filter = std::env::var("BENCH_CASE").ok();
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).map_or(1_000_000, |a| a.parse().expect("N"));
     let runs: usize = args.get(2).map_or(5, |a| a.parse().expect("RUNS"));
@@ -95,7 +98,8 @@ fn main() {
     for (name, set) in [("gas", gas(n)), ("shell", shell(n))] {
         let mut builds = Vec::new();
         let mut scene = None;
-        for _ in 0..runs {
+        let build_runs = runs.min(3);
+        for _ in 0..build_runs {
             let t = Instant::now();
             scene = Some(Scene::new(&set));
             builds.push(t.elapsed().as_secs_f64());
@@ -105,7 +109,7 @@ fn main() {
         let data = set.len() * 16; // xyz + radius as f32
         println!(
             "{name}: build {:.1} ms, structure {:.1} MiB = {:.2}x particle data (xyz+r f32)",
-            builds[runs / 2] * 1e3,
+            builds[build_runs / 2] * 1e3,
             scene.memory_bytes() as f64 / (1 << 20) as f64,
             scene.memory_bytes() as f64 / data as f64
         );
@@ -129,6 +133,12 @@ fn main() {
                 16,
             ),
         ] {
+            if !filter
+                .as_ref()
+                .is_none_or(|f| format!("{name} {label}").contains(f.as_str()))
+            {
+                continue;
+            }
             let (r, rc, cover) = rays_per_s(&scene, &cam, s, runs);
             println!(
                 "  {label:22} {:8.2} M rays/s wall, {:8.2} M rays per CPU-s  (coverage {cover:.3})",

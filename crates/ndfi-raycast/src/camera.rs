@@ -69,6 +69,16 @@ pub struct OrthoCamera {
     pub height: u32,
 }
 
+impl PerspectiveCamera {
+    /// Unit direction `normalize(f + x·right + y·up')` of the ray through
+    /// plane point `(x, y)` at unit distance.
+    #[inline]
+    pub(crate) fn dir(&self, x: f64, y: f64) -> [f32; 3] {
+        let d = (-self.basis.omega + self.basis.right * x + self.basis.up * y).normalize();
+        [d.x as f32, d.y as f32, d.z as f32]
+    }
+}
+
 /// Pinhole camera at `c + ω·distance` looking at `c`; `fov_y_deg` spans the
 /// image height, square pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -199,10 +209,9 @@ impl Camera {
             }
             Camera::Perspective(c) => {
                 let (x, y) = Self::persp_xy(c, a, b);
-                let d = (-c.basis.omega + c.basis.right * x + c.basis.up * y).normalize();
                 Ray {
                     origin: f32v(c.basis.omega * c.distance),
-                    dir: f32v(d),
+                    dir: c.dir(x, y),
                 }
             }
         }

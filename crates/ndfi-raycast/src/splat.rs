@@ -32,6 +32,9 @@ fn f32v(v: Vec3) -> V3 {
 /// plane coordinates `[x0, x1] × [y0, y1]`.
 struct Bound {
     near: f32,
+    /// A sphere's centre in the kernel's own frame (orthographic: `(u, v,
+    /// ω-depth)`; perspective: relative to the eye), reused per sample.
+    at: V3,
     x: [f32; 2],
     y: [f32; 2],
 }
@@ -41,8 +44,25 @@ trait Kernel {
     fn node(&self, n: &Node) -> Option<Bound>;
     fn sphere(&self, p: &Prim) -> Option<Bound>;
     /// Key of sample (`col`, `row`) of the tile on `p`.
-    fn key(&self, p: &Prim, col: usize, row: usize) -> f32;
+    fn key(&self, p: &Prim, at: V3, col: usize, row: usize) -> f32;
     fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit;
+    /// Plane x-range of `p` on sample row `row` (default: its whole bound).
+    #[inline]
+    fn row_x(&self, _p: &Prim, b: &Bound, _row: usize) -> Option<[f32; 2]> {
+        Some(b.x)
+    }
+}
+
+/// Indices `i` of a uniform grid `origin + i·step` (`n` points) whose
+/// position may lie in `[lo, hi]` (`inv_step = 1/step`), with one point of slack on each side for
+/// rounding (the exact per-sample test decides). Truncating casts, no libm.
+#[inline]
+fn grid_span(lo: f32, hi: f32, origin: f32, inv_step: f32, n: usize) -> Option<(usize, usize)> {
+    let (a, b) = ((lo - origin) * inv_step, (hi - origin) * inv_step);
+    if !(b >= -1.0 && a <= n as f32) {
+        return None;
+    }
+    Some((a.max(0.0) as usize, (b.max(0.0) as usize + 1).min(n - 1)))
 }
 
 /// Orthographic: plane coordinates are `(u, v)`; key `= −(ω-depth of the hit)`.
@@ -64,6 +84,7 @@ impl Kernel for Ortho<'_> {
         let (cu, eu, cv, ev) = (dot(c, r), dot(e, ar), dot(c, u), dot(e, au));
         Some(Bound {
             near: -(dot(c, w) + dot(e, aw)),
+            at: [cu, cv, 0.0],
             x: [cu - eu, cu + eu],
             y: [cv - ev, cv + ev],
         })
@@ -71,24 +92,34 @@ impl Kernel for Ortho<'_> {
     #[inline]
     fn sphere(&self, p: &Prim) -> Option<Bound> {
         let [r, u, w] = self.basis;
-        let (pu, pv) = (dot(p.c, r), dot(p.c, u));
+        let (pu, pv, pz) = (dot(p.c, r), dot(p.c, u), dot(p.c, w));
         Some(Bound {
-            near: -(dot(p.c, w) + p.r),
+            near: -(pz + p.r),
+            at: [pu, pv, pz],
             x: [pu - p.r, pu + p.r],
             y: [pv - p.r, pv + p.r],
         })
     }
     #[inline]
-    fn key(&self, p: &Prim, col: usize, row: usize) -> f32 {
-        let [r, u, w] = self.basis;
-        let (dx, dy) = (self.xs[col] - dot(p.c, r), self.ys[row] - dot(p.c, u));
+    fn key(&self, p: &Prim, at: V3, col: usize, row: usize) -> f32 {
+        let (dx, dy) = (self.xs[col] - at[0], self.ys[row] - at[1]);
         let d2 = dx * dx + dy * dy;
         let r2 = p.r * p.r;
         if d2 >= r2 {
             f32::INFINITY
         } else {
-            -(dot(p.c, w) + (r2 - d2).sqrt())
+            -(at[2] + (r2 - d2).sqrt())
         }
+    }
+    #[inline]
+    fn row_x(&self, p: &Prim, b: &Bound, row: usize) -> Option<[f32; 2]> {
+        let dy = self.ys[row] - b.at[1];
+        let s = p.r * p.r - dy * dy;
+        if s < 0.0 {
+            return None;
+        }
+        let hw = s.sqrt();
+        Some([b.at[0] - hw, b.at[0] + hw])
     }
     fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit {
         // DESIGN §3: n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²)).
@@ -134,6 +165,7 @@ impl Persp<'_> {
         if z <= r {
             return Some(Bound {
                 near,
+                at: oc,
                 x: all,
                 y: all,
             });
@@ -152,6 +184,7 @@ impl Persp<'_> {
         };
         Some(Bound {
             near,
+            at: oc,
             x: axis(x),
             y: axis(y),
         })
@@ -170,7 +203,7 @@ impl Kernel for Persp<'_> {
         self.bound(p.c, p.r)
     }
     #[inline]
-    fn key(&self, p: &Prim, col: usize, row: usize) -> f32 {
+    fn key(&self, p: &Prim, _at: V3, col: usize, row: usize) -> f32 {
         ray_sphere(self.eye, self.dirs[row * self.cols + col], p).unwrap_or(f32::INFINITY)
     }
     fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit {
@@ -293,10 +326,11 @@ pub(crate) fn splat_rows(
                 }
                 Camera::Perspective(p) => {
                     dirs.clear();
+                    // The directions `Camera::ray` gives, from per-row/column plane coordinates.
+                    let cx: Vec<f64> = (0..tw * s).map(|c| cam.plane_xy(px(c), 0.0).0).collect();
                     for r in 0..th * s {
-                        for c in 0..tw * s {
-                            dirs.push(cam.ray(px(c), py(r)).dir);
-                        }
+                        let y = cam.plane_xy(0.0, py(r)).1;
+                        dirs.extend(cx.iter().map(|&x| p.dir(x, y)));
                     }
                     let eye = cam.ray(0.0, 0.0).origin;
                     let k = Persp {
@@ -341,12 +375,15 @@ fn splat_tile<K: Kernel>(
     } else {
         1.0
     };
+    let (inv_dx, inv_dy) = (1.0 / dx, 1.0 / dy);
     let overlaps = |b: &Bound| b.x[1] >= x0 && b.x[0] <= x1 && b.y[1] >= y0 && b.y[0] <= y1;
 
     let mut empty = cols * rows;
-    // Key of the farthest sample once the tile is full; only ever shrinks.
+    // Once the tile is full: the farthest key per row and over the tile. They
+    // only shrink; a row is rescanned only when its farthest sample improved.
     let mut far = f32::INFINITY;
-    let mut stale = 0u32;
+    let mut row_far = vec![f32::INFINITY; rows];
+    let mut dirty = vec![false; rows];
     let mut stack = [(0u32, 0.0f32); 64];
     let mut sp = 0;
     let mut cur = k
@@ -400,22 +437,26 @@ fn splat_tile<K: Kernel>(
                 continue;
             };
             // Conservative index ranges (one sample of slack), then the exact test.
-            let c0 = ((b.x[0] - x0) / dx).floor().max(0.0) as usize;
-            let c1 = ((b.x[1] - x0) / dx).ceil().min((cols - 1) as f32);
-            let r0 = ((y1 - b.y[1]) / dy).floor().max(0.0) as usize;
-            let r1 = ((y1 - b.y[0]) / dy).ceil().min((rows - 1) as f32);
-            if !(c1 >= c0 as f32 && r1 >= r0 as f32) {
+            let Some((r0, r1)) = grid_span(y1 - b.y[1], y1 - b.y[0], 0.0, inv_dy, rows) else {
+                continue;
+            };
+            if grid_span(b.x[0], b.x[1], x0, inv_dx, cols).is_none() {
                 continue;
             }
-            let (c1, r1) = (c1 as usize, r1 as usize);
             let me = (first + j) as u32;
             for row in r0..=r1 {
+                let Some(xr) = k.row_x(p, &b, row) else {
+                    continue;
+                };
+                let Some((c0, c1)) = grid_span(xr[0], xr[1], x0, inv_dx, cols) else {
+                    continue;
+                };
                 let (krow, srow) = (
                     &mut key[row * cols..][..cols],
                     &mut slot[row * cols..][..cols],
                 );
                 for col in c0..=c1 {
-                    let z = k.key(p, col, row);
+                    let z = k.key(p, b.at, col, row);
                     let cur = krow[col];
                     if z < cur
                         || (z == cur
@@ -432,12 +473,17 @@ fn splat_tile<K: Kernel>(
                 }
             }
         }
-        if empty == 0 && changed {
-            stale += 1;
-            if far == f32::INFINITY || stale >= 8 {
-                far = key.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                stale = 0;
+        if empty == 0 && (changed || far == f32::INFINITY) {
+            for (row, d) in dirty.iter_mut().enumerate() {
+                if *d || far == f32::INFINITY {
+                    row_far[row] = key[row * cols..][..cols]
+                        .iter()
+                        .copied()
+                        .fold(f32::NEG_INFINITY, f32::max);
+                    *d = false;
+                }
             }
+            far = row_far.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         }
     }
 }
