@@ -283,7 +283,7 @@ pub fn write_scene<W: Write>(
     }
     let c = frame.center;
     writeln!(w, "// ndfi export: {} spheres; all coordinates are relative to the frame centre c = {} (R = {}).", set.len(), v3(c), frame.radius)?;
-    writeln!(w, "// Render linear: povray +W{} +H{} File_Gamma=1.0 (supersample by rendering larger, or +A0.0 +AM1 +R3).", cam.width(), cam.height())?;
+    writeln!(w, "// Render linear: povray +W{} +H{} File_Gamma=1.0 (supersample: render S× larger without antialiasing and box-reduce S×S, as the tests do).", cam.width(), cam.height())?;
     writeln!(w, "#version 3.7;")?;
     // Radiosity stays off (never declared): ambient is the constant term.
     writeln!(
