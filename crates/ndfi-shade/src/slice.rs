@@ -101,34 +101,40 @@ pub fn shade_slice_into(
 
 const LANES: usize = 8;
 
-/// `(Σ h·r, Σ h·g, Σ h·b, Σ h)` with `LANES` interleaved partial sums, so the
-/// compiler keeps them in vector registers without reassociating anything.
+/// `(Σ h·r, Σ h·g, Σ h·b, Σ h)` with `LANES` interleaved partial sums per
+/// channel, so the compiler keeps them in vector registers without
+/// reassociating anything; then a fixed reduction tree.
 #[inline]
 fn dot4(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
-    let mut acc = [[0.0f32; LANES]; 4];
+    let mut ar = [0.0f32; LANES];
+    let mut ag = [0.0f32; LANES];
+    let mut ab = [0.0f32; LANES];
+    let mut ac = [0.0f32; LANES];
     let full = h.len() / LANES * LANES;
-    let (hc, ht) = h.split_at(full);
-    let chunks = hc
-        .chunks_exact(LANES)
-        .zip(rad.r.chunks_exact(LANES))
-        .zip(rad.g.chunks_exact(LANES))
-        .zip(rad.b.chunks_exact(LANES));
-    for (((hh, r), g), b) in chunks {
+    let (r, g, b) = (&rad.r[..h.len()], &rad.g[..h.len()], &rad.b[..h.len()]);
+    let mut i = 0;
+    while i < full {
+        let hh: &[f32; LANES] = h[i..i + LANES].try_into().unwrap();
+        let rr: &[f32; LANES] = r[i..i + LANES].try_into().unwrap();
+        let gg: &[f32; LANES] = g[i..i + LANES].try_into().unwrap();
+        let bb: &[f32; LANES] = b[i..i + LANES].try_into().unwrap();
         for k in 0..LANES {
-            acc[0][k] += hh[k] * r[k];
-            acc[1][k] += hh[k] * g[k];
-            acc[2][k] += hh[k] * b[k];
-            acc[3][k] += hh[k];
+            ar[k] += hh[k] * rr[k];
+            ag[k] += hh[k] * gg[k];
+            ab[k] += hh[k] * bb[k];
+            ac[k] += hh[k];
         }
+        i += LANES;
     }
-    for (k, &hh) in ht.iter().enumerate() {
-        let i = full + k;
-        acc[0][k] += hh * rad.r[i];
-        acc[1][k] += hh * rad.g[i];
-        acc[2][k] += hh * rad.b[i];
-        acc[3][k] += hh;
+    for k in 0..h.len() - full {
+        let hh = h[full + k];
+        ar[k] += hh * r[full + k];
+        ag[k] += hh * g[full + k];
+        ab[k] += hh * b[full + k];
+        ac[k] += hh;
     }
-    acc.map(|a| ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7])))
+    let tree = |a: [f32; LANES]| ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]));
+    [tree(ar), tree(ag), tree(ab), tree(ac)]
 }
 
 #[cfg(test)]
