@@ -6,8 +6,9 @@ use anyhow::Result;
 use clap::Args;
 use ndfi::math::Vec3;
 use ndfi::particles::{self, BoundingSphere, ParticleSet, RadiusRule, ReadOptions};
+use ndfi::pov::Material;
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
-use ndfi::shade::{az_el_direction, BlinnPhong, Brdf, DirectionalLight, Lambert, Lighting, Phong};
+use ndfi::shade::{az_el_direction, BlinnPhong, DirectionalLight, Lambert, Lighting, Phong};
 
 #[derive(Args, Clone, Debug, Default)]
 pub struct InputArgs {
@@ -269,15 +270,17 @@ pub struct ShadingArgs {
 }
 
 impl ShadingArgs {
-    pub fn brdf(&self) -> Box<dyn Brdf> {
+    /// The glyph material; [`Material::brdf`] is what every renderer shades
+    /// with, and the POV-Ray export writes the same material.
+    pub fn material(&self) -> Material {
         let ks = [self.specular; 3];
         let (kd, s) = (self.albedo, self.shininess);
         match (self.brdf, self.normalized) {
-            (BrdfName::Lambert, _) => Box::new(Lambert { albedo: kd }),
-            (BrdfName::Phong, false) => Box::new(Phong::povray(kd, ks, s)),
-            (BrdfName::Phong, true) => Box::new(Phong::normalized(kd, ks, s)),
-            (BrdfName::BlinnPhong, false) => Box::new(BlinnPhong::povray(kd, ks, s)),
-            (BrdfName::BlinnPhong, true) => Box::new(BlinnPhong::normalized(kd, ks, s)),
+            (BrdfName::Lambert, _) => Lambert { albedo: kd }.into(),
+            (BrdfName::Phong, false) => Phong::povray(kd, ks, s).into(),
+            (BrdfName::Phong, true) => Phong::normalized(kd, ks, s).into(),
+            (BrdfName::BlinnPhong, false) => BlinnPhong::povray(kd, ks, s).into(),
+            (BrdfName::BlinnPhong, true) => BlinnPhong::normalized(kd, ks, s).into(),
         }
     }
 

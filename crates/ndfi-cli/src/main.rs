@@ -31,6 +31,8 @@ enum Command {
     Compare(cmd::compare::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
     Demo(cmd::demo::Args),
+    /// Write a POV-Ray 3.7 scene equivalent to `ndfi render` with the same options.
+    ExportPov(cmd::export_pov::Args),
     /// Generate a synthetic dataset and write it as MMPLD.
     Gen(cmd::gen::Args),
     /// Describe a particle file: format, frames, lists, counts, bounds, radii, scale.
@@ -57,6 +59,7 @@ fn main() -> std::process::ExitCode {
         Command::NdfDump(a) => cmd::ndf_dump::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::ExportPov(a) => cmd::export_pov::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),

@@ -8,6 +8,7 @@ pub use ndfi_math as math;
 pub use ndfi_metrics as metrics;
 pub use ndfi_ndf as ndf;
 pub use ndfi_particles as particles;
+pub use ndfi_pov as pov;
 pub use ndfi_raycast as raycast;
 pub use ndfi_shade as shade;
 pub use ndfi_volume as volume;

@@ -106,7 +106,8 @@ pub fn run(args: Args) -> Result<()> {
     let scene = Scene::new(&set);
     let t_build = t0.elapsed();
     let cam = args.view.camera(scene.frame(), args.res, height);
-    let brdf = args.shading.brdf();
+    let material = args.shading.material();
+    let brdf = material.brdf();
     let lighting = args.shading.lighting(cam.basis());
     let colors = args.shading.colors(&set);
     let depth = if args.png16 {
@@ -115,24 +116,17 @@ pub fn run(args: Args) -> Result<()> {
         BitDepth::Eight
     };
     if args.method != Method::Direct {
-        return run_volume(&args, &set, &scene, &cam, brdf.as_ref(), &lighting, depth);
+        return run_volume(&args, &set, &scene, &cam, brdf, &lighting, depth);
     }
     let t1 = Instant::now();
     let images = if args.pyramid == 0 {
-        vec![render(
-            &scene,
-            &cam,
-            args.spp,
-            brdf.as_ref(),
-            &lighting,
-            colors,
-        )]
+        vec![render(&scene, &cam, args.spp, brdf, &lighting, colors)]
     } else {
         render_pyramid(
             &scene,
             &cam,
             args.spp,
-            brdf.as_ref(),
+            brdf,
             &lighting,
             colors,
             args.pyramid,

@@ -1,0 +1,57 @@
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use ndfi::pov::write_scene_path;
+
+use crate::common::{InputArgs, ShadingArgs, ViewArgs};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Particle file (.mmpld, LAMMPS dump, .xyz; .gz allowed).
+    pub data: PathBuf,
+    /// POV-Ray 3.7 scene to write.
+    #[arg(short, long, value_name = "scene.pov")]
+    pub output: PathBuf,
+    /// Image width the scene's camera is set up for (render with +W/+H to match).
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub res: u32,
+    /// Image height (default: --res).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub height: Option<u32>,
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub shading: ShadingArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let set = args.input.read(&args.data)?;
+    if set.is_empty() {
+        bail!("{}: the file holds no particles", args.data.display());
+    }
+    let height = args.height.unwrap_or(args.res);
+    // The framing sphere of DESIGN §2, exactly what `ndfi render` frames by.
+    let frame = set.bounding_sphere();
+    let cam = args.view.camera(frame, args.res, height);
+    let lighting = args.shading.lighting(cam.basis());
+    write_scene_path(
+        &args.output,
+        &set,
+        &cam,
+        &args.shading.material(),
+        &lighting,
+        args.shading.colors(&set),
+    )
+    .with_context(|| format!("exporting {}", args.output.display()))?;
+    eprintln!(
+        "{}: {} spheres; render with `povray +I{} +W{} +H{} +FN16 File_Gamma=sRGB -D` (an sRGB PNG that `ndfi compare` reads like its own)",
+        args.output.display(),
+        set.len(),
+        args.output.display(),
+        args.res,
+        height
+    );
+    Ok(())
+}
