@@ -379,11 +379,13 @@ fn splat_tile<K: Kernel>(
     let overlaps = |b: &Bound| b.x[1] >= x0 && b.x[0] <= x1 && b.y[1] >= y0 && b.y[0] <= y1;
 
     let mut empty = cols * rows;
-    // Once the tile is full: the farthest key per row and over the tile. They
-    // only shrink; a row is rescanned only when its farthest sample improved.
-    let mut far = f32::INFINITY;
+    // Farthest key of each full row (INFINITY while a row has a gap) and of
+    // the whole tile: they only shrink, and cull rows, spheres and subtrees
+    // behind them. A row is rescanned only when its farthest sample improved.
+    let mut row_empty = vec![cols; rows];
     let mut row_far = vec![f32::INFINITY; rows];
     let mut dirty = vec![false; rows];
+    let mut far = f32::INFINITY;
     let mut stack = [(0u32, 0.0f32); 64];
     let mut sp = 0;
     let mut cur = k
@@ -445,6 +447,9 @@ fn splat_tile<K: Kernel>(
             }
             let me = (first + j) as u32;
             for row in r0..=r1 {
+                if b.near > row_far[row] {
+                    continue;
+                }
                 let Some(xr) = k.row_x(p, &b, row) else {
                     continue;
                 };
@@ -455,27 +460,33 @@ fn splat_tile<K: Kernel>(
                     &mut key[row * cols..][..cols],
                     &mut slot[row * cols..][..cols],
                 );
+                let rf = row_far[row];
                 for col in c0..=c1 {
                     let z = k.key(p, b.at, col, row);
                     let cur = krow[col];
-                    if z < cur
+                    let wins = z < cur
                         || (z == cur
                             && z != f32::INFINITY
-                            && p.id < scene.prims[srow[col] as usize].id)
-                    {
+                            && p.id < scene.prims[srow[col] as usize].id);
+                    if wins {
                         if cur == f32::INFINITY {
                             empty -= 1;
+                            row_empty[row] -= 1;
                         }
                         krow[col] = z;
                         srow[col] = me;
-                        changed = true;
+                        // The row's farthest sample may have moved nearer.
+                        if cur >= rf && row_empty[row] == 0 {
+                            dirty[row] = true;
+                            changed = true;
+                        }
                     }
                 }
             }
         }
-        if empty == 0 && (changed || far == f32::INFINITY) {
+        if changed {
             for (row, d) in dirty.iter_mut().enumerate() {
-                if *d || far == f32::INFINITY {
+                if *d {
                     row_far[row] = key[row * cols..][..cols]
                         .iter()
                         .copied()
@@ -483,7 +494,9 @@ fn splat_tile<K: Kernel>(
                     *d = false;
                 }
             }
-            far = row_far.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            if empty == 0 {
+                far = row_far.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            }
         }
     }
 }
