@@ -105,10 +105,12 @@ impl Kernel for Ortho<'_> {
         let (dx, dy) = (self.xs[col] - at[0], self.ys[row] - at[1]);
         let d2 = dx * dx + dy * dy;
         let r2 = p.r * p.r;
-        if d2 >= r2 {
-            f32::INFINITY
+        // sqrt of a negative is NaN and discarded by the select.
+        let z = -(at[2] + (r2 - d2).sqrt());
+        if d2 < r2 {
+            z
         } else {
-            -(at[2] + (r2 - d2).sqrt())
+            f32::INFINITY
         }
     }
     #[inline]
@@ -133,7 +135,8 @@ impl Kernel for Ortho<'_> {
         Hit {
             t: self.cam.frame.radius as f32 + key,
             particle: p.id,
-            normal: self.cam.basis.to_world(view_normal).normalize(),
+            // Unit to f32 rounding already: no renormalisation.
+            normal: self.cam.basis.to_world(view_normal),
             view_normal,
         }
     }
@@ -250,6 +253,8 @@ struct Tile {
     dirs: Vec<V3>,
     key: Vec<f32>,
     slot: Vec<u32>,
+    /// Particle id of each sample's current winner (for tie-breaks without a gather).
+    win: Vec<u32>,
 }
 
 pub(crate) fn tile_pixels(s: u32) -> u32 {
@@ -289,12 +294,15 @@ pub(crate) fn splat_rows(
             tile.key.resize(cols * nrows, f32::INFINITY);
             tile.slot.clear();
             tile.slot.resize(cols * nrows, u32::MAX);
+            tile.win.clear();
+            tile.win.resize(cols * nrows, u32::MAX);
             let Tile {
                 xs,
                 ys,
                 dirs,
                 key,
                 slot,
+                win,
             } = &mut tile;
             let mut emit = |k: &dyn Fn(&Prim, usize, usize, f32) -> Hit,
                             key: &[f32],
@@ -321,7 +329,7 @@ pub(crate) fn splat_rows(
                         xs,
                         ys,
                     };
-                    splat_tile(scene, &k, xs, ys, key, slot);
+                    splat_tile(scene, &k, xs, ys, key, slot, win);
                     emit(&|p, c, r, z| k.hit(p, c, r, z), key, slot);
                 }
                 Camera::Perspective(p) => {
@@ -340,7 +348,7 @@ pub(crate) fn splat_rows(
                         dirs,
                         cols,
                     };
-                    splat_tile(scene, &k, xs, ys, key, slot);
+                    splat_tile(scene, &k, xs, ys, key, slot, win);
                     emit(&|p, c, r, t| k.hit(p, c, r, t), key, slot);
                 }
             }
@@ -358,6 +366,7 @@ fn splat_tile<K: Kernel>(
     ys: &[f32],
     key: &mut [f32],
     slot: &mut [u32],
+    win: &mut [u32],
 ) {
     let (cols, rows) = (xs.len(), ys.len());
     if scene.nodes.is_empty() || cols == 0 || rows == 0 {
@@ -456,31 +465,30 @@ fn splat_tile<K: Kernel>(
                 let Some((c0, c1)) = grid_span(xr[0], xr[1], x0, inv_dx, cols) else {
                     continue;
                 };
-                let (krow, srow) = (
+                let (krow, srow, wrow) = (
                     &mut key[row * cols..][..cols],
                     &mut slot[row * cols..][..cols],
+                    &mut win[row * cols..][..cols],
                 );
                 let rf = row_far[row];
+                // Branch-free so the compiler can vectorise the span.
+                let (mut filled, mut nearer_far) = (0usize, false);
                 for col in c0..=c1 {
                     let z = k.key(p, b.at, col, row);
                     let cur = krow[col];
-                    let wins = z < cur
-                        || (z == cur
-                            && z != f32::INFINITY
-                            && p.id < scene.prims[srow[col] as usize].id);
-                    if wins {
-                        if cur == f32::INFINITY {
-                            empty -= 1;
-                            row_empty[row] -= 1;
-                        }
-                        krow[col] = z;
-                        srow[col] = me;
-                        // The row's farthest sample may have moved nearer.
-                        if cur >= rf && row_empty[row] == 0 {
-                            dirty[row] = true;
-                            changed = true;
-                        }
-                    }
+                    let wins = z < cur || (z == cur && z != f32::INFINITY && p.id < wrow[col]);
+                    filled += (wins && cur == f32::INFINITY) as usize;
+                    nearer_far |= wins && cur >= rf;
+                    krow[col] = if wins { z } else { cur };
+                    srow[col] = if wins { me } else { srow[col] };
+                    wrow[col] = if wins { p.id } else { wrow[col] };
+                }
+                empty -= filled;
+                row_empty[row] -= filled;
+                // The row's farthest sample may have moved nearer.
+                if nearer_far && row_empty[row] == 0 {
+                    dirty[row] = true;
+                    changed = true;
                 }
             }
         }
