@@ -126,3 +126,58 @@ fn build_rec(prims: &mut [Prim], first: usize, nodes: &mut [Node]) {
         b: axis as u32,
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sphere lies inside its leaf's box and every child box inside its
+    /// parent's; leaves tile the sphere array exactly once.
+    #[test]
+    fn tree_bounds_nest_and_leaves_tile_the_spheres() {
+        let mut rng = ndfi_math::SplitMix64::new(3);
+        for n in [1usize, 7, 8, 9, 100, 1000, 20_000] {
+            let mut prims: Vec<Prim> = (0..n)
+                .map(|i| Prim {
+                    c: [0; 3].map(|_| rng.next_f32() * 10.0 - 5.0),
+                    r: 0.1 + rng.next_f32(),
+                    id: i as u32,
+                })
+                .collect();
+            let before = prims.clone();
+            let nodes = build(&mut prims);
+            assert_eq!(nodes.len(), node_count(n));
+            let mut seen = vec![0u8; n];
+            fn walk(
+                nodes: &[Node],
+                prims: &[Prim],
+                i: usize,
+                seen: &mut [u8],
+            ) -> ([f32; 3], [f32; 3]) {
+                let node = &nodes[i];
+                let inside = |lo: [f32; 3], hi: [f32; 3]| {
+                    (0..3).all(|k| node.lo[k] <= lo[k] && hi[k] <= node.hi[k])
+                };
+                if let Some((first, count)) = node.leaf() {
+                    assert!((1..=LEAF).contains(&count));
+                    for p in &prims[first..first + count] {
+                        seen[p.id as usize] += 1;
+                        assert!(inside(p.c.map(|c| c - p.r), p.c.map(|c| c + p.r)));
+                    }
+                } else {
+                    for child in [i + 1, i + node.a as usize] {
+                        let (lo, hi) = walk(nodes, prims, child, seen);
+                        assert!(inside(lo, hi));
+                    }
+                }
+                (node.lo, node.hi)
+            }
+            walk(&nodes, &prims, 0, &mut seen);
+            assert!(seen.iter().all(|&s| s == 1));
+            // Reordering keeps each sphere with its id.
+            for p in &prims {
+                assert_eq!(before[p.id as usize], *p);
+            }
+        }
+    }
+}

@@ -401,18 +401,17 @@ fn splat_tile<K: Kernel>(
         .node(&scene.nodes[0])
         .filter(overlaps)
         .map(|b| (0u32, b.near));
-    loop {
-        let Some((ni, near)) = cur.take().or_else(|| {
-            while sp > 0 {
-                sp -= 1;
-                if stack[sp].1 <= far {
-                    return Some(stack[sp]);
-                }
+    // Next node: the near child just chosen, else the latest deferred one
+    // that is not hidden.
+    while let Some((ni, near)) = cur.take().or_else(|| {
+        while sp > 0 {
+            sp -= 1;
+            if stack[sp].1 <= far {
+                return Some(stack[sp]);
             }
-            None
-        }) else {
-            break;
-        };
+        }
+        None
+    }) {
         if near > far {
             continue;
         }

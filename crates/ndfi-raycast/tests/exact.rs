@@ -409,3 +409,20 @@ fn pyramid_equals_full_render_downsampled() {
     }
     assert_eq!((levels[2].width, levels[2].height), (12, 10));
 }
+
+#[test]
+fn empty_set_renders_the_background() {
+    let set = ParticleSet::new();
+    let scene = Scene::new(&set);
+    assert!(scene.is_empty());
+    let cam = Camera::ortho(set.bounding_sphere(), ViewBasis::from_az_el(0.0, 0.0), 4, 3);
+    let img = render(
+        &scene,
+        &cam,
+        2,
+        &Lambert { albedo: [1.0; 3] },
+        &lighting(),
+        ColorSource::White,
+    );
+    assert!(img.pixels.iter().all(|p| *p == lighting().background));
+}
