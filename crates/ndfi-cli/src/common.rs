@@ -4,11 +4,15 @@ use std::path::Path;
 
 use anyhow::Result;
 use clap::Args;
-use ndfi::math::Vec3;
+use ndfi::image::read_image;
+use ndfi::math::{Image, Vec3};
 use ndfi::particles::{self, BoundingSphere, ParticleSet, RadiusRule, ReadOptions};
 use ndfi::pov::Material;
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
-use ndfi::shade::{az_el_direction, BlinnPhong, DirectionalLight, Lambert, Lighting, Phong};
+use ndfi::shade::{
+    az_el_direction, BlinnPhong, Brdf, DirectionalLight, EnvLight, EnvMap, Ggx, Lambert, Lighting,
+    Phong,
+};
 
 #[derive(Args, Clone, Debug, Default)]
 pub struct InputArgs {
@@ -234,9 +238,26 @@ pub enum BrdfName {
     Lambert,
     Phong,
     BlinnPhong,
+    /// Trowbridge–Reitz microfacets (Smith G, Schlick F): --roughness, F0 = --specular.
+    Ggx,
 }
 
-/// BRDF, lights and background.
+/// A glyph BRDF: a POV-Ray-expressible material, or GGX.
+pub enum Glyph {
+    Material(Material),
+    Ggx(Ggx),
+}
+
+impl Glyph {
+    pub fn brdf(&self) -> &dyn Brdf {
+        match self {
+            Glyph::Material(m) => m.brdf(),
+            Glyph::Ggx(g) => g,
+        }
+    }
+}
+
+/// BRDF, lights, environment, background and exposure.
 #[derive(Args, Clone, Debug)]
 pub struct ShadingArgs {
     /// Glyph BRDF.
@@ -245,48 +266,75 @@ pub struct ShadingArgs {
     /// Diffuse albedo (R,G,B or one grey value).
     #[arg(long, value_name = "RGB", value_parser = parse_rgb, default_value = "0.8")]
     pub albedo: [f32; 3],
-    /// Specular strength of phong / blinn-phong (POV-Ray `phong` / `specular` semantics).
+    /// Specular strength: POV-Ray `phong` / `specular` for phong / blinn-phong, F0 for ggx.
     #[arg(long, value_name = "KS", default_value_t = 0.5)]
     pub specular: f32,
     /// Specular exponent of phong / blinn-phong.
     #[arg(long, default_value_t = 40.0, value_parser = positive_f32)]
     pub shininess: f32,
+    /// GGX roughness (α = roughness²).
+    #[arg(long, default_value_t = 0.4, value_parser = positive_f32)]
+    pub roughness: f32,
     /// Energy-normalised specular lobes instead of POV-Ray's classic ones.
     #[arg(long)]
     pub normalized: bool,
-    /// Directional light AZ,EL[,I] in world degrees; repeatable. I (default 1) is the
-    /// radiance of a white Lambert surface facing it. Default: one light above-left of the camera.
+    /// Directional light AZ,EL[,I] in degrees; repeatable. I (default 1) is the radiance of
+    /// a white Lambert surface facing it (E = π·I). Default: one light above-left of the camera.
     #[arg(long = "light", value_name = "AZ,EL[,I]", value_parser = parse_light, allow_hyphen_values = true)]
     pub lights: Vec<LightSpec>,
+    /// Whether --light directions are in world axes or relative to the camera
+    /// (camera: azimuth from the view direction towards the right, elevation towards up).
+    #[arg(long, value_enum, default_value_t = LightFrame::World)]
+    pub light_frame: LightFrame,
     /// Ambient radiance (R,G,B or grey), multiplied by the surface colour.
     #[arg(long, value_name = "RGB", value_parser = parse_rgb, default_value = "0.03")]
     pub ambient: [f32; 3],
+    /// Distant environment lighting the glyphs: none, cube (the thesis's six-coloured
+    /// test cube), white (uniform), or an equirectangular .hdr/.exr file.
+    #[arg(long, value_name = "none|cube|white|FILE", default_value = "none")]
+    pub env: String,
+    /// Scale of the environment's radiance.
+    #[arg(long, default_value_t = 1.0)]
+    pub env_intensity: f32,
+    /// Rotation of the environment about +z, in degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub env_rotate: f64,
     /// Background behind uncovered pixel fractions, linear R,G,B[,A].
     #[arg(long, value_name = "RGBA", value_parser = parse_rgba, default_value = "0,0,0,1")]
     pub background: [f32; 4],
+    /// Exposure in stops: the image's RGB is scaled by 2^X before writing.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f32,
     /// Ignore per-particle colours from the file.
     #[arg(long)]
     pub no_colors: bool,
 }
 
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightFrame {
+    World,
+    Camera,
+}
+
 impl ShadingArgs {
-    /// The glyph material; [`Material::brdf`] is what every renderer shades
-    /// with, and the POV-Ray export writes the same material.
-    pub fn material(&self) -> Material {
+    /// The glyph BRDF every renderer shades with.
+    pub fn glyph(&self) -> Glyph {
         let ks = [self.specular; 3];
         let (kd, s) = (self.albedo, self.shininess);
-        match (self.brdf, self.normalized) {
+        let m: Material = match (self.brdf, self.normalized) {
+            (BrdfName::Ggx, _) => return Glyph::Ggx(Ggx::new(kd, ks, self.roughness)),
             (BrdfName::Lambert, _) => Lambert { albedo: kd }.into(),
             (BrdfName::Phong, false) => Phong::povray(kd, ks, s).into(),
             (BrdfName::Phong, true) => Phong::normalized(kd, ks, s).into(),
             (BrdfName::BlinnPhong, false) => BlinnPhong::povray(kd, ks, s).into(),
             (BrdfName::BlinnPhong, true) => BlinnPhong::normalized(kd, ks, s).into(),
-        }
+        };
+        Glyph::Material(m)
     }
 
-    /// Lights in world space; without `--light`, one key light above-left of
-    /// the camera so every view is lit from the front.
-    pub fn lighting(&self, basis: &ViewBasis) -> Lighting {
+    /// Lights (world space), ambient, environment and background for a view
+    /// with `basis`. Without `--light`, one key light above-left of the camera.
+    pub fn lighting(&self, basis: &ViewBasis) -> anyhow::Result<Lighting> {
         let e = |i: f64| [(std::f64::consts::PI * i) as f32; 3];
         let lights = if self.lights.is_empty() {
             let dir = (basis.omega + basis.up * 0.6 - basis.right * 0.4).normalize();
@@ -297,14 +345,55 @@ impl ShadingArgs {
         } else {
             self.lights
                 .iter()
-                .map(|l| DirectionalLight::from_az_el(l.az, l.el, e(l.intensity)))
+                .map(|l| match self.light_frame {
+                    LightFrame::World => DirectionalLight::from_az_el(l.az, l.el, e(l.intensity)),
+                    LightFrame::Camera => {
+                        let d = az_el_direction(l.az, l.el);
+                        // Camera frame: x towards the viewer, y right, z up.
+                        let dir =
+                            (basis.omega * d.x + basis.right * d.y + basis.up * d.z).normalize();
+                        DirectionalLight {
+                            dir,
+                            intensity: e(l.intensity),
+                        }
+                    }
+                })
                 .collect()
         };
-        Lighting {
-            lights,
-            ambient: self.ambient,
-            background: self.background,
-            env: None,
+        let lighting = Lighting::new(lights, self.ambient, self.background);
+        Ok(match self.env_light()? {
+            Some(env) => lighting.with_env(env),
+            None => lighting,
+        })
+    }
+
+    fn env_light(&self) -> anyhow::Result<Option<EnvLight>> {
+        let map = match self.env.as_str() {
+            "none" => return Ok(None),
+            "cube" => EnvMap::Cube,
+            "white" => EnvMap::Uniform([1.0; 3]),
+            file => {
+                let path = Path::new(file);
+                let img = read_image(path)?;
+                EnvMap::equirect(img).map_err(|e| anyhow::anyhow!("{file}: {e}"))?
+            }
+        };
+        Ok(Some(EnvLight::new(
+            map,
+            self.env_intensity,
+            self.env_rotate,
+        )))
+    }
+
+    /// Applies `--exposure` to an image about to be written.
+    pub fn expose(&self, img: &mut Image) {
+        if self.exposure != 0.0 {
+            let k = self.exposure.exp2();
+            for p in &mut img.pixels {
+                for c in &mut p[..3] {
+                    *c *= k;
+                }
+            }
         }
     }
 

@@ -31,6 +31,8 @@ enum Command {
     Compare(cmd::compare::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
     Demo(cmd::demo::Args),
+    /// Tabulate an imposter's effective BRDF over light directions (one lookup per light).
+    EffectiveBrdf(cmd::effective_brdf::Args),
     /// Write a POV-Ray 3.7 scene equivalent to `ndfi render` with the same options.
     ExportPov(cmd::export_pov::Args),
     /// Generate a synthetic dataset and write it as MMPLD.
@@ -39,6 +41,8 @@ enum Command {
     Info(cmd::info::Args),
     /// Print (and draw) one pixel's normal histogram from an imposter.
     NdfDump(cmd::ndf_dump::Args),
+    /// Shade an imposter (or effective-BRDF table) from any direction, at any size.
+    Shade(cmd::shade::Args),
     /// Ray-cast sphere glyphs: direct (1 spp) or supersampled ground truth.
     Render(cmd::render::Args),
 }
@@ -59,10 +63,12 @@ fn main() -> std::process::ExitCode {
         Command::NdfDump(a) => cmd::ndf_dump::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::EffectiveBrdf(a) => cmd::effective_brdf::run(a),
         Command::ExportPov(a) => cmd::export_pov::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::Shade(a) => cmd::shade::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

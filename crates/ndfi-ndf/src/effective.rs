@@ -173,6 +173,68 @@ impl EffectiveBrdf {
         std::fs::rename(&tmp, path).map_err(|e| NdfError::io(path, e))
     }
 
+    /// Reads a table written by [`Self::write`]. `Ok(None)` if `path` is a
+    /// safetensors file of another kind (e.g. an imposter), so callers can
+    /// try the next reader; every size is checked against the header's
+    /// grids and the bytes present before anything is copied.
+    pub fn try_open(path: &Path) -> Result<Option<Self>> {
+        use safetensors::SafeTensors;
+        let file = std::fs::File::open(path).map_err(|e| NdfError::io(path, e))?;
+        // SAFETY: read-only map; see `Imposter::open`.
+        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| NdfError::io(path, e))?;
+        let bad = |m: String| NdfError::format(path, None, m);
+        // Read the metadata from the raw header, so that a damaged table is
+        // still recognised as a table (and rejected) rather than passed on.
+        let Some(meta) = raw_metadata(&map) else {
+            return Ok(None);
+        };
+        if meta.get("format").map(String::as_str) != Some(EFFECTIVE_FORMAT) {
+            return Ok(None);
+        }
+        let num = |k: &str, hi: u32| -> Result<u32> {
+            let v: u32 = meta
+                .get(k)
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| bad(format!("metadata `{k}` is missing or not a number")))?;
+            if (1..=hi).contains(&v) {
+                Ok(v)
+            } else {
+                Err(bad(format!("metadata `{k}` = {v} is outside 1..={hi}")))
+            }
+        };
+        let (res, v, l) = (
+            num("res", crate::MAX_RES)?,
+            num("views", crate::MAX_VIEWS)?,
+            num("light_res", MAX_LIGHT_RES)?,
+        );
+        let hemisphere = meta.get("hemisphere").map(String::as_str) == Some("true");
+        let st = SafeTensors::deserialize(&map[..]).map_err(|e| bad(e.to_string()))?;
+        let (vu, wu, lu) = (v as usize, res as usize, l as usize);
+        let tensor = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>> {
+            let t = st
+                .tensor(name)
+                .map_err(|_| bad(format!("tensor `{name}` is missing")))?;
+            if t.dtype() != safetensors::Dtype::F32 || t.shape() != shape.as_slice() {
+                return Err(bad(format!(
+                    "tensor `{name}` is {:?} {:?}, expected F32 {shape:?}",
+                    t.dtype(),
+                    t.shape()
+                )));
+            }
+            Ok(t.data()
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect())
+        };
+        Ok(Some(EffectiveBrdf {
+            res,
+            views: ViewGrid::new(v, hemisphere),
+            lights: ViewGrid::new(l, false),
+            table: tensor("effective", vec![vu, vu, wu, wu, lu, lu, 3])?,
+            coverage: tensor("coverage", vec![vu, vu, wu, wu])?,
+        }))
+    }
+
     /// Shades view `view` (file index) at the table's resolution: per pixel
     /// `Σ_j E_j ⊙ bilinear(T[p], l_j) + coverage·ambient + (1 − coverage)·bg`.
     /// The environment of `lighting` is not included (see the module docs).
@@ -235,4 +297,21 @@ pub fn effective_brdf(
 pub fn shade_effective(eff: &EffectiveBrdf, omega: Vec3, lighting: &Lighting) -> Image {
     let (i, j) = eff.views.nearest(omega);
     eff.shade_view((j * eff.views.v + i) as usize, lighting)
+}
+
+/// The `__metadata__` strings of a safetensors header, if `bytes` starts
+/// with a well-formed one (length checked against the bytes present).
+fn raw_metadata(bytes: &[u8]) -> Option<HashMap<String, String>> {
+    let len = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
+    if len > crate::MAX_HEADER_BYTES {
+        return None;
+    }
+    let header = bytes.get(8..8usize.checked_add(len as usize)?)?;
+    let json: serde_json::Value = serde_json::from_slice(header).ok()?;
+    let meta = json.get("__metadata__")?.as_object()?;
+    Some(
+        meta.iter()
+            .filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string())))
+            .collect(),
+    )
 }

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use ndfi::pov::write_scene_path;
 
-use crate::common::{InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{Glyph, InputArgs, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -35,12 +35,15 @@ pub fn run(args: Args) -> Result<()> {
     // The framing sphere of DESIGN §2, exactly what `ndfi render` frames by.
     let frame = set.bounding_sphere();
     let cam = args.view.camera(frame, args.res, height);
-    let lighting = args.shading.lighting(cam.basis());
+    let lighting = args.shading.lighting(cam.basis())?;
+    let Glyph::Material(material) = args.shading.glyph() else {
+        bail!("POV-Ray export supports --brdf lambert, phong and blinn-phong");
+    };
     write_scene_path(
         &args.output,
         &set,
         &cam,
-        &args.shading.material(),
+        &material,
         &lighting,
         args.shading.colors(&set),
     )

@@ -3,7 +3,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use ndfi::ndf::{Imposter, FORMAT_NAME};
+use ndfi::ndf::{EffectiveBrdf, Imposter};
 use ndfi::particles::ParticleSet;
 
 use crate::common::InputArgs;
@@ -21,6 +21,30 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     if is_imposter(&args.file) {
+        if let Some(eff) = EffectiveBrdf::try_open(&args.file)? {
+            println!("file:        {}", args.file.display());
+            println!("format:      ndfi effective-BRDF table (safetensors)");
+            println!(
+                "views:       {}×{} octahedral{}",
+                eff.views.v,
+                eff.views.v,
+                if eff.views.hemisphere {
+                    " (upper hemisphere)"
+                } else {
+                    ""
+                }
+            );
+            println!("pixels:      {}×{}", eff.res, eff.res);
+            println!(
+                "lights:      {}×{} octahedral directions over the sphere",
+                eff.lights.v, eff.lights.v
+            );
+            println!(
+                "data:        {:.2} MiB",
+                eff.memory_bytes() as f64 / 1048576.0
+            );
+            return Ok(());
+        }
         let imp = Imposter::open(&args.file)?;
         print!("{}", describe_imposter(&imp));
         return Ok(());
@@ -155,11 +179,8 @@ fn is_imposter(path: &Path) -> bool {
     let n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut head))
         .unwrap_or(0);
-    n > 8
-        && head[8] == b'{'
-        && head[..n]
-            .windows(FORMAT_NAME.len())
-            .any(|w| w == FORMAT_NAME.as_bytes())
+    // Both the imposter and the effective-BRDF table name start with it.
+    n > 8 && head[8] == b'{' && head[..n].windows(5).any(|w| w == b"ndfi-")
 }
 
 /// A description of an imposter file for `ndfi info`.

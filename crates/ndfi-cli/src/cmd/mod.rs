@@ -1,8 +1,10 @@
 pub mod bake;
 pub mod compare;
 pub mod demo;
+pub mod effective_brdf;
 pub mod export_pov;
 pub mod gen;
 pub mod info;
 pub mod ndf_dump;
 pub mod render;
+pub mod shade;

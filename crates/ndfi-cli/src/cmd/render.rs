@@ -106,9 +106,9 @@ pub fn run(args: Args) -> Result<()> {
     let scene = Scene::new(&set);
     let t_build = t0.elapsed();
     let cam = args.view.camera(scene.frame(), args.res, height);
-    let material = args.shading.material();
-    let brdf = material.brdf();
-    let lighting = args.shading.lighting(cam.basis());
+    let glyph = args.shading.glyph();
+    let brdf = glyph.brdf();
+    let lighting = args.shading.lighting(cam.basis())?;
     let colors = args.shading.colors(&set);
     let depth = if args.png16 {
         BitDepth::Sixteen
@@ -119,7 +119,7 @@ pub fn run(args: Args) -> Result<()> {
         return run_volume(&args, &set, &scene, &cam, brdf, &lighting, depth);
     }
     let t1 = Instant::now();
-    let images = if args.pyramid == 0 {
+    let mut images = if args.pyramid == 0 {
         vec![render(&scene, &cam, args.spp, brdf, &lighting, colors)]
     } else {
         render_pyramid(
@@ -133,6 +133,9 @@ pub fn run(args: Args) -> Result<()> {
         )
     };
     let t_render = t1.elapsed();
+    for img in &mut images {
+        args.shading.expose(img);
+    }
     let (last, levels) = images.split_last().expect("at least one level");
     for img in levels {
         let p = level_path(&args.output, img.width);
@@ -197,7 +200,7 @@ fn run_volume(
         color: v.tf_color,
     };
     let t1 = Instant::now();
-    let img = match args.method {
+    let mut img = match args.method {
         Method::Blend => render_blend(
             &vol,
             scene,
@@ -213,6 +216,7 @@ fn run_volume(
         ),
         _ => render_volume(&vol, cam, brdf, lighting, &tf),
     };
+    args.shading.expose(&mut img);
     write_image(&args.output, &img, depth)?;
     let dims = vol.level(0).dims();
     eprintln!(

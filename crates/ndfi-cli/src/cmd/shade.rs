@@ -1,0 +1,98 @@
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use ndfi::image::{write_image, BitDepth};
+use ndfi::ndf::{render_imposter, shade_effective, EffectiveBrdf, Imposter, MipChoice, ViewInterp};
+
+use crate::common::{ShadingArgs, ViewArgs};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InterpName {
+    /// The baked view whose cell contains the direction (thesis).
+    Nearest,
+    /// The four surrounding baked views, bilinearly weighted.
+    Blend,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Imposter (.ndf) or effective-BRDF table (from `ndfi effective-brdf`).
+    pub imposter: PathBuf,
+    /// Output image: .png (sRGB) or .exr (linear float).
+    #[arg(short, long, value_name = "OUT.png|OUT.exr")]
+    pub output: PathBuf,
+    /// Output size in pixels (any size: the mip level follows the footprint).
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub res: u32,
+    /// Mip level: `auto` (from the footprint, blending two levels) or a level number.
+    #[arg(long, default_value = "auto", value_parser = parse_mip)]
+    pub mip: MipChoice,
+    /// Directions between baked views.
+    #[arg(long, value_enum, default_value_t = InterpName::Nearest)]
+    pub interp: InterpName,
+    /// 16-bit PNG instead of 8-bit.
+    #[arg(long)]
+    pub png16: bool,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub shading: ShadingArgs,
+}
+
+fn parse_mip(s: &str) -> Result<MipChoice, String> {
+    if s == "auto" {
+        return Ok(MipChoice::Auto);
+    }
+    s.parse::<usize>()
+        .map(MipChoice::Level)
+        .map_err(|_| format!("`{s}` is neither `auto` nor a level number"))
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if args.view.perspective.is_some() || args.view.zoom != 1.0 || args.view.pan.is_some() {
+        bail!("imposters are orthographic views of the whole framed dataset: --perspective, --zoom and --pan do not apply (use --res to change the scale)");
+    }
+    let basis = args.view.basis();
+    let lighting = args.shading.lighting(&basis)?;
+    let glyph = args.shading.glyph();
+    let t0 = Instant::now();
+    let mut img = if let Some(eff) = EffectiveBrdf::try_open(&args.imposter)? {
+        if lighting.env.is_some() {
+            bail!("effective-BRDF tables hold directional lighting only: --env does not apply");
+        }
+        shade_effective(&eff, basis.omega, &lighting)
+    } else {
+        let imp = Imposter::open(&args.imposter)?;
+        let interp = match args.interp {
+            InterpName::Nearest => ViewInterp::Nearest,
+            InterpName::Blend => ViewInterp::Blend,
+        };
+        render_imposter(
+            &imp,
+            basis.omega,
+            args.res,
+            glyph.brdf(),
+            &lighting,
+            args.mip,
+            interp,
+        )
+    };
+    let took = t0.elapsed();
+    args.shading.expose(&mut img);
+    let depth = if args.png16 {
+        BitDepth::Sixteen
+    } else {
+        BitDepth::Eight
+    };
+    write_image(&args.output, &img, depth)
+        .with_context(|| format!("writing {}", args.output.display()))?;
+    eprintln!(
+        "{}: {}×{} shaded in {:.1} ms",
+        args.output.display(),
+        img.width,
+        img.height,
+        took.as_secs_f64() * 1e3
+    );
+    Ok(())
+}
