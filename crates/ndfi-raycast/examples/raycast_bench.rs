@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use ndfi_math::SplitMix64;
 use ndfi_particles::ParticleSet;
-use ndfi_raycast::{Camera, Scene, ViewBasis};
+use ndfi_raycast::{render, Camera, ColorSource, Scene, ViewBasis};
+use ndfi_shade::{DirectionalLight, Lighting, Phong};
 use rayon::prelude::*;
 
 /// Uniform gas in a cube of side 100.
@@ -114,6 +115,40 @@ fn main() {
             scene.memory_bytes() as f64 / data as f64
         );
         let frame = scene.frame();
+        if filter
+            .as_ref()
+            .is_none_or(|f| format!("{name} render").contains(f.as_str()))
+        {
+            // Whole shaded render (trace + Phong per hit sample + box filter).
+            let cam = Camera::ortho(frame, ViewBasis::from_az_el(30.0, 20.0), 256, 256);
+            let brdf = Phong::povray([0.7; 3], [0.3; 3], 20.0);
+            let light = Lighting::new(
+                vec![DirectionalLight::from_az_el(40.0, 50.0, [3.0; 3])],
+                [0.05; 3],
+                [0.0; 4],
+            );
+            let mut t: Vec<f64> = (0..runs)
+                .map(|_| {
+                    let t0 = Instant::now();
+                    std::hint::black_box(render(
+                        &scene,
+                        &cam,
+                        16,
+                        &brdf,
+                        &light,
+                        ColorSource::White,
+                    ));
+                    t0.elapsed().as_secs_f64()
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "  render ortho 256^2 16x16spp Phong: {:.0} ms ({:.2} M samples/s)",
+                t[runs / 2] * 1e3,
+                256.0 * 256.0 * 256.0 / t[runs / 2] / 1e6
+            );
+        }
+
         let b = ViewBasis::from_az_el(30.0, 20.0);
         for (label, cam, s) in [
             ("ortho 1024^2 1spp", Camera::ortho(frame, b, 1024, 1024), 1),
