@@ -1,0 +1,210 @@
+//! The images the viewer shows, computed without any GUI: the imposter
+//! frame (exactly `render_imposter` + exposure, what `ndfi shade` writes),
+//! the direct 1-spp comparison, and the inspector's per-pixel histograms.
+
+use std::path::Path;
+
+use ndfi::math::{Image, Vec3};
+use ndfi::ndf::{levels_for, render_imposter, view_camera, Imposter, UP};
+use ndfi::particles::ParticleSet;
+use ndfi::raycast::{render, ColorSource, Scene, ViewBasis};
+use ndfi::shade::{Brdf, EnvLight, Lighting};
+
+use crate::state::{EnvKind, ViewState};
+
+/// Keeps the environment's irradiance (an SH projection of ~10⁵ lookups)
+/// across frames that only move the view or the light.
+#[derive(Default)]
+pub struct EnvCache {
+    key: Option<(EnvKind, u32)>,
+    env: Option<EnvLight>,
+}
+
+impl EnvCache {
+    pub fn lighting(&mut self, s: &ViewState) -> Lighting {
+        let key = (s.env, s.env_intensity.to_bits());
+        if self.key != Some(key) {
+            self.env = s.env_light();
+            self.key = Some(key);
+        }
+        s.lighting(self.env.clone())
+    }
+}
+
+/// Side in pixels of the shaded image for a billboard `display_px` screen
+/// pixels wide: the footprint decides the mip (scale-consistent zoom out);
+/// above `max_res` the texture is magnified on screen instead.
+pub fn output_res(display_px: f64, max_res: u32) -> u32 {
+    (display_px.round() as u32).clamp(1, max_res.max(1))
+}
+
+/// The imposter seen with `s` at `res × res`, exposure applied (linear RGBA).
+pub fn imposter_frame(imp: &Imposter, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
+    let brdf = s.brdf();
+    let mut img = render_imposter(imp, s.omega(), res, &*brdf, lighting, s.mip, s.interp);
+    s.expose(&mut img);
+    img
+}
+
+/// The particles themselves, one sample at each pixel centre, framed and
+/// lit like the imposter (tint white: the imposter carries no colour).
+pub struct Direct {
+    pub scene: Scene,
+    pub frame: ndfi::particles::BoundingSphere,
+}
+
+impl Direct {
+    /// Framed by the imposter's own bounding sphere, so both images align.
+    pub fn new(set: &ParticleSet, frame: ndfi::particles::BoundingSphere) -> Direct {
+        Direct {
+            scene: Scene::with_frame(set, frame),
+            frame,
+        }
+    }
+
+    pub fn frame(&self, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
+        let cam = view_camera(self.frame, s.omega(), res);
+        let brdf = s.brdf();
+        let mut img = render(&self.scene, &cam, 1, &*brdf, lighting, ColorSource::White);
+        s.expose(&mut img);
+        img
+    }
+}
+
+/// sRGB RGBA8 as `ndfi::image::write_image` quantises it, so the texture on
+/// screen and the PNG hold the same bytes.
+pub fn to_rgba8(img: &Image) -> Vec<u8> {
+    let s = ndfi::image::to_srgb(img);
+    s.pixels
+        .iter()
+        .flat_map(|p| p.map(|v| (v * 255.0 + 0.5) as u8))
+        .collect()
+}
+
+/// One imposter pixel under the cursor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inspected {
+    pub level: usize,
+    pub level_res: u32,
+    /// File view index `k = j·V + i` and its cell.
+    pub view: usize,
+    pub cell: (u32, u32),
+    pub x: u32,
+    pub y: u32,
+    /// `B×B` bin densities, row `j` = `n_y` bin.
+    pub ndf: Vec<f32>,
+    pub coverage: f32,
+    pub bins: u32,
+    /// The pixel's effective BRDF (thesis Fig. 4.6): for light directions on
+    /// the view hemisphere, disc-mapped `EFFECTIVE_RES²` like the NDF,
+    /// `Σ_b NDF_b · f_r(n_b, l, ω) · max(0, n_b·l)` (luminance-free: mean of RGB).
+    pub effective: Vec<f32>,
+}
+
+/// Light directions per side of the effective-BRDF image.
+pub const EFFECTIVE_RES: u32 = 24;
+
+/// The pixel at fraction `(u, v)` of the billboard (`[0,1)²`, row 0 top) in
+/// the finest level the current mip choice uses and the nearest baked view.
+pub fn inspect(
+    imp: &Imposter,
+    s: &ViewState,
+    out_res: u32,
+    u: f64,
+    v: f64,
+    brdf: &dyn Brdf,
+) -> Option<Inspected> {
+    let info = imp.info();
+    let res: Vec<u32> = info.levels.iter().map(|l| l.res).collect();
+    let level = levels_for(&res, out_res, s.mip).first()?.0;
+    let w = res[level];
+    let (x, y) = ((u * w as f64).floor(), (v * w as f64).floor());
+    if !(0.0..w as f64).contains(&x) || !(0.0..w as f64).contains(&y) {
+        return None;
+    }
+    let grid = info.view_grid();
+    let cell = grid.nearest(s.omega());
+    let view = (cell.1 * grid.v + cell.0) as usize;
+    let ndf = imp.pixel(level, view, x as u32, y as u32)?;
+    let basis = ViewBasis::from_direction(grid.direction(cell.0, cell.1), UP);
+    let effective = effective_image(&ndf, &info.normal_bins(), &basis, brdf);
+    Some(Inspected {
+        level,
+        level_res: w,
+        view,
+        cell,
+        x: x as u32,
+        y: y as u32,
+        coverage: ndf.iter().sum(),
+        bins: info.bins,
+        ndf,
+        effective,
+    })
+}
+
+fn effective_image(
+    ndf: &[f32],
+    bins: &ndfi::math::NormalBins,
+    basis: &ViewBasis,
+    brdf: &dyn Brdf,
+) -> Vec<f32> {
+    let world = |n: Vec3| (basis.right * n.x + basis.up * n.y + basis.omega * n.z).normalize();
+    let normals: Vec<(f32, Vec3)> = ndf
+        .iter()
+        .zip(bins.representatives())
+        .filter(|(w, _)| **w > 0.0)
+        .map(|(w, n)| (*w, world(*n)))
+        .collect();
+    let r = EFFECTIVE_RES;
+    let mut out = vec![0.0f32; (r * r) as usize];
+    for j in 0..r {
+        for i in 0..r {
+            // Same orientation as the NDF image: x right, y up (row 0 = top).
+            let dx = -1.0 + 2.0 * (i as f64 + 0.5) / r as f64;
+            let dy = 1.0 - 2.0 * (j as f64 + 0.5) / r as f64;
+            let d2 = dx * dx + dy * dy;
+            if d2 >= 1.0 {
+                continue;
+            }
+            let l = world(Vec3::new(dx, dy, (1.0 - d2).sqrt()));
+            let mut acc = 0.0f32;
+            for (w, n) in &normals {
+                let cos = n.dot(l);
+                if cos > 0.0 {
+                    let f = brdf.eval(*n, l, basis.omega);
+                    acc += w * (f[0] + f[1] + f[2]) / 3.0 * cos as f32;
+                }
+            }
+            out[(j * r + i) as usize] = acc;
+        }
+    }
+    out
+}
+
+/// Opens an imposter, the error as the text the window and stderr show.
+pub fn open_imposter(path: &Path) -> Result<Imposter, String> {
+    Imposter::open(path).map_err(|e| format!("cannot open imposter: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_res_follows_the_footprint_up_to_the_cap() {
+        assert_eq!(output_res(300.4, 1024), 300);
+        assert_eq!(output_res(0.2, 1024), 1);
+        assert_eq!(output_res(5000.0, 1024), 1024);
+    }
+
+    #[test]
+    fn rgba8_quantises_like_the_png_writer() {
+        let mut img = Image::new(2, 1, [0.0, 1.0, 0.5, 1.0]);
+        img.pixels[1] = [2.0, -1.0, 0.25, 0.5];
+        let b = to_rgba8(&img);
+        let mid = (ndfi::image::linear_to_srgb(0.5) * 255.0 + 0.5) as u8;
+        assert_eq!(&b[..4], &[0, 255, mid, 255]);
+        assert_eq!(&b[4..6], &[255, 0]);
+        assert_eq!(b[7], 128);
+    }
+}

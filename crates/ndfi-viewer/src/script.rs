@@ -1,0 +1,226 @@
+//! `--script`: scripted interaction for tests and benchmarks, one step per
+//! frame, so that a scripted run goes through the same per-frame path as a
+//! person dragging the mouse.
+//!
+//! Steps are separated by `;`; a step may end in `*N` to repeat it on `N`
+//! consecutive frames (`orbit 2,0*60` orbits for 60 frames).
+//!
+//! | step | effect |
+//! |---|---|
+//! | `orbit DAZ,DEL` | turn the view by degrees |
+//! | `view AZ,EL` | set the view |
+//! | `zoom F` | multiply the zoom by `F` |
+//! | `light AZ,EL[,I]` | set the light (world degrees) |
+//! | `move-light DAZ,DEL` | turn the light by degrees |
+//! | `brdf NAME`, `env NAME`, `env-intensity X`, `exposure X`, `roughness R` | panel values |
+//! | `mip auto\|L`, `interp nearest\|blend` | overrides |
+//! | `show imposter\|direct\|split` | comparison mode |
+//! | `wait` | a frame with no change |
+
+use ndfi::ndf::{MipChoice, ViewInterp};
+
+use crate::state::{BrdfKind, EnvKind, ViewState};
+
+/// What the central area shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Show {
+    Imposter,
+    /// Direct 1-spp ray casting of the particles (needs the data).
+    Direct,
+    /// Both side by side.
+    Split,
+}
+
+impl Show {
+    pub fn parse(s: &str) -> Option<Show> {
+        match s {
+            "imposter" => Some(Show::Imposter),
+            "direct" => Some(Show::Direct),
+            "split" => Some(Show::Split),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    Orbit(f64, f64),
+    View(f64, f64),
+    Zoom(f64),
+    Light(f64, f64, Option<f64>),
+    MoveLight(f64, f64),
+    Brdf(BrdfKind),
+    Env(EnvKind),
+    EnvIntensity(f32),
+    Exposure(f32),
+    Roughness(f32),
+    Mip(MipChoice),
+    Interp(ViewInterp),
+    Show(Show),
+    Wait,
+}
+
+impl Step {
+    /// Applies the step; `show` is the viewer's comparison mode.
+    pub fn apply(&self, s: &mut ViewState, show: &mut Show) {
+        match *self {
+            Step::Orbit(a, e) => s.orbit(a, e),
+            Step::View(a, e) => {
+                s.az = 0.0;
+                s.el = 0.0;
+                s.orbit(a, e);
+            }
+            Step::Zoom(f) => s.zoom = (s.zoom * f).clamp(MIN_ZOOM, MAX_ZOOM),
+            Step::Light(a, e, i) => {
+                s.light.az = 0.0;
+                s.light.el = 0.0;
+                s.move_light(a, e);
+                if let Some(i) = i {
+                    s.light.intensity = i;
+                }
+            }
+            Step::MoveLight(a, e) => s.move_light(a, e),
+            Step::Brdf(b) => s.brdf = b,
+            Step::Env(e) => s.env = e,
+            Step::EnvIntensity(x) => s.env_intensity = x,
+            Step::Exposure(x) => s.exposure = x,
+            Step::Roughness(r) => s.roughness = r,
+            Step::Mip(m) => s.mip = m,
+            Step::Interp(i) => s.interp = i,
+            Step::Show(v) => *show = v,
+            Step::Wait => {}
+        }
+    }
+}
+
+/// Zoom range: from a billboard 1/64 of the image area (coarse mips) to 16×.
+pub const MIN_ZOOM: f64 = 1.0 / 64.0;
+pub const MAX_ZOOM: f64 = 16.0;
+/// Most frames one `*N` may repeat a step (a typo must not queue billions).
+pub const MAX_REPEAT: usize = 100_000;
+
+/// Parses a script into one step per frame.
+pub fn parse(script: &str) -> Result<Vec<Step>, String> {
+    let mut out = Vec::new();
+    for (k, raw) in script.split(';').enumerate() {
+        let raw = raw.trim();
+        if raw.is_empty() {
+            continue;
+        }
+        let err = |m: String| format!("script step {} `{raw}`: {m}", k + 1);
+        let (body, times) = match raw.rsplit_once('*') {
+            Some((b, n)) => {
+                let n: usize = n
+                    .trim()
+                    .parse()
+                    .map_err(|_| err("bad repeat count".into()))?;
+                if !(1..=MAX_REPEAT).contains(&n) {
+                    return Err(err(format!("repeat must be in 1..={MAX_REPEAT}")));
+                }
+                (b.trim(), n)
+            }
+            None => (raw, 1),
+        };
+        let step = parse_step(body).map_err(err)?;
+        out.extend(std::iter::repeat_n(step, times));
+    }
+    Ok(out)
+}
+
+fn parse_step(s: &str) -> Result<Step, String> {
+    let (verb, arg) = s.split_once(char::is_whitespace).unwrap_or((s, ""));
+    let arg = arg.trim();
+    let nums = |min: usize, max: usize| -> Result<Vec<f64>, String> {
+        let v: Vec<f64> = arg
+            .split(',')
+            .map(|p| {
+                p.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| format!("`{p}` is not a finite number"))
+            })
+            .collect::<Result<_, _>>()?;
+        if v.len() < min || v.len() > max {
+            return Err(format!("expected {min} to {max} numbers"));
+        }
+        Ok(v)
+    };
+    let positive = || -> Result<f32, String> {
+        let v = nums(1, 1)?[0];
+        if v > 0.0 {
+            Ok(v as f32)
+        } else {
+            Err("expected a positive number".into())
+        }
+    };
+    Ok(match verb {
+        "orbit" => {
+            let v = nums(2, 2)?;
+            Step::Orbit(v[0], v[1])
+        }
+        "view" => {
+            let v = nums(2, 2)?;
+            Step::View(v[0], v[1])
+        }
+        "zoom" => Step::Zoom(positive()? as f64),
+        "light" => {
+            let v = nums(2, 3)?;
+            if v.get(2).is_some_and(|i| *i < 0.0) {
+                return Err("light intensity must not be negative".into());
+            }
+            Step::Light(v[0], v[1], v.get(2).copied())
+        }
+        "move-light" => {
+            let v = nums(2, 2)?;
+            Step::MoveLight(v[0], v[1])
+        }
+        "brdf" => Step::Brdf(BrdfKind::parse(arg).ok_or("unknown BRDF")?),
+        "env" => Step::Env(EnvKind::parse(arg).ok_or("expected none, cube or white")?),
+        "env-intensity" => Step::EnvIntensity(nums(1, 1)?[0].max(0.0) as f32),
+        "exposure" => Step::Exposure(positive()?),
+        "roughness" => Step::Roughness(positive()?),
+        "mip" => Step::Mip(match arg {
+            "auto" => MipChoice::Auto,
+            l => MipChoice::Level(l.parse().map_err(|_| "expected auto or a level")?),
+        }),
+        "interp" => Step::Interp(match arg {
+            "nearest" => ViewInterp::Nearest,
+            "blend" => ViewInterp::Blend,
+            _ => return Err("expected nearest or blend".into()),
+        }),
+        "show" => Step::Show(Show::parse(arg).ok_or("expected imposter, direct or split")?),
+        "wait" => Step::Wait,
+        _ => return Err(format!("unknown step `{verb}`")),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_repeat_and_apply_in_order() {
+        let steps = parse("orbit 20,10; zoom 2 ; light 45,30,2; orbit 1,0*3;").unwrap();
+        assert_eq!(steps.len(), 6);
+        let (mut s, mut show) = (ViewState::default(), Show::Imposter);
+        for st in &steps {
+            st.apply(&mut s, &mut show);
+        }
+        assert_eq!((s.az, s.el, s.zoom), (53.0, 30.0, 2.0));
+        assert_eq!(
+            (s.light.az, s.light.el, s.light.intensity),
+            (45.0, 30.0, 2.0)
+        );
+    }
+
+    #[test]
+    fn bad_steps_name_the_step() {
+        let e = parse("orbit 1,2; fly 3").unwrap_err();
+        assert!(e.contains("step 2 `fly 3`"), "{e}");
+        assert!(parse("orbit 1").is_err());
+        assert!(parse("zoom -1").is_err());
+        assert!(parse("wait*0").is_err());
+        assert!(parse("wait*1000000000").is_err());
+    }
+}

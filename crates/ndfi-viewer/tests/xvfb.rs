@@ -1,0 +1,333 @@
+//! The viewer under a real X server (Xvfb): a scripted orbit, zoom and
+//! relight must give a screenshot that equals `render_imposter` for the
+//! `ndfi shade` line the viewer prints, within 2/255 per sRGB channel; the
+//! window must really draw; a truncated imposter must give an error exit.
+//!
+//! Without `DISPLAY` the test starts `Xvfb :N` itself. Without Xvfb it fails
+//! when `CI` is set and prints SKIPPED otherwise.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use ndfi::math::Image;
+use ndfi::ndf::{bake, render_imposter, BakeParams, MipChoice, ViewInterp};
+use ndfi::particles::synth::SynthKind;
+use ndfi::shade::{
+    az_el_direction, BlinnPhong, Brdf, DirectionalLight, EnvLight, EnvMap, Ggx, Lambert, Lighting,
+    Phong,
+};
+
+/// Largest allowed difference per sRGB 8-bit channel. The screenshot is the
+/// viewer's own buffer, so it should be exact; 2 allows a last-bit rounding
+/// difference in the sRGB curve and nothing a person could see.
+const TOLERANCE: u8 = 2;
+
+/// Kills the Xvfb we started when the test ends.
+struct Server(Option<Child>);
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn have(tool: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {tool}")])
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// The display to use, or `None` (after printing SKIPPED) when there is none.
+fn display(offset: u32) -> Option<(String, Server)> {
+    if let Ok(d) = std::env::var("DISPLAY") {
+        return Some((d, Server(None)));
+    }
+    if !have("Xvfb") {
+        if std::env::var_os("CI").is_some() {
+            panic!("Xvfb is not installed (apt-get install xvfb) and CI is set");
+        }
+        eprintln!("SKIPPED: no DISPLAY and no Xvfb");
+        return None;
+    }
+    let n = 100 + (std::process::id() * 2 + offset) % 400;
+    let child = Command::new("Xvfb")
+        .args([
+            format!(":{n}"),
+            "-screen".into(),
+            "0".into(),
+            "1024x768x24".into(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start Xvfb");
+    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+    let start = Instant::now();
+    while !socket.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "Xvfb :{n} did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Some((format!(":{n}"), Server(Some(child))))
+}
+
+fn work_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("viewer-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A tiny imposter: a checkered sphere shell, 32² × 4×4 views × 4×4 bins.
+fn tiny_imposter(dir: &Path) -> PathBuf {
+    let set = SynthKind::parse("sphere-checker", 4000)
+        .unwrap()
+        .generate(3);
+    let params = BakeParams {
+        res: 32,
+        views: 4,
+        bins: 4,
+        spp: 2,
+        ..BakeParams::default()
+    };
+    let out = dir.join("tiny.ndf");
+    bake(&set, &params, &out, &|_, _| {}).unwrap();
+    out
+}
+
+fn viewer(display: &str, args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_ndfi-viewer"))
+        .args(args)
+        .args(["--size", "800x560"])
+        .env("DISPLAY", display)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run ndfi-viewer")
+}
+
+fn finish(mut child: Child, limit: Duration) -> Output {
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("viewer still running after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The value after `--name` in a command line.
+fn opt<'a>(line: &'a str, name: &str) -> &'a str {
+    let mut it = line.split_whitespace();
+    it.find(|t| *t == name)
+        .and_then(|_| it.next())
+        .unwrap_or_else(|| panic!("{name} missing from `{line}`"))
+}
+
+fn floats(s: &str) -> Vec<f64> {
+    s.split(',').map(|x| x.parse().unwrap()).collect()
+}
+
+/// Renders what `ndfi shade` renders for `line`, from the documented option
+/// meanings (independently of the viewer's own state code).
+fn render_line(imp: &ndfi::ndf::Imposter, line: &str) -> Image {
+    let res: u32 = opt(line, "--res").parse().unwrap();
+    let view = floats(opt(line, "--view"));
+    let kd: [f32; 3] = floats(opt(line, "--albedo"))
+        .iter()
+        .map(|v| *v as f32)
+        .collect::<Vec<_>>()
+        .try_into()
+        .unwrap();
+    let ks = [opt(line, "--specular").parse::<f32>().unwrap(); 3];
+    let shin: f32 = opt(line, "--shininess").parse().unwrap();
+    let rough: f32 = opt(line, "--roughness").parse().unwrap();
+    let brdf: Box<dyn Brdf> = match opt(line, "--brdf") {
+        "lambert" => Box::new(Lambert { albedo: kd }),
+        "phong" => Box::new(Phong::povray(kd, ks, shin)),
+        "blinn-phong" => Box::new(BlinnPhong::povray(kd, ks, shin)),
+        "ggx" => Box::new(Ggx::new(kd, ks, rough)),
+        b => panic!("brdf {b}"),
+    };
+    let l = floats(opt(line, "--light"));
+    let e = [(std::f64::consts::PI * l[2]) as f32; 3];
+    let amb: Vec<f32> = floats(opt(line, "--ambient"))
+        .iter()
+        .map(|v| *v as f32)
+        .collect();
+    let bg: Vec<f32> = floats(opt(line, "--background"))
+        .iter()
+        .map(|v| *v as f32)
+        .collect();
+    let mut lighting = Lighting::new(
+        vec![DirectionalLight::from_az_el(l[0], l[1], e)],
+        [amb[0], amb[1], amb[2]],
+        [bg[0], bg[1], bg[2], bg[3]],
+    );
+    let ei: f32 = opt(line, "--env-intensity").parse().unwrap();
+    match opt(line, "--env") {
+        "none" => {}
+        "cube" => lighting = lighting.with_env(EnvLight::new(EnvMap::Cube, ei, 0.0)),
+        "white" => lighting = lighting.with_env(EnvLight::new(EnvMap::Uniform([1.0; 3]), ei, 0.0)),
+        x => panic!("env {x}"),
+    }
+    let mip = match opt(line, "--mip") {
+        "auto" => MipChoice::Auto,
+        l => MipChoice::Level(l.parse().unwrap()),
+    };
+    let interp = match opt(line, "--interp") {
+        "nearest" => ViewInterp::Nearest,
+        _ => ViewInterp::Blend,
+    };
+    let omega = az_el_direction(view[0], view[1]);
+    let mut img = render_imposter(imp, omega, res, &*brdf, &lighting, mip, interp);
+    let exposure: f32 = opt(line, "--exposure").parse().unwrap();
+    for p in &mut img.pixels {
+        for c in &mut p[..3] {
+            *c *= exposure;
+        }
+    }
+    img
+}
+
+/// Largest per-channel difference between a PNG and an image quantised
+/// like the PNG writer (sRGB, round half up).
+fn max_diff(png: &image::RgbaImage, img: &Image) -> u8 {
+    assert_eq!((png.width(), png.height()), (img.width, img.height));
+    let srgb = ndfi::image::to_srgb(img);
+    png.pixels()
+        .zip(&srgb.pixels)
+        .flat_map(|(a, b)| (0..4).map(move |c| a.0[c].abs_diff((b[c] * 255.0 + 0.5) as u8)))
+        .max()
+        .unwrap()
+}
+
+#[test]
+fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
+    let Some((disp, _server)) = display(0) else {
+        return;
+    };
+    let dir = work_dir("script");
+    let imp_path = tiny_imposter(&dir);
+    let shot = dir.join("shot.png");
+    let script =
+        "orbit 20,10; zoom 0.5; light 45,30,1.5; brdf ggx; roughness 0.25; env cube; exposure 1.5";
+    let child = viewer(
+        &disp,
+        &[
+            imp_path.to_str().unwrap(),
+            "--script",
+            script,
+            "--screenshot",
+            shot.to_str().unwrap(),
+            "--after-frames",
+            "4",
+            "--linger-ms",
+            "2500",
+        ],
+    );
+    // Capture the real screen while the viewer lingers after its screenshot.
+    let start = Instant::now();
+    while !shot.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(40),
+            "no screenshot written"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let screen = dir.join("screen.png");
+    let captured = have("import")
+        && Command::new("import")
+            .args(["-display", &disp, "-window", "root"])
+            .arg(&screen)
+            .status()
+            .is_ok_and(|s| s.success());
+    let out = finish(child, Duration::from_secs(30));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed: {stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("ndfi shade "))
+        .unwrap_or_else(|| panic!("no state line in {stdout}"));
+    // The script reached the state: view 30,20 orbited by 20,10, the light moved.
+    assert_eq!(floats(opt(line, "--view")), vec![50.0, 30.0]);
+    assert_eq!(floats(opt(line, "--light")), vec![45.0, 30.0, 1.5]);
+    assert_eq!(opt(line, "--brdf"), "ggx");
+    assert_eq!(opt(line, "--env"), "cube");
+    assert_eq!(opt(line, "-o"), shot.to_str().unwrap());
+
+    let imp = ndfi::ndf::Imposter::open(&imp_path).unwrap();
+    let png = image::open(&shot).unwrap().to_rgba8();
+    let expected = render_line(&imp, line);
+    let d = max_diff(&png, &expected);
+    assert!(
+        d <= TOLERANCE,
+        "screenshot differs from the shade line by {d}/255"
+    );
+    // Negative control: the unorbited view is far outside the tolerance,
+    // so the comparison can fail.
+    let before = line.replace("--view 50,30", "--view 30,20");
+    assert!(max_diff(&png, &render_line(&imp, &before)) > 20);
+    // Zoom 0.5 shades a smaller image: the footprint chose coarser levels.
+    let res: u32 = opt(line, "--res").parse().unwrap();
+    assert!((100..400).contains(&res), "res {res}");
+
+    if captured {
+        let screen = image::open(&screen).unwrap().to_rgb8();
+        let mut colours = std::collections::HashSet::new();
+        for p in screen.pixels() {
+            colours.insert(p.0);
+        }
+        assert!(
+            colours.len() > 50,
+            "screen capture looks blank: {} colours",
+            colours.len()
+        );
+    } else if std::env::var_os("CI").is_some() {
+        panic!("imagemagick `import` is needed for the screen capture in CI");
+    } else {
+        eprintln!("screen capture SKIPPED: no `import`");
+    }
+}
+
+#[test]
+fn truncated_imposter_is_an_error_exit_not_a_panic() {
+    let Some((disp, _server)) = display(1) else {
+        return;
+    };
+    let dir = work_dir("truncated");
+    let full = std::fs::read(tiny_imposter(&dir)).unwrap();
+    let bad = dir.join("truncated.ndf");
+    std::fs::write(&bad, &full[..full.len() / 2]).unwrap();
+    let shot = dir.join("never.png");
+    let child = viewer(
+        &disp,
+        &[
+            bad.to_str().unwrap(),
+            "--screenshot",
+            shot.to_str().unwrap(),
+            "--after-frames",
+            "2",
+        ],
+    );
+    let out = finish(child, Duration::from_secs(30));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains("cannot open imposter") && stderr.contains("truncated.ndf"),
+        "{stderr}"
+    );
+    assert!(!shot.exists(), "a screenshot was written for a broken file");
+}
