@@ -1,14 +1,187 @@
-use std::path::PathBuf;
+//! `ndfi demo`: the main job end to end on an embedded default dataset —
+//! generate, write and re-read it, describe it, bake an imposter, and show
+//! direct rendering, the NDF imposter and the ground truth side by side with
+//! their error figures.
 
-use anyhow::Result;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use ndfi::image::{montage, write_image, BitDepth};
+use ndfi::ndf::{bake, BakeParams, Imposter};
+use ndfi::particles::mmpld::{self, WriteOptions};
+use ndfi::particles::synth::{SynthKind, NAMES};
+use ndfi::particles::{read_path, ReadOptions};
+use ndfi_eval::{macro_comparison, MacroSetup};
+
+use crate::cmd::compare::psnr_text;
+use crate::cmd::info::{describe, describe_imposter, scale_name};
+use crate::progress;
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Directory for the demo's outputs.
     #[arg(short, long, default_value = "ndfi-demo")]
     pub out: PathBuf,
+    /// Synthetic dataset (see `ndfi gen --help`).
+    #[arg(long, default_value = "sphere-vgroove")]
+    pub kind: String,
+    /// Approximate number of particles.
+    #[arg(long, default_value_t = 400_000)]
+    pub n: usize,
+    /// Output side of the comparison images, in pixels.
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(16..=1024))]
+    pub res: u32,
+    /// Seed of the generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
-pub fn run(_args: Args) -> Result<()> {
-    anyhow::bail!("demo: being written")
+pub fn run(args: Args) -> Result<()> {
+    if !NAMES.iter().any(|(n, _)| *n == args.kind) {
+        bail!(
+            "unknown dataset `{}`; choose one of: {}",
+            args.kind,
+            NAMES.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+        );
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let t_all = Instant::now();
+    let mut report = String::new();
+    let step = |s: &str| eprintln!("[demo] {s}");
+
+    // 1. Generate, write, read back: the file is what every later step uses.
+    step(&format!(
+        "generating `{}` with about {} particles",
+        args.kind, args.n
+    ));
+    let generated = SynthKind::parse(&args.kind, args.n)?.generate(args.seed);
+    let data = args.out.join("dataset.mmpld");
+    mmpld::write(&data, &generated, &WriteOptions::default())?;
+    let set = read_path(&data, &ReadOptions::default())?;
+    let exact = set.x == generated.x
+        && set.y == generated.y
+        && set.z == generated.z
+        && set.radii() == generated.radii();
+    if !exact {
+        bail!(
+            "{}: the MMPLD round trip changed the particles",
+            data.display()
+        );
+    }
+    let description = describe(&data.display().to_string(), &set, args.res);
+    print!("{description}");
+    std::fs::write(args.out.join("info.txt"), &description)?;
+    let _ = writeln!(
+        report,
+        "dataset: {} `{}` particles (seed {}), MMPLD round trip bit-exact",
+        set.len(),
+        args.kind,
+        args.seed
+    );
+
+    // 2. An imposter of the dataset: 4×4 views over the sphere.
+    let params = BakeParams {
+        res: args.res,
+        views: 4,
+        source: "dataset.mmpld".into(),
+        ..BakeParams::default()
+    };
+    let imp_path = args.out.join("dataset.ndf");
+    step(&format!(
+        "baking {} (W {}, V {}, B {}, S {})",
+        imp_path.display(),
+        params.res,
+        params.views,
+        params.bins,
+        params.spp
+    ));
+    let pb = progress::bar((params.views as u64).pow(2), "bake");
+    let summary = bake(&set, &params, &imp_path, &|d, _| pb.set_position(d as u64))?;
+    pb.finish_and_clear();
+    let imp_description = describe_imposter(&Imposter::open(&imp_path)?);
+    std::fs::write(args.out.join("imposter.txt"), &imp_description)?;
+    let _ = writeln!(
+        report,
+        "imposter: {} views × {}² px × {}² bins, {:.1} MiB, baked in {:.2} s",
+        summary.views,
+        params.res,
+        params.bins,
+        summary.file_bytes as f64 / 1048576.0,
+        summary.seconds
+    );
+
+    // 3. The side-by-side at macro scale: same samples, same framing.
+    step("rendering direct 1-spp, NDF imposter and ground truth");
+    let cmp = macro_comparison(
+        &set,
+        &MacroSetup {
+            res: args.res,
+            levels: 2,
+            spp: 2,
+            bins: 8,
+            work_dir: args.out.clone(),
+        },
+    )?;
+    let names = [
+        ("direct.png", &cmp.direct),
+        ("ndf.png", &cmp.ndf),
+        ("ground_truth.png", &cmp.ground_truth),
+    ];
+    for (name, img) in names {
+        write_image(&args.out.join(name), img, BitDepth::Eight)?;
+    }
+    let side = montage(
+        &[vec![&cmp.direct, &cmp.ndf, &cmp.ground_truth]],
+        4,
+        [1.0, 1.0, 1.0, 1.0],
+    );
+    let montage_path = args.out.join("montage.png");
+    write_image(&montage_path, &side, BitDepth::Eight)?;
+    let ppp = cmp.particles_per_pixel;
+    let _ = writeln!(
+        report,
+        "view ω = ({:.3}, {:.3}, {:.3}) at {}², {:.1} particles per pixel ({} scale); ground truth {} samples per pixel",
+        cmp.omega.x,
+        cmp.omega.y,
+        cmp.omega.z,
+        args.res,
+        ppp,
+        scale_name(ppp),
+        cmp.truth_spp
+    );
+    let _ = writeln!(
+        report,
+        "montage.png, left to right: direct 1-spp | NDF imposter | ground truth"
+    );
+    let _ = writeln!(
+        report,
+        "{:<22} {:>10} {:>8} {:>8} {:>10}",
+        "vs ground truth", "PSNR", "SSIM", "FLIP", "RMSE lin"
+    );
+    for (name, c) in [
+        ("direct 1-spp", &cmp.direct_vs_truth),
+        ("NDF imposter", &cmp.ndf_vs_truth),
+    ] {
+        let _ = writeln!(
+            report,
+            "{:<22} {:>10} {:>8.4} {:>8.4} {:>10.5}",
+            name,
+            psnr_text(c.psnr_srgb),
+            c.ssim_srgb,
+            c.flip_mean,
+            c.rmse_linear
+        );
+    }
+    let _ = writeln!(
+        report,
+        "total {:.1} s; outputs in {}",
+        t_all.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    print!("\n{report}");
+    std::fs::write(args.out.join("results.txt"), &report)?;
+    Ok(())
 }
