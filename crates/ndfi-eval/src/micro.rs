@@ -1,0 +1,189 @@
+//! E3: the four micro-geometry spheres at macro scale (thesis Fig. 3.5).
+//! Their ground truths differ from one another; the NDF imposter must
+//! reproduce each, i.e. its error must be far below those differences.
+
+use std::fmt::Write as _;
+
+use ndfi::math::Image;
+use ndfi::metrics::{compare, Comparison};
+use ndfi::particles::synth::SynthKind;
+
+use crate::bench::{bake_params, glossy, key_lighting, Bench};
+use crate::config::Config;
+use crate::error::Result;
+use crate::output::{metric_fields, num, sci, table, Output, Section, METRIC_HEADER};
+use crate::{claims, Claim};
+
+/// Accepted relative error of the imposter's difference image between two
+/// spheres: `RMSE((NDF_i − NDF_j) − (truth_i − truth_j)) / RMSE(truth_i − truth_j)`.
+pub(crate) const MICRO_MAX_RATIO: f64 = 0.5;
+
+/// RMSE over linear R, G, B of `(a − b) − (c − d)`.
+fn rmse_of_difference(a: &Image, b: &Image, c: &Image, d: &Image) -> f64 {
+    let mut s = 0.0;
+    for k in 0..a.pixels.len() {
+        for ch in 0..3 {
+            let v = |i: &Image| i.pixels[k][ch] as f64;
+            s += ((v(a) - v(b)) - (v(c) - v(d))).powi(2);
+        }
+    }
+    (s / (3 * a.pixels.len()) as f64).sqrt()
+}
+
+const KINDS: [&str; 4] = [
+    "sphere-smooth",
+    "sphere-checker",
+    "sphere-sawtooth",
+    "sphere-vgroove",
+];
+
+pub(crate) struct MicroResult {
+    pub section: Section,
+    pub claim: Claim,
+}
+
+pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<MicroResult> {
+    let brdf = glossy();
+    let mut truths = Vec::new();
+    let mut ndfs = Vec::new();
+    let mut directs = Vec::new();
+    let mut ppp = 0.0;
+    let mut counts = Vec::new();
+    for kind in KINDS {
+        let set = SynthKind::parse(kind, cfg.e3_n)?.generate(cfg.seed);
+        ppp = set.particles_per_pixel(cfg.e3_res);
+        counts.push(set.len());
+        let params = bake_params(cfg.e3_res, cfg.e3_spp, cfg.e3_bins, 2);
+        let path = out.work_dir().join(format!("e3-{kind}.ndf"));
+        let bench = Bench::bake(&set, &params, &path, 0)?;
+        let light = key_lighting(bench.omega, 50.0);
+        truths.push(bench.ground_truth(0, &brdf, &light));
+        ndfs.push(bench.ndf(0, &brdf, &light));
+        directs.push(bench.direct(0, &brdf, &light));
+        bench.remove()?;
+    }
+    let mut csv = Vec::new();
+    let mut push = |a: &str, b: &str, what: &str, c: &Comparison| {
+        let mut row = vec![a.to_string(), b.to_string(), what.to_string()];
+        row.extend(metric_fields(c));
+        csv.push(row);
+    };
+    let mut self_err: Vec<Comparison> = Vec::new();
+    for (i, kind) in KINDS.iter().enumerate() {
+        let c = compare(&truths[i], &ndfs[i])?;
+        push(kind, kind, "ndf-vs-truth", &c);
+        self_err.push(c);
+    }
+    // Pairwise: truth_i vs truth_j and ndf_i vs ndf_j.
+    let mut worst_rel: f64 = 0.0;
+    let mut pair_rows = Vec::new();
+    for i in 0..KINDS.len() {
+        for j in i + 1..KINDS.len() {
+            let gt = compare(&truths[i], &truths[j])?;
+            let nd = compare(&ndfs[i], &ndfs[j])?;
+            push(KINDS[i], KINDS[j], "truth-vs-truth", &gt);
+            push(KINDS[i], KINDS[j], "ndf-vs-ndf", &nd);
+            let rel =
+                rmse_of_difference(&ndfs[i], &ndfs[j], &truths[i], &truths[j]) / gt.rmse_linear;
+            worst_rel = worst_rel.max(rel);
+            pair_rows.push(vec![
+                format!("{} vs {}", short(KINDS[i]), short(KINDS[j])),
+                sci(gt.rmse_linear),
+                num(gt.psnr_srgb, 2),
+                sci(nd.rmse_linear),
+                num(nd.psnr_srgb, 2),
+                num(rel, 3),
+            ]);
+        }
+    }
+    let mut header = vec!["a", "b", "pair"];
+    header.extend(METRIC_HEADER);
+    out.csv("e3_micro_geometry", &header, &csv)?;
+    let worst_self = self_err.iter().map(|c| c.rmse_linear).fold(0.0, f64::max);
+    let claim = Claim {
+        id: claims::MICRO_GEOMETRY_REPRODUCED.into(),
+        statement: format!(
+            "E3: for every pair of spheres, RMSE((NDF_i − NDF_j) − (truth_i − truth_j)) ≤ {MICRO_MAX_RATIO} × RMSE(truth_i − truth_j)"
+        ),
+        measured: worst_rel,
+        threshold: MICRO_MAX_RATIO,
+        holds: worst_rel <= MICRO_MAX_RATIO,
+        detail: format!("worst per-sphere RMSE(NDF, truth) {worst_self:.3e}"),
+    };
+    let rows: Vec<Vec<&Image>> = [&directs, &ndfs, &truths]
+        .iter()
+        .map(|r| r.iter().collect())
+        .collect();
+    let png = out.montage("e3_micro_geometry", &rows, cfg.cell)?;
+
+    let mut md = String::new();
+    let _ = writeln!(md, "## E3 micro-geometry (thesis Fig. 3.5)\n");
+    let _ = writeln!(
+        md,
+        "The four spheres ({} particles) at {}² ({} ppp; the patterns repeat every \
+         8 particle spacings), seen along a horizontal baked view. Bake W {} S {} B \
+         {}; each compared at level 0 with the ground truth of the same samples. \
+         The spheres differ only in sub-pixel relief, yet their ground truths \
+         differ; the imposter keeps those differences. CSV: `e3_micro_geometry.csv`.\n",
+        counts
+            .iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        cfg.e3_res,
+        num(ppp, 0),
+        cfg.e3_res,
+        cfg.e3_spp,
+        cfg.e3_bins
+    );
+    let self_rows: Vec<Vec<String>> = KINDS
+        .iter()
+        .zip(&self_err)
+        .map(|(k, c)| {
+            vec![
+                short(k).to_string(),
+                sci(c.rmse_linear),
+                num(c.psnr_srgb, 2),
+                num(c.flip_mean, 4),
+            ]
+        })
+        .collect();
+    let _ = writeln!(md, "**NDF imposter against its own ground truth**\n");
+    md.push_str(&table(
+        &["sphere", "RMSE", "PSNR", "FLIP"].map(String::from),
+        &self_rows,
+    ));
+    let _ = writeln!(
+        md,
+        "\n**Between spheres** (*difference error* = RMSE((NDF_i − NDF_j) − \
+         (truth_i − truth_j)) / RMSE(truth_i − truth_j): how well the imposter \
+         reproduces that difference; 0 is exact)\n"
+    );
+    md.push_str(&table(
+        &[
+            "pair",
+            "truth RMSE",
+            "truth PSNR",
+            "NDF RMSE",
+            "NDF PSNR",
+            "difference error",
+        ]
+        .map(String::from),
+        &pair_rows,
+    ));
+    let _ = writeln!(
+        md,
+        "\n![E3 montage]({png})\n\n*Rows: direct 1-spp, NDF imposter, ground truth. \
+         Columns: smooth, checkerboard, saw tooth, V-groove. {}² magnified to about \
+         {} px.*\n",
+        cfg.e3_res, cfg.cell
+    );
+    Ok(MicroResult {
+        section: ("E3".into(), md),
+        claim,
+    })
+}
+
+fn short(kind: &str) -> &str {
+    kind.trim_start_matches("sphere-")
+}
