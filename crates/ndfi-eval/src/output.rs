@@ -151,7 +151,9 @@ pub(crate) fn table(header: &[String], rows: &[Vec<String>]) -> String {
     let _ = writeln!(s, "| {} |", header.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
     for r in rows {
-        let _ = writeln!(s, "| {} |", r.join(" | "));
+        // A `|` inside a cell (|Δ| in a statement) would split it.
+        let cells: Vec<String> = r.iter().map(|c| c.replace('|', "\\|")).collect();
+        let _ = writeln!(s, "| {} |", cells.join(" | "));
     }
     s
 }
