@@ -33,6 +33,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Tabulate an imposter's effective BRDF over light directions (one lookup per light).
     EffectiveBrdf(cmd::effective_brdf::Args),
+    /// Run the thesis's experiments (E1–E7) and write a report with tables and montages.
+    Eval(cmd::eval::Args),
     /// Write a POV-Ray 3.7 scene equivalent to `ndfi render` with the same options.
     ExportPov(cmd::export_pov::Args),
     /// Generate a synthetic dataset and write it as MMPLD.
@@ -64,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Compare(a) => cmd::compare::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::EffectiveBrdf(a) => cmd::effective_brdf::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
         Command::ExportPov(a) => cmd::export_pov::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),

@@ -2,6 +2,7 @@ pub mod bake;
 pub mod compare;
 pub mod demo;
 pub mod effective_brdf;
+pub mod eval;
 pub mod export_pov;
 pub mod gen;
 pub mod info;
