@@ -131,6 +131,7 @@ impl ViewerApp {
             (Some(d), Show::Direct | Show::Split) => Some(d.frame(&self.state, &lighting, res)),
             _ => None,
         };
+        let shade_ms = t0.elapsed().as_secs_f64() * 1e3;
         let upload = |img: &Image, old: Option<TextureHandle>, name: &str| {
             let ci = ColorImage::from_rgba_unmultiplied(
                 [img.width as usize, img.height as usize],
@@ -154,9 +155,10 @@ impl ViewerApp {
         self.times.push((self.render_ms, self.interval_ms));
         if self.opts.frame_times {
             eprintln!(
-                "frame {} render {:.2} ms ({res}² imposter{}), frame interval {:.2} ms",
+                "frame {} render {:.2} ms (shade {shade_ms:.2}, encode+upload {:.2}; {res}² imposter{}), frame interval {:.2} ms",
                 self.frame_no,
                 self.render_ms,
+                self.render_ms - shade_ms,
                 if direct.is_some() { " + direct" } else { "" },
                 self.interval_ms
             );
@@ -384,7 +386,11 @@ impl ViewerApp {
         let side = panes[0].width().min(panes[0].height()) as f64;
         let shown_px = side * self.state.zoom;
         let ppp = ui.ctx().pixels_per_point() as f64;
-        let res = frame::output_res(shown_px * ppp, self.opts.max_res);
+        let level0 = match &self.source {
+            Ok(l) => l.imposter.info().res,
+            Err(_) => 1,
+        };
+        let res = frame::output_res(shown_px * ppp, level0, self.opts.max_res);
         self.update_images(ui.ctx(), res);
         let Some(shown) = &self.shown else { return };
         let textures: Vec<&TextureHandle> = match self.show {
@@ -453,6 +459,9 @@ impl ViewerApp {
     fn drive(&mut self, ctx: &egui::Context) {
         if let Some(step) = self.script.pop_front() {
             step.apply(&mut self.state, &mut self.show);
+            if !matches!(&self.source, Ok(l) if l.direct.is_some()) {
+                self.show = Show::Imposter;
+            }
         }
         let Some(path) = self.opts.screenshot.clone() else {
             if !self.script.is_empty() || self.opts.frame_times {

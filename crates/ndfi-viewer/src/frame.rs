@@ -32,10 +32,12 @@ impl EnvCache {
 }
 
 /// Side in pixels of the shaded image for a billboard `display_px` screen
-/// pixels wide: the footprint decides the mip (scale-consistent zoom out);
-/// above `max_res` the texture is magnified on screen instead.
-pub fn output_res(display_px: f64, max_res: u32) -> u32 {
-    (display_px.round() as u32).clamp(1, max_res.max(1))
+/// pixels wide: the footprint decides the mip (scale-consistent zoom out).
+/// Above the imposter's own side `level0` (or `max_res`) the shaded image
+/// only gets magnified: the screen's bilinear texture does that instead of
+/// shading and resampling more pixels on the CPU.
+pub fn output_res(display_px: f64, level0: u32, max_res: u32) -> u32 {
+    (display_px.round() as u32).clamp(1, level0.min(max_res).max(1))
 }
 
 /// The imposter seen with `s` at `res × res`, exposure applied (linear RGBA).
@@ -192,9 +194,10 @@ mod tests {
 
     #[test]
     fn output_res_follows_the_footprint_up_to_the_cap() {
-        assert_eq!(output_res(300.4, 1024), 300);
-        assert_eq!(output_res(0.2, 1024), 1);
-        assert_eq!(output_res(5000.0, 1024), 1024);
+        assert_eq!(output_res(300.4, 512, 1024), 300);
+        assert_eq!(output_res(0.2, 512, 1024), 1);
+        assert_eq!(output_res(900.0, 512, 1024), 512);
+        assert_eq!(output_res(5000.0, 2048, 1024), 1024);
     }
 
     #[test]

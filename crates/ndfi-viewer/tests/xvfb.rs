@@ -220,7 +220,7 @@ fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
     let imp_path = tiny_imposter(&dir);
     let shot = dir.join("shot.png");
     let script =
-        "orbit 20,10; zoom 0.5; light 45,30,1.5; brdf ggx; roughness 0.25; env cube; exposure 1.5";
+        "orbit 20,10; zoom 0.05; light 45,30,1.5; brdf ggx; roughness 0.25; env cube; exposure 1.5";
     let child = viewer(
         &disp,
         &[
@@ -279,9 +279,10 @@ fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
     // so the comparison can fail.
     let before = line.replace("--view 50,30", "--view 30,20");
     assert!(max_diff(&png, &render_line(&imp, &before)) > 20);
-    // Zoom 0.5 shades a smaller image: the footprint chose coarser levels.
+    // Zoom 0.05 makes the ~540-point billboard ~27 px: below the imposter's
+    // 32², so the footprint mixes levels 0 and 1 (larger would only magnify).
     let res: u32 = opt(line, "--res").parse().unwrap();
-    assert!((100..400).contains(&res), "res {res}");
+    assert!((17..32).contains(&res), "res {res}");
 
     if captured {
         let screen = image::open(&screen).unwrap().to_rgb8();
