@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use ndfi::math::{Image, Vec3};
+use ndfi::math::{Image, NormalMapping, Vec3};
 use ndfi::metrics::{compare, Comparison};
 use ndfi::ndf::{bake, render_imposter, view_camera, BakeParams, Imposter, MipChoice, ViewInterp};
 use ndfi::particles::{BoundingSphere, ParticleSet};
@@ -192,6 +192,7 @@ pub(crate) fn bake_params(res: u32, spp: u32, bins: u32, views: u32) -> BakePara
         bins,
         spp,
         source: "ndfi eval".into(),
+        mapping: NormalMapping::Disc,
         ..BakeParams::default()
     }
 }

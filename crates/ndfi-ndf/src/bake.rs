@@ -52,7 +52,9 @@ impl Default for BakeParams {
             hemisphere: false,
             bins: 8,
             spp: 4,
-            mapping: NormalMapping::Disc,
+            // E2 of `docs/eval/REPORT.md`: at equal B ≥ 8 the equal-area map
+            // shades closer to the ground truth (RMSE) and wastes no bins.
+            mapping: NormalMapping::EqualArea,
             dtype: Dtype::F32,
             source: String::new(),
         }

@@ -40,8 +40,8 @@ pub struct Args {
     /// S: S×S stratified samples per pixel.
     #[arg(long, default_value_t = 4)]
     pub spp: u32,
-    /// Normal-bin mapping.
-    #[arg(long, value_enum, default_value_t = MappingName::Disc)]
+    /// Normal-bin mapping (equal-area shades closer to the ground truth at B ≥ 8: docs/eval, E2).
+    #[arg(long, value_enum, default_value_t = MappingName::EqualArea)]
     pub mapping: MappingName,
     /// Bake only the upper hemisphere of view directions (z ≥ 0).
     #[arg(long)]
