@@ -45,6 +45,9 @@ enum Command {
     NdfDump(cmd::ndf_dump::Args),
     /// Shade an imposter (or effective-BRDF table) from any direction, at any size.
     Shade(cmd::shade::Args),
+    /// Open the interactive viewer (the `ndfi-viewer` binary) on an imposter or a dataset.
+    #[command(disable_help_flag = true)]
+    View(cmd::view::Args),
     /// Ray-cast sphere glyphs: direct (1 spp) or supersampled ground truth.
     Render(cmd::render::Args),
 }
@@ -72,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::Shade(a) => cmd::shade::run(a),
+        Command::View(a) => cmd::view::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -9,3 +9,4 @@ pub mod info;
 pub mod ndf_dump;
 pub mod render;
 pub mod shade;
+pub mod view;
