@@ -12,3 +12,5 @@ pub use ndfi_pov as pov;
 pub use ndfi_raycast as raycast;
 pub use ndfi_shade as shade;
 pub use ndfi_volume as volume;
+
+pub mod spec;
