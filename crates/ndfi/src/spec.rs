@@ -371,9 +371,11 @@ impl<E: fmt::Display> fmt::Display for EnvSourceError<E> {
 
 impl<E: std::error::Error + 'static> std::error::Error for EnvSourceError<E> {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        // Display already shows the inner message: pass on only what lies
+        // below it, so an error chain does not repeat it.
         match self {
-            EnvSourceError::Read(e) => Some(e),
-            EnvSourceError::Map { source, .. } => Some(source),
+            EnvSourceError::Read(e) => e.source(),
+            EnvSourceError::Map { .. } => None,
         }
     }
 }

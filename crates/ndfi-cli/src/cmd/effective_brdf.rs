@@ -25,7 +25,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let imp = Imposter::open(&args.imposter)?;
-    let glyph = args.shading.glyph();
+    let glyph = args.shading.spec().glyph();
     let description = format!("{:?}", args.shading.brdf);
     let t0 = Instant::now();
     let eff = effective_brdf(

@@ -1,9 +1,11 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
+use ndfi::image::read_image;
 use ndfi::pov::write_scene_path;
+use ndfi::spec::Glyph;
 
-use crate::common::{Glyph, InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{InputArgs, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -35,8 +37,9 @@ pub fn run(args: Args) -> Result<()> {
     // The framing sphere of DESIGN §2, exactly what `ndfi render` frames by.
     let frame = set.bounding_sphere();
     let cam = args.view.camera(frame, args.res, height);
-    let lighting = args.shading.lighting(cam.basis())?;
-    let Glyph::Material(material) = args.shading.glyph() else {
+    let spec = args.shading.spec();
+    let lighting = spec.lighting(cam.basis(), read_image)?;
+    let Glyph::Material(material) = spec.glyph() else {
         bail!("POV-Ray export supports --brdf lambert, phong and blinn-phong");
     };
     write_scene_path(

@@ -2,7 +2,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use ndfi::image::{write_image, BitDepth};
+use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::raycast::{render, render_pyramid, Scene};
 use ndfi::volume::{
     render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
@@ -45,7 +45,7 @@ pub struct VolumeArgs {
 }
 
 fn parse_blend(s: &str) -> Result<(f32, f32), String> {
-    let v = parse_list(s, 2, 2)?;
+    let v = parse_list::<f64>(s, 2, 2)?;
     if !(v[0] >= 0.0 && v[1] > v[0]) {
         return Err("need 0 ≤ VOLUME_PX < PARTICLE_PX".into());
     }
@@ -106,9 +106,10 @@ pub fn run(args: Args) -> Result<()> {
     let scene = Scene::new(&set);
     let t_build = t0.elapsed();
     let cam = args.view.camera(scene.frame(), args.res, height);
-    let glyph = args.shading.glyph();
+    let spec = args.shading.spec();
+    let glyph = spec.glyph();
     let brdf = glyph.brdf();
-    let lighting = args.shading.lighting(cam.basis())?;
+    let lighting = spec.lighting(cam.basis(), read_image)?;
     let colors = args.shading.colors(&set);
     let depth = if args.png16 {
         BitDepth::Sixteen
@@ -134,7 +135,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let t_render = t1.elapsed();
     for img in &mut images {
-        args.shading.expose(img);
+        spec.expose(img);
     }
     let (last, levels) = images.split_last().expect("at least one level");
     for img in levels {
@@ -216,7 +217,7 @@ fn run_volume(
         ),
         _ => render_volume(&vol, cam, brdf, lighting, &tf),
     };
-    args.shading.expose(&mut img);
+    args.shading.spec().expose(&mut img);
     write_image(&args.output, &img, depth)?;
     let dims = vol.level(0).dims();
     eprintln!(

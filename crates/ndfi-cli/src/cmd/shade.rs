@@ -2,8 +2,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use ndfi::image::{write_image, BitDepth};
+use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{render_imposter, shade_effective, EffectiveBrdf, Imposter, MipChoice, ViewInterp};
+use ndfi::spec::parse_mip;
 
 use crate::common::{ShadingArgs, ViewArgs};
 
@@ -40,22 +41,14 @@ pub struct Args {
     pub shading: ShadingArgs,
 }
 
-fn parse_mip(s: &str) -> Result<MipChoice, String> {
-    if s == "auto" {
-        return Ok(MipChoice::Auto);
-    }
-    s.parse::<usize>()
-        .map(MipChoice::Level)
-        .map_err(|_| format!("`{s}` is neither `auto` nor a level number"))
-}
-
 pub fn run(args: Args) -> Result<()> {
     if args.view.perspective.is_some() || args.view.zoom != 1.0 || args.view.pan.is_some() {
         bail!("imposters are orthographic views of the whole framed dataset: --perspective, --zoom and --pan do not apply (use --res to change the scale)");
     }
     let basis = args.view.basis();
-    let lighting = args.shading.lighting(&basis)?;
-    let glyph = args.shading.glyph();
+    let spec = args.shading.spec();
+    let lighting = spec.lighting(&basis, read_image)?;
+    let glyph = spec.glyph();
     let t0 = Instant::now();
     let mut img = if let Some(eff) = EffectiveBrdf::try_open(&args.imposter)? {
         if lighting.env.is_some() {
@@ -79,7 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         )
     };
     let took = t0.elapsed();
-    args.shading.expose(&mut img);
+    spec.expose(&mut img);
     let depth = if args.png16 {
         BitDepth::Sixteen
     } else {
