@@ -14,7 +14,9 @@ use ndfi::ndf::{Imposter, MipChoice, ViewInterp};
 
 use crate::frame::{self, Direct, EnvCache, Inspected};
 use crate::script::{Show, Step, MAX_ZOOM, MIN_ZOOM};
-use crate::state::{BrdfKind, EnvKind, ViewState};
+use ndfi::spec::{BrdfKind, Env};
+
+use crate::state::ViewState;
 
 /// How the run is driven, from the command line.
 #[derive(Clone, Debug, Default)]
@@ -125,7 +127,13 @@ impl ViewerApp {
             return;
         }
         let t0 = Instant::now();
-        let lighting = self.env.lighting(&self.state);
+        let lighting = match self.env.lighting(&self.state) {
+            Ok(l) => l,
+            Err(e) => {
+                self.message = e;
+                return;
+            }
+        };
         let imposter = frame::imposter_frame(&loaded.imposter, &self.state, &lighting, res);
         let direct = match (&loaded.direct, self.show) {
             (Some(d), Show::Direct | Show::Split) => Some(d.frame(&self.state, &lighting, res)),
@@ -209,7 +217,7 @@ impl ViewerApp {
         ui.separator();
         ui.label(format!(
             "view az {:.1}° el {:.1}° · zoom {:.3}",
-            s.az, s.el, s.zoom
+            s.view.az, s.view.el, s.zoom
         ));
         ui.add(
             egui::Slider::new(&mut s.zoom, MIN_ZOOM..=MAX_ZOOM)
@@ -217,56 +225,62 @@ impl ViewerApp {
                 .text("zoom"),
         );
         egui::ComboBox::from_label("BRDF")
-            .selected_text(s.brdf.name())
+            .selected_text(s.shade.brdf.name())
             .show_ui(ui, |ui| {
                 for b in BrdfKind::ALL {
-                    ui.selectable_value(&mut s.brdf, b, b.name());
+                    ui.selectable_value(&mut s.shade.brdf, b, b.name());
                 }
             });
+        let sh = &mut s.shade;
         ui.horizontal(|ui| {
-            ui.color_edit_button_rgb(&mut s.albedo);
+            ui.color_edit_button_rgb(&mut sh.albedo);
             ui.label("albedo");
         });
-        match s.brdf {
+        match sh.brdf {
             BrdfKind::Lambert => {}
             BrdfKind::Phong | BrdfKind::BlinnPhong => {
-                ui.add(egui::Slider::new(&mut s.specular, 0.0..=1.0).text("specular"));
+                ui.add(egui::Slider::new(&mut sh.specular, 0.0..=1.0).text("specular"));
+                ui.checkbox(&mut sh.normalized, "normalized");
                 ui.add(
-                    egui::Slider::new(&mut s.shininess, 1.0..=1000.0)
+                    egui::Slider::new(&mut sh.shininess, 1.0..=1000.0)
                         .logarithmic(true)
                         .text("shininess"),
                 );
             }
             BrdfKind::Ggx => {
-                ui.add(egui::Slider::new(&mut s.specular, 0.0..=1.0).text("F0"));
-                ui.add(egui::Slider::new(&mut s.roughness, 0.02..=1.0).text("roughness"));
+                ui.add(egui::Slider::new(&mut sh.specular, 0.0..=1.0).text("F0"));
+                ui.add(egui::Slider::new(&mut sh.roughness, 0.02..=1.0).text("roughness"));
             }
         }
         ui.separator();
         ui.label("light (drag the sphere, or shift-drag the image)");
         light_sphere(ui, s);
-        ui.add(egui::Slider::new(&mut s.light.intensity, 0.0..=4.0).text("intensity"));
+        ui.add(egui::Slider::new(&mut s.light_mut().intensity, 0.0..=4.0).text("intensity"));
+        let sh = &mut s.shade;
         ui.horizontal(|ui| {
-            ui.color_edit_button_rgb(&mut s.ambient);
+            ui.color_edit_button_rgb(&mut sh.ambient);
             ui.label("ambient");
         });
+        // The built-in environments, and a file given on the command line.
+        let mut choices = Env::BUILT_IN.to_vec();
+        if !choices.contains(&sh.env) {
+            choices.push(sh.env.clone());
+        }
         egui::ComboBox::from_label("environment")
-            .selected_text(s.env.name())
+            .selected_text(sh.env.arg())
             .show_ui(ui, |ui| {
-                for e in EnvKind::ALL {
-                    ui.selectable_value(&mut s.env, e, e.name());
+                for e in choices {
+                    let name = e.arg();
+                    ui.selectable_value(&mut sh.env, e, name);
                 }
             });
-        if s.env != EnvKind::None {
-            ui.add(egui::Slider::new(&mut s.env_intensity, 0.0..=4.0).text("env intensity"));
+        if sh.env != Env::None {
+            ui.add(egui::Slider::new(&mut sh.env_intensity, 0.0..=4.0).text("env intensity"));
+            ui.add(egui::Slider::new(&mut sh.env_rotate, -180.0..=180.0).text("env rotate °"));
         }
-        ui.add(
-            egui::Slider::new(&mut s.exposure, 1.0 / 16.0..=16.0)
-                .logarithmic(true)
-                .text("exposure"),
-        );
+        ui.add(egui::Slider::new(&mut sh.exposure, -4.0..=4.0).text("exposure (stops)"));
         ui.horizontal(|ui| {
-            ui.color_edit_button_rgba_unmultiplied(&mut s.background);
+            ui.color_edit_button_rgba_unmultiplied(&mut sh.background);
             ui.label("background");
         });
         ui.separator();
@@ -421,8 +435,8 @@ impl ViewerApp {
         let (Ok(loaded), Some((u, v))) = (&self.source, at) else {
             return;
         };
-        let brdf = self.state.brdf();
-        let Some(p) = frame::inspect(&loaded.imposter, &self.state, res, u, v, &*brdf) else {
+        let glyph = self.state.shade.glyph();
+        let Some(p) = frame::inspect(&loaded.imposter, &self.state, res, u, v, glyph.brdf()) else {
             return;
         };
         if self.inspected.as_ref().is_some_and(|(q, _, _)| *q == p) {
@@ -563,7 +577,8 @@ fn light_sphere(ui: &mut egui::Ui, s: &mut ViewState) {
     let (rect, resp) = ui.allocate_exact_size(egui::vec2(size, size), Sense::click_and_drag());
     let c = rect.center();
     let r = size * 0.45;
-    let basis = ndfi::raycast::ViewBasis::from_direction(s.omega(), ndfi::ndf::UP);
+    let basis = s.basis();
+    let light_frame = s.shade.light_frame;
     if let Some(p) = resp.interact_pointer_pos() {
         let (x, y) = (((p.x - c.x) / r) as f64, ((c.y - p.y) / r) as f64);
         let d2 = (x * x + y * y).min(1.0);
@@ -574,14 +589,15 @@ fn light_sphere(ui: &mut egui::Ui, s: &mut ViewState) {
             (x, y)
         };
         let l = basis.right * x + basis.up * y + basis.omega * (1.0 - d2).max(0.0).sqrt();
-        let l = l.normalize();
-        s.light.el = l.z.clamp(-1.0, 1.0).asin().to_degrees();
-        s.light.az = l.y.atan2(l.x).to_degrees();
+        let (az, el) = light_frame.az_el(&basis, l.normalize());
+        let light = s.light_mut();
+        (light.az, light.el) = (az, el);
     }
     let painter = ui.painter();
     painter.circle_filled(c, r, Color32::from_gray(40));
     painter.circle_stroke(c, r, egui::Stroke::new(1.0, Color32::GRAY));
-    let l = ndfi::shade::az_el_direction(s.light.az, s.light.el);
+    let light = *s.light_mut();
+    let l = light_frame.direction(&basis, light.az, light.el);
     let v = basis.to_view(l);
     let dot = Pos2::new(c.x + (v.x * r as f64) as f32, c.y - (v.y * r as f64) as f32);
     // Filled when the light is on the camera's side, hollow when behind.

@@ -9,25 +9,35 @@ use ndfi::ndf::{levels_for, render_imposter, view_camera, Imposter, UP};
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::{render, ColorSource, Scene, ViewBasis};
 use ndfi::shade::{Brdf, EnvLight, Lighting};
+use ndfi::spec::Env;
 
-use crate::state::{EnvKind, ViewState};
+use crate::state::ViewState;
 
 /// Keeps the environment's irradiance (an SH projection of ~10⁵ lookups)
 /// across frames that only move the view or the light.
 #[derive(Default)]
 pub struct EnvCache {
-    key: Option<(EnvKind, u32)>,
+    key: Option<(Env, u32, u64)>,
     env: Option<EnvLight>,
 }
 
 impl EnvCache {
-    pub fn lighting(&mut self, s: &ViewState) -> Lighting {
-        let key = (s.env, s.env_intensity.to_bits());
-        if self.key != Some(key) {
-            self.env = s.env_light();
+    /// The state's lighting; the error names an environment file that
+    /// cannot be used.
+    pub fn lighting(&mut self, s: &ViewState) -> Result<Lighting, String> {
+        let sh = &s.shade;
+        let key = (
+            sh.env.clone(),
+            sh.env_intensity.to_bits(),
+            sh.env_rotate.to_bits(),
+        );
+        if self.key.as_ref() != Some(&key) {
+            self.env = sh
+                .env_light(ndfi::image::read_image)
+                .map_err(|e| e.to_string())?;
             self.key = Some(key);
         }
-        s.lighting(self.env.clone())
+        Ok(sh.lighting_with_env(&s.basis(), self.env.clone()))
     }
 }
 
@@ -42,9 +52,9 @@ pub fn output_res(display_px: f64, level0: u32, max_res: u32) -> u32 {
 
 /// The imposter seen with `s` at `res × res`, exposure applied (linear RGBA).
 pub fn imposter_frame(imp: &Imposter, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
-    let brdf = s.brdf();
-    let mut img = render_imposter(imp, s.omega(), res, &*brdf, lighting, s.mip, s.interp);
-    s.expose(&mut img);
+    let glyph = s.shade.glyph();
+    let mut img = render_imposter(imp, s.omega(), res, glyph.brdf(), lighting, s.mip, s.interp);
+    s.shade.expose(&mut img);
     img
 }
 
@@ -66,9 +76,16 @@ impl Direct {
 
     pub fn frame(&self, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
         let cam = view_camera(self.frame, s.omega(), res);
-        let brdf = s.brdf();
-        let mut img = render(&self.scene, &cam, 1, &*brdf, lighting, ColorSource::White);
-        s.expose(&mut img);
+        let glyph = s.shade.glyph();
+        let mut img = render(
+            &self.scene,
+            &cam,
+            1,
+            glyph.brdf(),
+            lighting,
+            ColorSource::White,
+        );
+        s.shade.expose(&mut img);
         img
     }
 }

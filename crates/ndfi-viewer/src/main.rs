@@ -11,16 +11,17 @@ use clap::Parser;
 use eframe::egui;
 use ndfi::ndf::{bake, BakeParams, MipChoice, ViewInterp};
 use ndfi::particles::{read_path, ReadOptions};
+use ndfi::spec::{parse_az_el, parse_interp, parse_mip, AzEl, ShadeSpec, VALUE_OPTIONS};
 use ndfi_viewer::app::{Loaded, RunOptions, ViewerApp};
 use ndfi_viewer::frame::{open_imposter, Direct};
 use ndfi_viewer::script::{self, Show};
-use ndfi_viewer::state::{BrdfKind, EnvKind, LightState, ViewState};
+use ndfi_viewer::state::{ViewState, DEFAULT_LIGHT};
 
 /// Interactive viewer for ndfi NDF imposters: drag to orbit, wheel to zoom,
 /// shift/ctrl-drag (or the sphere in the panel) to move the light, hover to
 /// inspect a pixel's normal distribution.
 #[derive(Parser, Debug)]
-#[command(name = "ndfi-viewer", version)]
+#[command(name = "ndfi-viewer", version, after_help = shading_help())]
 struct Args {
     /// An imposter (`.ndf`), or particle data (MMPLD, LAMMPS dump, XYZ),
     /// which is baked into a small imposter first.
@@ -44,36 +45,13 @@ struct Args {
     #[arg(long, value_name = "PATH")]
     bake_out: Option<PathBuf>,
 
-    // The starting state, with `ndfi shade`'s option names and meanings.
-    #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true, value_parser = az_el, default_value = "30,20")]
-    view: (f64, f64),
-    /// Directional light AZ,EL[,I]; I is the radiance of a white Lambert surface facing it.
-    #[arg(long, value_name = "AZ,EL[,I]", allow_hyphen_values = true, value_parser = light, default_value = "60,45,1")]
-    light: LightState,
-    #[arg(long, default_value = "lambert", value_parser = brdf)]
-    brdf: BrdfKind,
-    #[arg(long, value_name = "RGB", value_parser = rgb, default_value = "0.8")]
-    albedo: [f32; 3],
-    #[arg(long, value_name = "KS", default_value_t = 0.5)]
-    specular: f32,
-    #[arg(long, value_name = "S", default_value_t = 40.0)]
-    shininess: f32,
-    #[arg(long, value_name = "R", default_value_t = 0.3)]
-    roughness: f32,
-    #[arg(long, value_name = "RGB", value_parser = rgb, default_value = "0.03")]
-    ambient: [f32; 3],
-    #[arg(long, value_name = "RGBA", value_parser = rgba, default_value = "0,0,0,1")]
-    background: [f32; 4],
-    #[arg(long, default_value = "none", value_parser = env)]
-    env: EnvKind,
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    env_intensity: f32,
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    exposure: f32,
+    /// Starting view direction, as `ndfi shade --view`.
+    #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true, value_parser = parse_az_el, default_value = "30,20")]
+    view: AzEl,
     /// `auto` (from the footprint) or a level index.
-    #[arg(long, default_value = "auto", value_parser = mip)]
+    #[arg(long, default_value = "auto", value_parser = parse_mip)]
     mip: MipChoice,
-    #[arg(long, default_value = "blend", value_parser = interp)]
+    #[arg(long, default_value = "blend", value_parser = parse_interp)]
     interp: ViewInterp,
     /// Billboard size relative to the image area.
     #[arg(long, default_value_t = 1.0)]
@@ -106,75 +84,6 @@ struct Args {
     size: [f32; 2],
 }
 
-fn nums(s: &str, min: usize, max: usize) -> Result<Vec<f64>, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
-        .collect::<Option<_>>()
-        .ok_or_else(|| format!("`{s}` is not a list of finite numbers"))?;
-    if v.len() < min || v.len() > max {
-        return Err(format!("expected {min} to {max} comma-separated numbers"));
-    }
-    Ok(v)
-}
-fn az_el(s: &str) -> Result<(f64, f64), String> {
-    let v = nums(s, 2, 2)?;
-    Ok((v[0], v[1]))
-}
-fn light(s: &str) -> Result<LightState, String> {
-    let v = nums(s, 2, 3)?;
-    let intensity = v.get(2).copied().unwrap_or(1.0);
-    if intensity < 0.0 {
-        return Err("light intensity must not be negative".into());
-    }
-    Ok(LightState {
-        az: v[0],
-        el: v[1],
-        intensity,
-    })
-}
-fn rgba(s: &str) -> Result<[f32; 4], String> {
-    let v = nums(s, 1, 4)?;
-    let c = match v.len() {
-        1 => [v[0], v[0], v[0], 1.0],
-        3 => [v[0], v[1], v[2], 1.0],
-        4 => [v[0], v[1], v[2], v[3]],
-        _ => return Err("expected 1, 3 or 4 components".into()),
-    };
-    if c.iter().any(|x| *x < 0.0) || c[3] > 1.0 {
-        return Err("components must be ≥ 0 (alpha ≤ 1)".into());
-    }
-    Ok(c.map(|x| x as f32))
-}
-fn rgb(s: &str) -> Result<[f32; 3], String> {
-    if s.split(',').count() == 4 {
-        return Err("expected 1 or 3 components".into());
-    }
-    let c = rgba(s)?;
-    Ok([c[0], c[1], c[2]])
-}
-fn brdf(s: &str) -> Result<BrdfKind, String> {
-    BrdfKind::parse(s).ok_or_else(|| "expected lambert, phong, blinn-phong or ggx".into())
-}
-fn env(s: &str) -> Result<EnvKind, String> {
-    EnvKind::parse(s).ok_or_else(|| "expected none, cube or white".into())
-}
-fn mip(s: &str) -> Result<MipChoice, String> {
-    match s {
-        "auto" => Ok(MipChoice::Auto),
-        l => l
-            .parse()
-            .map(MipChoice::Level)
-            .map_err(|_| "expected auto or a level index".into()),
-    }
-}
-fn interp(s: &str) -> Result<ViewInterp, String> {
-    match s {
-        "nearest" => Ok(ViewInterp::Nearest),
-        "blend" => Ok(ViewInterp::Blend),
-        _ => Err("expected nearest or blend".into()),
-    }
-}
 fn show(s: &str) -> Result<Show, String> {
     Show::parse(s).ok_or_else(|| "expected imposter, direct or split".into())
 }
@@ -190,27 +99,15 @@ fn size(s: &str) -> Result<[f32; 2], String> {
 }
 
 impl Args {
-    fn state(&self) -> ViewState {
-        let mut s = ViewState {
-            light: self.light,
-            brdf: self.brdf,
-            albedo: self.albedo,
-            specular: self.specular,
-            shininess: self.shininess,
-            roughness: self.roughness,
-            ambient: self.ambient,
-            background: self.background,
-            env: self.env,
-            env_intensity: self.env_intensity,
-            exposure: self.exposure,
+    /// The starting state: `shade` from the shading options, the rest here.
+    fn state(&self, shade: ShadeSpec) -> ViewState {
+        ViewState {
+            view: self.view,
+            zoom: self.zoom.clamp(script::MIN_ZOOM, script::MAX_ZOOM),
+            shade,
             mip: self.mip,
             interp: self.interp,
-            zoom: self.zoom.clamp(script::MIN_ZOOM, script::MAX_ZOOM),
-            ..ViewState::default()
-        };
-        s.az = self.view.0;
-        s.el = self.view.1;
-        s
+        }
     }
 
     fn is_imposter(&self) -> bool {
@@ -289,8 +186,35 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
     Ok(Loaded { imposter, direct })
 }
 
+/// The shading options are read by `ndfi::spec` itself (clap never sees
+/// them), so they mean exactly what they mean to `ndfi shade`.
+fn shading_help() -> String {
+    format!(
+        "Shading options, as in `ndfi shade --help`: {} and --normalized.\n\
+         Without --light the viewer starts with --light {DEFAULT_LIGHT} (world axes).",
+        VALUE_OPTIONS.join(", ")
+    )
+}
+
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let argv: Vec<String> = std::env::args().collect();
+    let (mut shade, rest) = match ShadeSpec::parse_args(&argv[1..]) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("ndfi-viewer: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if shade.lights.is_empty() {
+        shade.lights.push(DEFAULT_LIGHT);
+    }
+    // An environment file that cannot be used is a usage error, not a
+    // window that never draws.
+    if let Err(e) = shade.env_light(ndfi::image::read_image) {
+        eprintln!("ndfi-viewer: --env {e}");
+        return ExitCode::from(2);
+    }
+    let args = Args::parse_from(argv[..1].iter().chain(&rest));
     let steps = match script::parse(&args.script) {
         Ok(s) => s,
         Err(e) => {
@@ -313,7 +237,7 @@ fn main() -> ExitCode {
         show: args.show,
     };
     let exit = Arc::new(AtomicI32::new(0));
-    let app = ViewerApp::new(source, args.state(), opts, exit.clone());
+    let app = ViewerApp::new(source, args.state(shade), opts, exit.clone());
     let mut native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size(args.size)

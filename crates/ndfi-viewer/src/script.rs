@@ -10,16 +10,20 @@
 //! | `orbit DAZ,DEL` | turn the view by degrees |
 //! | `view AZ,EL` | set the view |
 //! | `zoom F` | multiply the zoom by `F` |
-//! | `light AZ,EL[,I]` | set the light (world degrees) |
+//! | `light AZ,EL[,I]` | set the light, as `--light` |
 //! | `move-light DAZ,DEL` | turn the light by degrees |
-//! | `brdf NAME`, `env NAME`, `env-intensity X`, `exposure X`, `roughness R` | panel values |
+//! | `brdf NAME`, `env NAME`, `env-intensity X`, `exposure STOPS`, `roughness R` | panel values, as the options |
 //! | `mip auto\|L`, `interp nearest\|blend` | overrides |
 //! | `show imposter\|direct\|split` | comparison mode |
 //! | `wait` | a frame with no change |
 
 use ndfi::ndf::{MipChoice, ViewInterp};
+use ndfi::spec::{
+    finite, parse_brdf, parse_env, parse_interp, parse_light, parse_list, parse_mip, positive_f32,
+    BrdfKind, Env, Light,
+};
 
-use crate::state::{BrdfKind, EnvKind, ViewState};
+use crate::state::ViewState;
 
 /// What the central area shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,10 +51,10 @@ pub enum Step {
     Orbit(f64, f64),
     View(f64, f64),
     Zoom(f64),
-    Light(f64, f64, Option<f64>),
+    Light(Light),
     MoveLight(f64, f64),
     Brdf(BrdfKind),
-    Env(EnvKind),
+    Env(Env),
     EnvIntensity(f32),
     Exposure(f32),
     Roughness(f32),
@@ -63,31 +67,31 @@ pub enum Step {
 impl Step {
     /// Applies the step; `show` is the viewer's comparison mode.
     pub fn apply(&self, s: &mut ViewState, show: &mut Show) {
-        match *self {
-            Step::Orbit(a, e) => s.orbit(a, e),
+        match self {
+            Step::Orbit(a, e) => s.orbit(*a, *e),
             Step::View(a, e) => {
-                s.az = 0.0;
-                s.el = 0.0;
-                s.orbit(a, e);
+                s.view.az = 0.0;
+                s.view.el = 0.0;
+                s.orbit(*a, *e);
             }
             Step::Zoom(f) => s.zoom = (s.zoom * f).clamp(MIN_ZOOM, MAX_ZOOM),
-            Step::Light(a, e, i) => {
-                s.light.az = 0.0;
-                s.light.el = 0.0;
-                s.move_light(a, e);
-                if let Some(i) = i {
-                    s.light.intensity = i;
-                }
+            Step::Light(l) => {
+                *s.light_mut() = Light {
+                    az: 0.0,
+                    el: 0.0,
+                    ..*l
+                };
+                s.move_light(l.az, l.el);
             }
-            Step::MoveLight(a, e) => s.move_light(a, e),
-            Step::Brdf(b) => s.brdf = b,
-            Step::Env(e) => s.env = e,
-            Step::EnvIntensity(x) => s.env_intensity = x,
-            Step::Exposure(x) => s.exposure = x,
-            Step::Roughness(r) => s.roughness = r,
-            Step::Mip(m) => s.mip = m,
-            Step::Interp(i) => s.interp = i,
-            Step::Show(v) => *show = v,
+            Step::MoveLight(a, e) => s.move_light(*a, *e),
+            Step::Brdf(b) => s.shade.brdf = *b,
+            Step::Env(e) => s.shade.env = e.clone(),
+            Step::EnvIntensity(x) => s.shade.env_intensity = *x,
+            Step::Exposure(x) => s.shade.exposure = *x,
+            Step::Roughness(r) => s.shade.roughness = *r,
+            Step::Mip(m) => s.mip = *m,
+            Step::Interp(i) => s.interp = *i,
+            Step::Show(v) => *show = *v,
             Step::Wait => {}
         }
     }
@@ -130,26 +134,11 @@ pub fn parse(script: &str) -> Result<Vec<Step>, String> {
 fn parse_step(s: &str) -> Result<Step, String> {
     let (verb, arg) = s.split_once(char::is_whitespace).unwrap_or((s, ""));
     let arg = arg.trim();
-    let nums = |min: usize, max: usize| -> Result<Vec<f64>, String> {
-        let v: Vec<f64> = arg
-            .split(',')
-            .map(|p| {
-                p.trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| format!("`{p}` is not a finite number"))
-            })
-            .collect::<Result<_, _>>()?;
-        if v.len() < min || v.len() > max {
-            return Err(format!("expected {min} to {max} numbers"));
-        }
-        Ok(v)
-    };
-    let positive = || -> Result<f32, String> {
+    let nums = |min, max| parse_list::<f64>(arg, min, max);
+    let positive = || -> Result<f64, String> {
         let v = nums(1, 1)?[0];
         if v > 0.0 {
-            Ok(v as f32)
+            Ok(v)
         } else {
             Err("expected a positive number".into())
         }
@@ -163,32 +152,19 @@ fn parse_step(s: &str) -> Result<Step, String> {
             let v = nums(2, 2)?;
             Step::View(v[0], v[1])
         }
-        "zoom" => Step::Zoom(positive()? as f64),
-        "light" => {
-            let v = nums(2, 3)?;
-            if v.get(2).is_some_and(|i| *i < 0.0) {
-                return Err("light intensity must not be negative".into());
-            }
-            Step::Light(v[0], v[1], v.get(2).copied())
-        }
+        "zoom" => Step::Zoom(positive()?),
+        "light" => Step::Light(parse_light(arg)?),
         "move-light" => {
             let v = nums(2, 2)?;
             Step::MoveLight(v[0], v[1])
         }
-        "brdf" => Step::Brdf(BrdfKind::parse(arg).ok_or("unknown BRDF")?),
-        "env" => Step::Env(EnvKind::parse(arg).ok_or("expected none, cube or white")?),
-        "env-intensity" => Step::EnvIntensity(nums(1, 1)?[0].max(0.0) as f32),
-        "exposure" => Step::Exposure(positive()?),
-        "roughness" => Step::Roughness(positive()?),
-        "mip" => Step::Mip(match arg {
-            "auto" => MipChoice::Auto,
-            l => MipChoice::Level(l.parse().map_err(|_| "expected auto or a level")?),
-        }),
-        "interp" => Step::Interp(match arg {
-            "nearest" => ViewInterp::Nearest,
-            "blend" => ViewInterp::Blend,
-            _ => return Err("expected nearest or blend".into()),
-        }),
+        "brdf" => Step::Brdf(parse_brdf(arg)?),
+        "env" => Step::Env(parse_env(arg)?),
+        "env-intensity" => Step::EnvIntensity(finite::<f32>(arg)?.max(0.0)),
+        "exposure" => Step::Exposure(finite(arg)?),
+        "roughness" => Step::Roughness(positive_f32(arg)?),
+        "mip" => Step::Mip(parse_mip(arg)?),
+        "interp" => Step::Interp(parse_interp(arg)?),
         "show" => Step::Show(Show::parse(arg).ok_or("expected imposter, direct or split")?),
         "wait" => Step::Wait,
         _ => return Err(format!("unknown step `{verb}`")),
@@ -207,11 +183,22 @@ mod tests {
         for st in &steps {
             st.apply(&mut s, &mut show);
         }
-        assert_eq!((s.az, s.el, s.zoom), (53.0, 30.0, 2.0));
+        assert_eq!((s.view.az, s.view.el, s.zoom), (53.0, 30.0, 2.0));
         assert_eq!(
-            (s.light.az, s.light.el, s.light.intensity),
-            (45.0, 30.0, 2.0)
+            s.shade.lights,
+            [Light {
+                az: 45.0,
+                el: 30.0,
+                intensity: 2.0
+            }]
         );
+        // As `--light`: an omitted intensity is 1, exposure is in stops.
+        let mut s = ViewState::default();
+        for st in &parse("light 10,20; exposure -1.5; brdf ggx").unwrap() {
+            st.apply(&mut s, &mut show);
+        }
+        assert_eq!(s.shade.lights[0].intensity, 1.0);
+        assert_eq!((s.shade.exposure, s.shade.brdf), (-1.5, BrdfKind::Ggx));
     }
 
     #[test]

@@ -10,13 +10,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use ndfi::math::Image;
-use ndfi::ndf::{bake, render_imposter, BakeParams, MipChoice, ViewInterp};
+use ndfi::image::read_image;
+use ndfi::math::{Image, Vec3};
+use ndfi::ndf::{bake, render_imposter, BakeParams};
 use ndfi::particles::synth::SynthKind;
-use ndfi::shade::{
-    az_el_direction, BlinnPhong, Brdf, DirectionalLight, EnvLight, EnvMap, Ggx, Lambert, Lighting,
-    Phong,
-};
+use ndfi::raycast::ViewBasis;
+use ndfi::spec::{parse_az_el, parse_interp, parse_mip, ShadeSpec};
 
 /// Largest allowed difference per sRGB 8-bit channel. The screenshot is the
 /// viewer's own buffer, so it should be exact; 2 allows a last-bit rounding
@@ -137,65 +136,23 @@ fn floats(s: &str) -> Vec<f64> {
     s.split(',').map(|x| x.parse().unwrap()).collect()
 }
 
-/// Renders what `ndfi shade` renders for `line`, from the documented option
-/// meanings (independently of the viewer's own state code).
+/// Renders what `ndfi shade` renders for `line`: its options parsed by
+/// `ndfi::spec`, the functions `ndfi shade` parses with, then
+/// `render_imposter` and the spec's exposure.
 fn render_line(imp: &ndfi::ndf::Imposter, line: &str) -> Image {
-    let res: u32 = opt(line, "--res").parse().unwrap();
-    let view = floats(opt(line, "--view"));
-    let kd: [f32; 3] = floats(opt(line, "--albedo"))
-        .iter()
-        .map(|v| *v as f32)
-        .collect::<Vec<_>>()
-        .try_into()
-        .unwrap();
-    let ks = [opt(line, "--specular").parse::<f32>().unwrap(); 3];
-    let shin: f32 = opt(line, "--shininess").parse().unwrap();
-    let rough: f32 = opt(line, "--roughness").parse().unwrap();
-    let brdf: Box<dyn Brdf> = match opt(line, "--brdf") {
-        "lambert" => Box::new(Lambert { albedo: kd }),
-        "phong" => Box::new(Phong::povray(kd, ks, shin)),
-        "blinn-phong" => Box::new(BlinnPhong::povray(kd, ks, shin)),
-        "ggx" => Box::new(Ggx::new(kd, ks, rough)),
-        b => panic!("brdf {b}"),
-    };
-    let l = floats(opt(line, "--light"));
-    let e = [(std::f64::consts::PI * l[2]) as f32; 3];
-    let amb: Vec<f32> = floats(opt(line, "--ambient"))
-        .iter()
-        .map(|v| *v as f32)
-        .collect();
-    let bg: Vec<f32> = floats(opt(line, "--background"))
-        .iter()
-        .map(|v| *v as f32)
-        .collect();
-    let mut lighting = Lighting::new(
-        vec![DirectionalLight::from_az_el(l[0], l[1], e)],
-        [amb[0], amb[1], amb[2]],
-        [bg[0], bg[1], bg[2], bg[3]],
-    );
-    let ei: f32 = opt(line, "--env-intensity").parse().unwrap();
-    match opt(line, "--env") {
-        "none" => {}
-        "cube" => lighting = lighting.with_env(EnvLight::new(EnvMap::Cube, ei, 0.0)),
-        "white" => lighting = lighting.with_env(EnvLight::new(EnvMap::Uniform([1.0; 3]), ei, 0.0)),
-        x => panic!("env {x}"),
-    }
-    let mip = match opt(line, "--mip") {
-        "auto" => MipChoice::Auto,
-        l => MipChoice::Level(l.parse().unwrap()),
-    };
-    let interp = match opt(line, "--interp") {
-        "nearest" => ViewInterp::Nearest,
-        _ => ViewInterp::Blend,
-    };
-    let omega = az_el_direction(view[0], view[1]);
-    let mut img = render_imposter(imp, omega, res, &*brdf, &lighting, mip, interp);
-    let exposure: f32 = opt(line, "--exposure").parse().unwrap();
-    for p in &mut img.pixels {
-        for c in &mut p[..3] {
-            *c *= exposure;
-        }
-    }
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
+    let rest = rest.join(" ");
+    let res: u32 = opt(&rest, "--res").parse().unwrap();
+    let view = parse_az_el(opt(&rest, "--view")).unwrap();
+    let mip = parse_mip(opt(&rest, "--mip")).unwrap();
+    let interp = parse_interp(opt(&rest, "--interp")).unwrap();
+    // `ndfi shade`'s basis: `--up` defaults to +z.
+    let basis = ViewBasis::from_direction(view.direction(), Vec3::Z);
+    let lighting = shade.lighting(&basis, read_image).unwrap();
+    let glyph = shade.glyph();
+    let mut img = render_imposter(imp, basis.omega, res, glyph.brdf(), &lighting, mip, interp);
+    shade.expose(&mut img);
     img
 }
 
@@ -265,6 +222,9 @@ fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
     assert_eq!(floats(opt(line, "--light")), vec![45.0, 30.0, 1.5]);
     assert_eq!(opt(line, "--brdf"), "ggx");
     assert_eq!(opt(line, "--env"), "cube");
+    // Exposure in stops and GGX roughness as the script set them.
+    assert_eq!(opt(line, "--exposure"), "1.5");
+    assert_eq!(opt(line, "--roughness"), "0.25");
     assert_eq!(opt(line, "-o"), shot.to_str().unwrap());
 
     let imp = ndfi::ndf::Imposter::open(&imp_path).unwrap();
