@@ -31,13 +31,7 @@ pub(crate) const MIP_MAX_ABS: f64 = 1e-5;
 
 /// Thesis §1.4 scale of a particles-per-pixel figure.
 fn scale_name(ppp: f64) -> &'static str {
-    if ppp < 1.0 {
-        "micro"
-    } else if ppp < 10.0 {
-        "meso"
-    } else {
-        "macro"
-    }
+    ndfi::particles::Scale::of(ppp).name()
 }
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<ScaleResult> {

@@ -48,6 +48,35 @@ pub struct BoundingSphere {
     pub radius: f64,
 }
 
+/// The thesis's scales (§1.4), by particles per pixel footprint: micro below
+/// 1, meso from 1 to 10, macro from 10 up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    Micro,
+    Meso,
+    Macro,
+}
+
+impl Scale {
+    pub fn of(particles_per_pixel: f64) -> Scale {
+        if particles_per_pixel < 1.0 {
+            Scale::Micro
+        } else if particles_per_pixel < 10.0 {
+            Scale::Meso
+        } else {
+            Scale::Macro
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Scale::Micro => "micro",
+            Scale::Meso => "meso",
+            Scale::Macro => "macro",
+        }
+    }
+}
+
 /// Particles as a structure of arrays. Optional attributes are either present
 /// for every particle or absent.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -436,6 +465,15 @@ mod tests {
         assert!(e.contains("radius 0"), "{e}");
         s.radius = Some(vec![-1.0]);
         assert!(s.validate(Path::new("f")).is_err());
+    }
+
+    #[test]
+    fn scales_follow_the_thesis_thresholds() {
+        assert_eq!(Scale::of(0.99), Scale::Micro);
+        assert_eq!(Scale::of(1.0), Scale::Meso);
+        assert_eq!(Scale::of(9.99), Scale::Meso);
+        assert_eq!(Scale::of(10.0), Scale::Macro);
+        assert_eq!(Scale::of(500.0).name(), "macro");
     }
 
     #[test]

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use ndfi::ndf::{EffectiveBrdf, Imposter};
-use ndfi::particles::ParticleSet;
+use ndfi::particles::{ParticleSet, Scale};
 
 use crate::common::InputArgs;
 
@@ -59,13 +59,7 @@ pub fn run(args: Args) -> Result<()> {
 
 /// The thesis's scale of a view (§1.4), by particles per pixel footprint.
 pub fn scale_name(ppp: f64) -> &'static str {
-    if ppp < 1.0 {
-        "micro"
-    } else if ppp < 10.0 {
-        "meso"
-    } else {
-        "macro"
-    }
+    Scale::of(ppp).name()
 }
 
 /// A human-readable description of a particle set, shared by `info` and `demo`.
