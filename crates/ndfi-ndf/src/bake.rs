@@ -142,13 +142,14 @@ pub fn view_camera(frame: BoundingSphere, omega: Vec3, res: u32) -> Camera {
 
 /// Level 0 of one view: `[W, W, B, B]` row-major, `NDF[p][b] = count/S²`.
 ///
-/// Parallel over bands of rows (one splat tile high); each pixel's bins are
-/// integer counts divided once, so the result is bit-identical for any
-/// thread count.
+/// The view is prepared once ([`Scene::sampler`]), then sampled in parallel
+/// over the sampler's bands of rows; each pixel's bins are integer counts
+/// divided once, so the result is bit-identical for any thread count.
 pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (Vec<f32>, u64) {
     let w = cam.width() as usize;
     let b2 = bins.len();
-    let band = Scene::tile_pixels(spp) as usize;
+    let sampler = scene.sampler(cam, spp);
+    let band = sampler.band_pixels() as usize;
     let s2 = (spp * spp) as f32;
     let mut slice = vec![0.0f32; w * w * b2];
     let hits = slice
@@ -159,7 +160,7 @@ pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (V
             let y1 = y0 + (chunk.len() / (w * b2)) as u32;
             let mut counts = vec![0u32; b2];
             let mut hits = 0u64;
-            scene.trace_rows(cam, spp, y0..y1, &mut |x, y, samples| {
+            sampler.trace_rows(y0..y1, &mut |x, y, samples| {
                 counts.fill(0);
                 for h in samples.iter().flatten() {
                     counts[bins.bin(h.view_normal) as usize] += 1;

@@ -53,21 +53,24 @@ fn cpu_seconds() -> f64 {
         .map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
 
-/// Rays per wall second and per CPU second of `trace_rows` over the whole
-/// image, row blocks in parallel, and the coverage.
+/// Rays per wall second and per CPU second of one whole view: the view
+/// prepared once (`Scene::sampler`, included in the time), then its row
+/// blocks traced in parallel; and the coverage.
 fn rays_per_s(scene: &Scene, cam: &Camera, s: u32, runs: usize) -> (f64, f64, f64) {
-    let block = 16u32.max(Scene::tile_pixels(s));
     let mut times = Vec::new();
     let mut cover = 0.0;
     let cpu0 = cpu_seconds();
     for _ in 0..runs {
         let t = Instant::now();
+        let sampler = scene.sampler(cam, s);
+        let bp = sampler.band_pixels();
+        let block = bp * 16u32.div_ceil(bp);
         let hits: u64 = (0..cam.height().div_ceil(block))
             .into_par_iter()
             .map(|b| {
                 let rows = b * block..((b + 1) * block).min(cam.height());
                 let mut n = 0u64;
-                scene.trace_rows(cam, s, rows, &mut |_, _, hs| {
+                sampler.trace_rows(rows, &mut |_, _, hs| {
                     n += hs.iter().filter(|h| h.is_some()).count() as u64
                 });
                 n

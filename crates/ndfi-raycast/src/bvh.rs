@@ -55,6 +55,43 @@ pub(crate) struct Prim {
     pub id: u32,
 }
 
+/// A subtree of at most a given number of spheres: its box and its
+/// contiguous sphere slots `first..end`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Cluster {
+    pub lo: [f32; 3],
+    pub hi: [f32; 3],
+    pub first: u32,
+    pub end: u32,
+}
+
+/// The largest subtrees of at most `max` spheres, in slot order: they tile
+/// the sphere array, and each is spatially compact.
+pub(crate) fn clusters(nodes: &[Node], n: usize, max: usize) -> Vec<Cluster> {
+    let mut out = Vec::with_capacity(n.div_ceil(max / 2).max(1));
+    if nodes.is_empty() {
+        return out;
+    }
+    // (node, first slot, sphere count), left subtree first.
+    let mut stack = vec![(0usize, 0usize, n)];
+    while let Some((ni, first, count)) = stack.pop() {
+        let node = &nodes[ni];
+        if count <= max || node.leaf().is_some() {
+            out.push(Cluster {
+                lo: node.lo,
+                hi: node.hi,
+                first: first as u32,
+                end: (first + count) as u32,
+            });
+        } else {
+            let l = left_size(count);
+            stack.push((ni + node.a as usize, first + l, count - l));
+            stack.push((ni + 1, first, l));
+        }
+    }
+    out
+}
+
 /// Builds the tree over `prims`, reordering them in place. Returns the
 /// nodes, root first.
 pub(crate) fn build(prims: &mut [Prim]) -> Vec<Node> {

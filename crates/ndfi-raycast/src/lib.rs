@@ -7,6 +7,7 @@
 
 mod bvh;
 mod camera;
+mod ortho;
 mod render;
 mod sample;
 mod splat;
@@ -15,4 +16,4 @@ mod trace;
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
 pub use render::{render, render_pyramid, render_rows, ColorSource};
 pub use sample::{sample_offset, sample_offsets};
-pub use trace::{Hit, Scene};
+pub use trace::{Hit, Sampler, Scene};

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::sample::sample_offset;
-use crate::trace::Scene;
+use crate::trace::{Sampler, Scene};
 
 /// Where a hit's albedo tint comes from.
 #[derive(Clone, Copy, Debug)]
@@ -51,12 +51,28 @@ pub fn render_rows(
     rows: Range<u32>,
     out: &mut [[f32; 4]],
 ) {
+    let sampler = scene.sampler_for_rows(cam, s, rows.clone());
+    shade_rows(&sampler, cam, s, brdf, lighting, colors, rows, out);
+}
+
+/// [`render_rows`] from a prepared view.
+#[allow(clippy::too_many_arguments)]
+fn shade_rows(
+    sampler: &Sampler,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+    rows: Range<u32>,
+    out: &mut [[f32; 4]],
+) {
     let w = cam.width() as usize;
     let y0 = rows.start;
     let inv = 1.0 / (s * s) as f64;
     let bg = lighting.background;
     let omega = cam.basis().omega;
-    scene.trace_rows(cam, s, rows, &mut |x, y, hits| {
+    sampler.trace_rows(rows, &mut |x, y, hits| {
         let (mut acc, mut covered) = ([0.0f64; 3], 0u32);
         for (k, h) in hits.iter().enumerate() {
             let Some(h) = h else { continue };
@@ -84,10 +100,10 @@ pub fn render_rows(
     });
 }
 
-/// Rows per parallel block: whole splat tiles, at least 8 rows.
-fn row_block(s: u32) -> u32 {
-    let tp = Scene::tile_pixels(s);
-    tp * 8u32.div_ceil(tp)
+/// Rows per parallel block: whole sampler bands, at least 8 rows.
+fn row_block(sampler: &Sampler) -> u32 {
+    let bp = sampler.band_pixels();
+    bp * 8u32.div_ceil(bp)
 }
 
 /// Supersampled render with `s×s` samples per pixel (`s = 1`: direct
@@ -102,14 +118,15 @@ pub fn render(
     colors: ColorSource,
 ) -> Image {
     let mut img = Image::new(cam.width(), cam.height(), [0.0; 4]);
-    render_into(scene, cam, s, brdf, lighting, colors, 0, &mut img.pixels);
+    let sampler = scene.sampler(cam, s);
+    render_into(&sampler, cam, s, brdf, lighting, colors, 0, &mut img.pixels);
     img
 }
 
 /// Renders rows `y0..` into `out` (whole rows), in parallel blocks.
 #[allow(clippy::too_many_arguments)]
 fn render_into(
-    scene: &Scene,
+    sampler: &Sampler,
     cam: &Camera,
     s: u32,
     brdf: &dyn Brdf,
@@ -122,13 +139,13 @@ fn render_into(
     if w == 0 {
         return;
     }
-    let block = row_block(s) as usize;
+    let block = row_block(sampler) as usize;
     out.par_chunks_mut(block * w)
         .enumerate()
         .for_each(|(b, chunk)| {
             let start = y0 + (b * block) as u32;
             let rows = start..start + (chunk.len() / w) as u32;
-            render_rows(scene, cam, s, brdf, lighting, colors, rows, chunk);
+            shade_rows(sampler, cam, s, brdf, lighting, colors, rows, chunk);
         });
 }
 
@@ -156,7 +173,8 @@ pub fn render_pyramid(
     let (fw, fh) = (fine.width(), fine.height());
     let mut level1 = Image::new(fw / 2, fh / 2, [0.0; 4]);
     // Strip height: even, whole row blocks, ~16 MiB of RGBA f32.
-    let block = row_block(s);
+    let sampler = scene.sampler(&fine, s);
+    let block = row_block(&sampler);
     let want = ((16usize << 20) / (16 * fw as usize).max(1)).max(2) as u32;
     let strip_h = (want / (2 * block)).max(1) * 2 * block;
     let mut strip = Image::new(fw, strip_h.min(fh), [0.0; 4]);
@@ -166,7 +184,7 @@ pub fn render_pyramid(
         strip.height = h;
         strip.pixels.truncate((fw * h) as usize);
         render_into(
-            scene,
+            &sampler,
             &fine,
             s,
             brdf,

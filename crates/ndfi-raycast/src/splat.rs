@@ -2,14 +2,15 @@
 //! for each tile the tree is walked nearest-first, every sphere that can touch
 //! the tile is tested against the tile's samples it may cover, and a per-tile
 //! z-buffer keeps the nearest (ties: lower particle index). Once a tile is
-//! fully covered, subtrees behind its farthest sample are skipped. The only
-//! difference between cameras is the [`Kernel`]: how a box or sphere bounds
-//! in the image plane and how one sample meets a sphere.
+//! fully covered, subtrees behind its farthest sample are skipped. The
+//! [`Kernel`] says how a box or sphere bounds in the image plane and how one
+//! sample meets a sphere. Perspective views only: orthographic views use the
+//! whole-view splatter of `ortho.rs`.
 
 use ndfi_math::Vec3;
 
 use crate::bvh::{Node, Prim};
-use crate::camera::{Camera, OrthoCamera, PerspectiveCamera};
+use crate::camera::{Camera, PerspectiveCamera};
 use crate::sample::sample_offset;
 use crate::trace::{Hit, Scene};
 
@@ -57,89 +58,18 @@ trait Kernel {
 /// position may lie in `[lo, hi]` (`inv_step = 1/step`), with one point of slack on each side for
 /// rounding (the exact per-sample test decides). Truncating casts, no libm.
 #[inline]
-fn grid_span(lo: f32, hi: f32, origin: f32, inv_step: f32, n: usize) -> Option<(usize, usize)> {
+pub(crate) fn grid_span(
+    lo: f32,
+    hi: f32,
+    origin: f32,
+    inv_step: f32,
+    n: usize,
+) -> Option<(usize, usize)> {
     let (a, b) = ((lo - origin) * inv_step, (hi - origin) * inv_step);
     if !(b >= -1.0 && a <= n as f32) {
         return None;
     }
     Some((a.max(0.0) as usize, (b.max(0.0) as usize + 1).min(n - 1)))
-}
-
-/// Orthographic: plane coordinates are `(u, v)`; key `= −(ω-depth of the hit)`.
-struct Ortho<'a> {
-    basis: [V3; 3],
-    abs_basis: [V3; 3],
-    cam: &'a OrthoCamera,
-    xs: &'a [f32],
-    ys: &'a [f32],
-}
-
-impl Kernel for Ortho<'_> {
-    #[inline]
-    fn node(&self, n: &Node) -> Option<Bound> {
-        let c = [0, 1, 2].map(|k| 0.5 * (n.lo[k] + n.hi[k]));
-        let e = [0, 1, 2].map(|k| 0.5 * (n.hi[k] - n.lo[k]));
-        let [r, u, w] = self.basis;
-        let [ar, au, aw] = self.abs_basis;
-        let (cu, eu, cv, ev) = (dot(c, r), dot(e, ar), dot(c, u), dot(e, au));
-        Some(Bound {
-            near: -(dot(c, w) + dot(e, aw)),
-            at: [cu, cv, 0.0],
-            x: [cu - eu, cu + eu],
-            y: [cv - ev, cv + ev],
-        })
-    }
-    #[inline]
-    fn sphere(&self, p: &Prim) -> Option<Bound> {
-        let [r, u, w] = self.basis;
-        let (pu, pv, pz) = (dot(p.c, r), dot(p.c, u), dot(p.c, w));
-        Some(Bound {
-            near: -(pz + p.r),
-            at: [pu, pv, pz],
-            x: [pu - p.r, pu + p.r],
-            y: [pv - p.r, pv + p.r],
-        })
-    }
-    #[inline]
-    fn key(&self, p: &Prim, at: V3, col: usize, row: usize) -> f32 {
-        let (dx, dy) = (self.xs[col] - at[0], self.ys[row] - at[1]);
-        let d2 = dx * dx + dy * dy;
-        let r2 = p.r * p.r;
-        // sqrt of a negative is NaN and discarded by the select.
-        let z = -(at[2] + (r2 - d2).sqrt());
-        if d2 < r2 {
-            z
-        } else {
-            f32::INFINITY
-        }
-    }
-    #[inline]
-    fn row_x(&self, p: &Prim, b: &Bound, row: usize) -> Option<[f32; 2]> {
-        let dy = self.ys[row] - b.at[1];
-        let s = p.r * p.r - dy * dy;
-        if s < 0.0 {
-            return None;
-        }
-        let hw = s.sqrt();
-        Some([b.at[0] - hw, b.at[0] + hw])
-    }
-    fn hit(&self, p: &Prim, col: usize, row: usize, key: f32) -> Hit {
-        // DESIGN §3: n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²)).
-        let [r, u, _] = self.basis;
-        let (dx, dy) = (
-            (self.xs[col] - dot(p.c, r)) / p.r,
-            (self.ys[row] - dot(p.c, u)) / p.r,
-        );
-        let nz = (1.0 - dx * dx - dy * dy).max(0.0).sqrt();
-        let view_normal = Vec3::new(dx as f64, dy as f64, nz as f64);
-        Hit {
-            t: self.cam.frame.radius as f32 + key,
-            particle: p.id,
-            // Unit to f32 rounding already: no renormalisation.
-            normal: self.cam.basis.to_world(view_normal),
-            view_normal,
-        }
-    }
 }
 
 /// Perspective: plane coordinates are `(x, y)` at unit distance along `f`;
@@ -261,10 +191,12 @@ pub(crate) fn tile_pixels(s: u32) -> u32 {
     (TILE_SAMPLES / s).max(1)
 }
 
-/// The tile-splatting implementation of [`Scene::trace_rows`].
+/// The tile-splatting implementation of [`Scene::trace_rows`] for
+/// perspective views (`cam` is `persp`).
 pub(crate) fn splat_rows(
     scene: &Scene,
     cam: &Camera,
+    persp: &PerspectiveCamera,
     s: u32,
     rows: std::ops::Range<u32>,
     sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
@@ -320,38 +252,23 @@ pub(crate) fn splat_rows(
                     }
                 }
             };
-            match cam {
-                Camera::Ortho(o) => {
-                    let k = Ortho {
-                        basis: b32,
-                        abs_basis: b32.map(|v| v.map(f32::abs)),
-                        cam: o,
-                        xs,
-                        ys,
-                    };
-                    splat_tile(scene, &k, xs, ys, key, slot, win);
-                    emit(&|p, c, r, z| k.hit(p, c, r, z), key, slot);
-                }
-                Camera::Perspective(p) => {
-                    dirs.clear();
-                    // The directions `Camera::ray` gives, from per-row/column plane coordinates.
-                    let cx: Vec<f64> = (0..tw * s).map(|c| cam.plane_xy(px(c), 0.0).0).collect();
-                    for r in 0..th * s {
-                        let y = cam.plane_xy(0.0, py(r)).1;
-                        dirs.extend(cx.iter().map(|&x| p.dir(x, y)));
-                    }
-                    let eye = cam.ray(0.0, 0.0).origin;
-                    let k = Persp {
-                        basis: b32,
-                        eye,
-                        cam: p,
-                        dirs,
-                        cols,
-                    };
-                    splat_tile(scene, &k, xs, ys, key, slot, win);
-                    emit(&|p, c, r, t| k.hit(p, c, r, t), key, slot);
-                }
+            dirs.clear();
+            // The directions `Camera::ray` gives, from per-row/column plane coordinates.
+            let cx: Vec<f64> = (0..tw * s).map(|c| cam.plane_xy(px(c), 0.0).0).collect();
+            for r in 0..th * s {
+                let y = cam.plane_xy(0.0, py(r)).1;
+                dirs.extend(cx.iter().map(|&x| persp.dir(x, y)));
             }
+            let eye = cam.ray(0.0, 0.0).origin;
+            let k = Persp {
+                basis: b32,
+                eye,
+                cam: persp,
+                dirs,
+                cols,
+            };
+            splat_tile(scene, &k, xs, ys, key, slot, win);
+            emit(&|p, c, r, t| k.hit(p, c, r, t), key, slot);
             tx += tw;
         }
         ty += th;

@@ -4,8 +4,9 @@ use ndfi_math::Vec3;
 use ndfi_particles::{BoundingSphere, ParticleSet};
 use rayon::prelude::*;
 
-use crate::bvh::{self, Node, Prim};
-use crate::camera::{Camera, Ray};
+use crate::bvh::{self, Cluster, Node, Prim};
+use crate::camera::{Camera, PerspectiveCamera, Ray};
+use crate::ortho::OrthoView;
 use crate::sample::sample_offset;
 use crate::splat::{self, ray_sphere, surface_normal};
 
@@ -26,12 +27,21 @@ pub struct Hit {
     pub view_normal: Vec3,
 }
 
+/// Most spheres in one [`Cluster`]: small enough that hidden ones cost
+/// little, large enough that culling them per band is cheap.
+const CLUSTER: usize = 64;
+
 /// Spheres relative to the frame centre, with their acceleration structure.
 /// Building is parallel; queries never fail.
 pub struct Scene {
     frame: BoundingSphere,
+    /// In tree order.
     pub(crate) prims: Vec<Prim>,
     pub(crate) nodes: Vec<Node>,
+    /// Slot in `prims` of each particle id.
+    pub(crate) slot_of: Vec<u32>,
+    /// Small subtrees tiling `prims`: the orthographic splatter's units of culling.
+    pub(crate) clusters: Vec<Cluster>,
 }
 
 impl Scene {
@@ -59,10 +69,17 @@ impl Scene {
             })
             .collect();
         let nodes = bvh::build(&mut prims);
+        let mut slot_of = vec![0u32; prims.len()];
+        for (slot, p) in prims.iter().enumerate() {
+            slot_of[p.id as usize] = slot as u32;
+        }
+        let clusters = bvh::clusters(&nodes, prims.len(), CLUSTER);
         Scene {
             frame,
             prims,
             nodes,
+            slot_of,
+            clusters,
         }
     }
 
@@ -78,10 +95,12 @@ impl Scene {
         self.prims.is_empty()
     }
 
-    /// Bytes held by the spheres and the tree.
+    /// Bytes held by the spheres, the tree and the id-to-slot map.
     pub fn memory_bytes(&self) -> usize {
         self.prims.capacity() * std::mem::size_of::<Prim>()
             + self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.slot_of.capacity() * 4
+            + self.clusters.capacity() * std::mem::size_of::<Cluster>()
     }
 
     /// Nearest entering intersection with `t > 0` as `(t, prim slot)`; equal
@@ -180,9 +199,12 @@ impl Scene {
     /// For each pixel of rows `rows` (all columns) it calls
     /// `sink(x, y, hits)` once with the pixel's `S²` first hits, `hits[k]`
     /// belonging to sample `k` of [`crate::sample_offsets`]. Pixels arrive
-    /// grouped in small tiles, in a fixed order; results depend only on the
-    /// scene, camera, `s` and pixel, never on how callers split rows across
-    /// threads. Both cameras use the tile splatter (see `splat.rs`).
+    /// in a fixed order; results depend only on the scene, camera, `s` and
+    /// pixel, never on how callers split rows across threads.
+    ///
+    /// Each call prepares the view anew (for orthographic cameras a pass over
+    /// every sphere): callers covering a whole view in many calls should
+    /// prepare it once with [`Self::sampler`].
     pub fn trace_rows(
         &self,
         cam: &Camera,
@@ -190,7 +212,22 @@ impl Scene {
         rows: Range<u32>,
         sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
     ) {
-        splat::splat_rows(self, cam, s, rows, sink)
+        self.sampler_for_rows(cam, s, rows.clone())
+            .trace_rows(rows, sink)
+    }
+
+    /// A sampler valid for pixel rows `rows` only (it buckets only them).
+    pub(crate) fn sampler_for_rows(&self, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'_> {
+        Sampler::new(self, cam, s, rows)
+    }
+
+    /// `cam`'s whole view at `s×s` samples a pixel, prepared for
+    /// [`Sampler::trace_rows`] calls from any number of threads.
+    /// Orthographic views are bucketed for the whole-view splatter here
+    /// (parallel, O(spheres) time, 4 bytes per sphere and band touched);
+    /// perspective views need no preparation.
+    pub fn sampler<'a>(&'a self, cam: &Camera, s: u32) -> Sampler<'a> {
+        Sampler::new(self, cam, s, 0..cam.height())
     }
 
     /// [`Self::trace_rows`] by one ray per sample through the tree, for
@@ -214,9 +251,54 @@ impl Scene {
         }
     }
 
-    /// Pixels per side of a splat tile at `s` samples per side; callers
-    /// splitting rows across threads do best with multiples of it.
+    /// Pixels per side of a perspective splat tile at `s` samples per side.
     pub fn tile_pixels(s: u32) -> u32 {
         splat::tile_pixels(s)
+    }
+}
+
+/// One view of a [`Scene`] prepared for sampling (see [`Scene::sampler`]).
+pub struct Sampler<'a> {
+    scene: &'a Scene,
+    cam: Camera,
+    s: u32,
+    view: View<'a>,
+}
+
+enum View<'a> {
+    Ortho(OrthoView<'a>),
+    Perspective(PerspectiveCamera),
+}
+
+impl<'a> Sampler<'a> {
+    fn new(scene: &'a Scene, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'a> {
+        let view = match cam {
+            Camera::Ortho(c) => View::Ortho(OrthoView::new(scene, cam, c, s, rows)),
+            Camera::Perspective(p) => View::Perspective(*p),
+        };
+        Sampler {
+            scene,
+            cam: *cam,
+            s,
+            view,
+        }
+    }
+
+    /// [`Scene::trace_rows`] of the prepared view: the same hits, pixel for
+    /// pixel, for any rows of the image (of the rows it was prepared for).
+    pub fn trace_rows(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Option<Hit>])) {
+        match &self.view {
+            View::Ortho(v) => v.trace_rows(rows, sink),
+            View::Perspective(p) => splat::splat_rows(self.scene, &self.cam, p, self.s, rows, sink),
+        }
+    }
+
+    /// Rows per block for callers splitting the view across threads: a
+    /// block of a whole multiple of it rasterises no band twice.
+    pub fn band_pixels(&self) -> u32 {
+        match &self.view {
+            View::Ortho(v) => v.band_pixels(),
+            View::Perspective(_) => splat::tile_pixels(self.s),
+        }
     }
 }

@@ -426,3 +426,95 @@ fn empty_set_renders_the_background() {
     );
     assert!(img.pixels.iter().all(|p| *p == lighting().background));
 }
+
+/// The orthographic whole-view splatter against one ray per sample through
+/// the tree: the same particle at every sample, up to grazing rays and near
+/// ties (which must be rare and within rounding), for zoomed and panned
+/// windows that cut spheres at their edges; and a view prepared once equals
+/// views prepared per row range, bit for bit.
+#[test]
+fn whole_view_splat_equals_ray_path_hit_for_hit() {
+    // Dense enough that whole column blocks fill and occlusion culling acts.
+    let set = random_spheres(20_000, 21);
+    let scene = Scene::new(&set);
+    let frame = set.bounding_sphere();
+    let eps = 1e-4 * frame.radius;
+    let (w, h, s) = (53u32, 41u32, 3u32);
+    let mut compared = 0usize;
+    for (k, (az, el)) in [(0.0, 0.0), (37.0, 21.0), (200.0, -60.0), (0.0, 90.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let Camera::Ortho(mut oc) = Camera::ortho(frame, ViewBasis::from_az_el(az, el), w, h)
+        else {
+            unreachable!()
+        };
+        // Window edges cut through spheres; the last view is the plain framing.
+        if k < 3 {
+            oc.zoom = 1.7 + k as f64;
+            oc.pan = [0.3 * frame.radius, -0.2 * frame.radius];
+        }
+        let cam = Camera::Ortho(oc);
+        let mut splat = Vec::new();
+        scene
+            .sampler(&cam, s)
+            .trace_rows(0..h, &mut |x, y, hs| splat.push((x, y, hs.to_vec())));
+        let mut rays = Vec::new();
+        scene.trace_rows_by_rays(&cam, s, 0..h, &mut |x, y, hs| {
+            rays.push((x, y, hs.to_vec()))
+        });
+        assert_eq!(splat.len(), (w * h) as usize);
+        // Row ranges prepared on their own give the same hits.
+        let mut split = Vec::new();
+        for rows in [0..5, 5..6, 6..h] {
+            scene.trace_rows(&cam, s, rows, &mut |x, y, hs| {
+                split.push((x, y, hs.to_vec()))
+            });
+        }
+        assert!(
+            split == splat,
+            "view {k}: row-range preparation changed hits"
+        );
+        let (mut hits, mut tolerated) = (0usize, 0usize);
+        for ((x, y, a), (rx, ry, b)) in splat.iter().zip(&rays) {
+            assert_eq!((x, y), (rx, ry));
+            for (i, (a, b)) in a.iter().zip(b).enumerate() {
+                compared += 1;
+                match (a, b) {
+                    (None, None) => {}
+                    (Some(a), Some(b)) if a.particle == b.particle => {
+                        hits += 1;
+                        assert!(((a.t - b.t) as f64).abs() < eps, "t {} vs {}", a.t, b.t);
+                        assert!((a.view_normal - b.view_normal).length() < 1e-3);
+                    }
+                    (Some(a), Some(b)) => {
+                        // A near tie between two spheres.
+                        assert!(
+                            ((a.t - b.t) as f64).abs() < eps,
+                            "({x},{y},{i}) {a:?} vs {b:?}"
+                        );
+                        tolerated += 1;
+                    }
+                    (got, want) => {
+                        // A grazing sample: on its sphere's silhouette.
+                        let hit = got.or(*want).unwrap();
+                        assert!(
+                            hit.view_normal.z < 0.02,
+                            "({x},{y},{i}) {got:?} vs {want:?}"
+                        );
+                        tolerated += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            hits > 2000,
+            "view {k}: too few hits to mean anything: {hits}"
+        );
+        assert!(
+            tolerated * 1000 <= hits,
+            "view {k}: {tolerated} mismatches of {hits}"
+        );
+    }
+    assert_eq!(compared, 4 * (w * h * s * s) as usize);
+}
