@@ -1,6 +1,6 @@
 use ndfi_math::Vec3;
 
-use crate::{Brdf, EnvWeights, Lobes, SpecularNorm};
+use crate::{flat_env_weights, power_lobes, Brdf, EnvWeights, Lobes, SpecularNorm};
 
 /// Blinn-Phong: a Lambert lobe `kd/π` plus a highlight in `cos β = max(0, n·h)`
 /// with the half vector `h = normalize(l + v)`:
@@ -41,37 +41,21 @@ impl BlinnPhong {
 
 impl Brdf for BlinnPhong {
     fn lobes(&self, n: Vec3, l: Vec3, v: Vec3) -> Lobes {
-        let diffuse = self.kd.map(|k| k * std::f32::consts::FRAC_1_PI);
-        let cos_l = n.dot(l);
-        let h = (l + v).normalize();
-        let cos_b = n.dot(h);
-        if cos_l <= 0.0 || cos_b <= 0.0 {
-            return Lobes {
-                diffuse,
-                specular: [0.0; 3],
-            };
-        }
         let s = self.shininess as f64;
-        let lobe = cos_b.powf(s)
-            * match self.norm {
-                SpecularNorm::Povray => 1.0 / cos_l,
-                SpecularNorm::Energy => {
-                    (s + 2.0) / (4.0 * std::f64::consts::PI * (2.0 - (-s / 2.0).exp2()))
-                }
-            };
-        Lobes {
-            diffuse,
-            specular: self.ks.map(|k| k * lobe as f32),
-        }
+        let energy = (s + 2.0) / (4.0 * std::f64::consts::PI * (2.0 - (-s / 2.0).exp2()));
+        power_lobes(
+            self.kd,
+            self.ks,
+            s,
+            self.norm,
+            energy,
+            n.dot(l),
+            n.dot((l + v).normalize()),
+        )
     }
 
-    /// Mirror weight `ks`: the highlight's peak reflectance (POV form) and
-    /// the energy-normalised lobe's total at normal incidence.
     fn env_weights(&self, _n: Vec3, _v: Vec3) -> EnvWeights {
-        EnvWeights {
-            diffuse: self.kd.map(|k| k * std::f32::consts::FRAC_1_PI),
-            specular: self.ks,
-        }
+        flat_env_weights(self.kd, self.ks)
     }
 }
 

@@ -133,6 +133,47 @@ pub fn radiance(
     out
 }
 
+/// The lobes of a Lambert term `kd/π` plus a power-cosine highlight
+/// `ks·cos^s`: `cos_l = n·l`, `cos_x` the highlight's cosine (`r·l` for
+/// Phong, `n·h` for Blinn-Phong), `energy` the lobe's normalisation for
+/// [`SpecularNorm::Energy`]; the POV form divides by `n·l` instead.
+pub(crate) fn power_lobes(
+    kd: [f32; 3],
+    ks: [f32; 3],
+    s: f64,
+    norm: SpecularNorm,
+    energy: f64,
+    cos_l: f64,
+    cos_x: f64,
+) -> Lobes {
+    let diffuse = kd.map(|k| k * std::f32::consts::FRAC_1_PI);
+    if cos_l <= 0.0 || cos_x <= 0.0 {
+        return Lobes {
+            diffuse,
+            specular: [0.0; 3],
+        };
+    }
+    let scale = match norm {
+        SpecularNorm::Povray => 1.0 / cos_l,
+        SpecularNorm::Energy => energy,
+    };
+    let lobe = cos_x.powf(s) * scale;
+    Lobes {
+        diffuse,
+        specular: ks.map(|k| k * lobe as f32),
+    }
+}
+
+/// Environment weights of the power-cosine models: the Lambert part, and
+/// mirror weight `ks` (the highlight's peak reflectance in the POV form and
+/// the energy-normalised lobe's total at normal incidence).
+pub(crate) fn flat_env_weights(kd: [f32; 3], ks: [f32; 3]) -> EnvWeights {
+    EnvWeights {
+        diffuse: kd.map(|k| k * std::f32::consts::FRAC_1_PI),
+        specular: ks,
+    }
+}
+
 /// Mirror of `v` about `n`: `2(n·v)n − v`.
 #[inline]
 pub(crate) fn reflect(v: Vec3, n: Vec3) -> Vec3 {

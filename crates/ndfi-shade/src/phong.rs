@@ -1,6 +1,6 @@
 use ndfi_math::Vec3;
 
-use crate::{reflect, Brdf, EnvWeights, Lobes, SpecularNorm};
+use crate::{flat_env_weights, power_lobes, reflect, Brdf, EnvWeights, Lobes, SpecularNorm};
 
 /// Phong: a Lambert lobe `kd/π` plus a highlight around the mirror direction
 /// `r = 2(n·v)n − v` of the viewer, with `cos α = max(0, r·l)`:
@@ -41,34 +41,21 @@ impl Phong {
 
 impl Brdf for Phong {
     fn lobes(&self, n: Vec3, l: Vec3, v: Vec3) -> Lobes {
-        let diffuse = self.kd.map(|k| k * std::f32::consts::FRAC_1_PI);
-        let cos_l = n.dot(l);
-        let cos_a = reflect(v, n).dot(l);
-        if cos_l <= 0.0 || cos_a <= 0.0 {
-            return Lobes {
-                diffuse,
-                specular: [0.0; 3],
-            };
-        }
         let s = self.shininess as f64;
-        let lobe = cos_a.powf(s)
-            * match self.norm {
-                SpecularNorm::Povray => 1.0 / cos_l,
-                SpecularNorm::Energy => (s + 2.0) / (2.0 * std::f64::consts::PI),
-            };
-        Lobes {
-            diffuse,
-            specular: self.ks.map(|k| k * lobe as f32),
-        }
+        let energy = (s + 2.0) / (2.0 * std::f64::consts::PI);
+        power_lobes(
+            self.kd,
+            self.ks,
+            s,
+            self.norm,
+            energy,
+            n.dot(l),
+            reflect(v, n).dot(l),
+        )
     }
 
-    /// Mirror weight `ks`: the highlight's peak reflectance (POV form) and
-    /// the energy-normalised lobe's total at normal incidence.
     fn env_weights(&self, _n: Vec3, _v: Vec3) -> EnvWeights {
-        EnvWeights {
-            diffuse: self.kd.map(|k| k * std::f32::consts::FRAC_1_PI),
-            specular: self.ks,
-        }
+        flat_env_weights(self.kd, self.ks)
     }
 }
 
