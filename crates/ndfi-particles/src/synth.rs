@@ -155,6 +155,25 @@ struct Part {
     radius: f32,
 }
 
+impl Part {
+    /// The two lists of a ring layout: the surface layer over its backing
+    /// layer, both of one particle radius.
+    fn layers(surface: usize, backing: usize, radius: f32) -> [Part; 2] {
+        [
+            Part {
+                name: "surface layer",
+                len: surface,
+                radius,
+            },
+            Part {
+                name: "backing layer",
+                len: backing,
+                radius,
+            },
+        ]
+    }
+}
+
 /// Particles per parallel work item: large enough to amortise scheduling, small
 /// enough to balance two to many cores.
 const CHUNK: usize = 1 << 15;

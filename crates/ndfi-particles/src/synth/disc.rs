@@ -84,18 +84,7 @@ impl GrooveDisc {
         let backing = Rings::new(0.0, n_rings, per_ring);
         let ns = surface.len();
         let pr = self.particle_radius();
-        let parts = [
-            Part {
-                name: "surface layer",
-                len: ns,
-                radius: pr,
-            },
-            Part {
-                name: "backing layer",
-                len: backing.len(),
-                radius: pr,
-            },
-        ];
+        let parts = Part::layers(ns, backing.len(), pr);
         let notes = vec![
             note("spacing", d),
             note("rings", n_rings),

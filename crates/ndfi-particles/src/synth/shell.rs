@@ -151,18 +151,7 @@ impl SphereShell {
         let backing = Rings::new(1.0, n_rings - 1, per_ring);
         let ns = surface.len();
         let pr = self.particle_radius();
-        let parts = [
-            Part {
-                name: "surface layer",
-                len: ns,
-                radius: pr,
-            },
-            Part {
-                name: "backing layer",
-                len: backing.len(),
-                radius: pr,
-            },
-        ];
+        let parts = Part::layers(ns, backing.len(), pr);
         let notes = vec![note("spacing", d), note("rings", n_rings)];
         assemble(&parts, false, notes, |i| {
             let (layer, i, base) = if i < ns {
