@@ -361,8 +361,13 @@ impl<'a> OrthoView<'a> {
             }
             // Refresh the far keys of the blocks the cluster may have lowered.
             if t0 <= t1 {
-                for blk in t0 / BLOCK..=t1 / BLOCK {
-                    far[blk] = block_far(key, cols, blk);
+                for (blk, f) in far
+                    .iter_mut()
+                    .enumerate()
+                    .take(t1 / BLOCK + 1)
+                    .skip(t0 / BLOCK)
+                {
+                    *f = block_far(key, cols, blk);
                 }
             }
         }

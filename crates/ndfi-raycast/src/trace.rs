@@ -266,14 +266,14 @@ pub struct Sampler<'a> {
 }
 
 enum View<'a> {
-    Ortho(OrthoView<'a>),
+    Ortho(Box<OrthoView<'a>>),
     Perspective(PerspectiveCamera),
 }
 
 impl<'a> Sampler<'a> {
     fn new(scene: &'a Scene, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'a> {
         let view = match cam {
-            Camera::Ortho(c) => View::Ortho(OrthoView::new(scene, cam, c, s, rows)),
+            Camera::Ortho(c) => View::Ortho(Box::new(OrthoView::new(scene, cam, c, s, rows))),
             Camera::Perspective(p) => View::Perspective(*p),
         };
         Sampler {
