@@ -1,4 +1,5 @@
 pub mod bake;
+pub mod bench;
 pub mod compare;
 pub mod demo;
 pub mod effective_brdf;

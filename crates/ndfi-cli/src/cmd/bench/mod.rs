@@ -1,0 +1,185 @@
+//! `ndfi bench`: every performance figure the issues ask for, as medians of
+//! repeated runs with their spread and the ratio to the issue's target,
+//! printed as text or as Markdown tables for BENCHMARKS.md.
+
+mod data;
+mod external;
+mod io;
+mod render;
+mod report;
+
+use anyhow::Result;
+
+use report::{print_machine, Section};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Which {
+    /// MMPLD read from the page cache (#2).
+    Read,
+    /// LAMMPS dump and extended XYZ parse (#2).
+    Text,
+    /// 48M-particle slab generation time and peak RSS (#2).
+    Gen,
+    /// Ray casting: BVH build, rays/s ortho and perspective (#3).
+    Raycast,
+    /// NDF bake throughput and its scaling with W, S, V (#4).
+    Bake,
+    /// The 48M slab baked at W 256, V 8, B 8, S 4 (#4; slow).
+    SlabBake,
+    /// NDF shading fps, bandwidth, and ratio to ground truth (#5).
+    Shade,
+    /// Volume splatting and ray marching (#6).
+    Volume,
+    /// Image metrics on two 1024² images (#7).
+    Compare,
+    /// ndfi ground truth vs POV-Ray, whole processes (#8; external).
+    Povray,
+    /// ndfi ground truth vs OVITO's Tachyon, whole processes (#8; external).
+    Ovito,
+    /// Every figure, the slow and external ones included.
+    All,
+}
+
+impl Which {
+    /// What a bare `ndfi bench` runs: `gen` first, so its peak RSS is not
+    /// raised by earlier figures even where VmHWM cannot be reset.
+    const DEFAULT: [Which; 8] = [
+        Which::Gen,
+        Which::Read,
+        Which::Text,
+        Which::Raycast,
+        Which::Bake,
+        Which::Shade,
+        Which::Volume,
+        Which::Compare,
+    ];
+
+    /// Slow or external: default runs 3 instead of 5.
+    fn is_slow(self) -> bool {
+        matches!(
+            self,
+            Which::Gen | Which::SlabBake | Which::Povray | Which::Ovito
+        )
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Figures to measure (default: all but slab-bake, povray and ovito).
+    #[arg(value_enum)]
+    pub which: Vec<Which>,
+    /// Smaller datasets and images, to check that everything runs; ratios
+    /// to targets are shown only where the size is the issue's.
+    #[arg(long)]
+    pub quick: bool,
+    /// Runs per figure (default 5; 3 for the slow ones; 1 with --quick for those).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub runs: Option<u32>,
+    /// Print Markdown tables ready for BENCHMARKS.md.
+    #[arg(long)]
+    pub markdown: bool,
+}
+
+/// What every figure needs to know about the run.
+pub struct Ctx {
+    pub quick: bool,
+    runs: Option<u32>,
+}
+
+impl Ctx {
+    /// Runs for a figure of kind `w`.
+    pub fn runs(&self, w: Which) -> usize {
+        let default = match (w.is_slow(), self.quick) {
+            (true, true) => 1,
+            (true, false) | (false, true) => 3,
+            (false, false) => 5,
+        };
+        self.runs.map_or(default, |r| r as usize)
+    }
+
+    /// `full` normally, `quick` with --quick.
+    pub fn size<T>(&self, full: T, quick: T) -> T {
+        if self.quick {
+            quick
+        } else {
+            full
+        }
+    }
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let mut which: Vec<Which> = if args.which.is_empty() {
+        Which::DEFAULT.to_vec()
+    } else if args.which.contains(&Which::All) {
+        let mut all = Which::DEFAULT.to_vec();
+        all.extend([Which::SlabBake, Which::Povray, Which::Ovito]);
+        all
+    } else {
+        args.which.clone()
+    };
+    // Each figure once, in the order asked.
+    let mut seen = Vec::new();
+    which.retain(|w| {
+        let new = !seen.contains(w);
+        seen.push(*w);
+        new
+    });
+    let ctx = Ctx {
+        quick: args.quick,
+        runs: args.runs,
+    };
+    print_machine(args.markdown);
+    if args.quick {
+        let msg = "--quick: reduced sizes; targets are compared only where the size is the issue's";
+        if args.markdown {
+            println!("\n{msg}");
+        } else {
+            println!("  {msg}");
+        }
+    }
+    for w in which {
+        let sections: Vec<Section> = match w {
+            Which::Read => vec![io::read(&ctx)?],
+            Which::Text => vec![io::text(&ctx)?],
+            Which::Gen => vec![io::gen(&ctx)?],
+            Which::Raycast => render::raycast(&ctx),
+            Which::Bake => vec![render::bake(&ctx)?],
+            Which::SlabBake => vec![render::slab_bake(&ctx)?],
+            Which::Shade => vec![render::shade(&ctx)?],
+            Which::Volume => vec![render::volume(&ctx)?],
+            Which::Compare => vec![render::compare(&ctx)?],
+            Which::Povray => vec![external::povray(&ctx)?],
+            Which::Ovito => vec![external::ovito(&ctx)?],
+            Which::All => unreachable!("expanded above"),
+        };
+        for s in sections {
+            s.print(args.markdown);
+        }
+    }
+    Ok(())
+}
+
+/// A scratch directory for one figure's files, removed when dropped.
+pub struct Scratch(std::path::PathBuf);
+
+impl Scratch {
+    pub fn new(name: &str) -> Result<Scratch> {
+        let dir = std::env::temp_dir().join(format!("ndfi-bench-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        Ok(Scratch(dir))
+    }
+
+    pub fn path(&self, file: &str) -> std::path::PathBuf {
+        self.0.join(file)
+    }
+
+    pub fn dir(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
