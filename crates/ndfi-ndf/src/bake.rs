@@ -160,10 +160,10 @@ pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (V
             let y1 = y0 + (chunk.len() / (w * b2)) as u32;
             let mut counts = vec![0u32; b2];
             let mut hits = 0u64;
-            sampler.trace_rows(y0..y1, &mut |x, y, samples| {
+            sampler.view_normals(y0..y1, &mut |x, y, samples| {
                 counts.fill(0);
-                for h in samples.iter().flatten() {
-                    counts[bins.bin(h.view_normal) as usize] += 1;
+                for &n in samples.iter().flatten() {
+                    counts[bins.bin(n) as usize] += 1;
                     hits += 1;
                 }
                 let at = ((y - y0) as usize * w + x as usize) * b2;

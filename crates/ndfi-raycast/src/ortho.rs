@@ -30,6 +30,10 @@ type V3 = [f32; 3];
 const BAND_SAMPLES: usize = 1 << 15;
 /// Columns per block of the occlusion test's far words.
 const BLOCK: usize = 32;
+/// Widest column range tested whole (no per-row chord); z-buffer rows and
+/// `xs` carry this many padding columns past the view's, for the 4-lane
+/// overhang of a range's last quad.
+const LANES: usize = 8;
 
 #[inline]
 fn dot(a: V3, b: V3) -> f32 {
@@ -53,13 +57,14 @@ fn from_order_bits(o: u32) -> f32 {
     f32::from_bits(if o >> 31 == 1 { o & 0x7fff_ffff } else { !o })
 }
 
-/// Largest key of column block `blk` over all rows of `key` (`cols` a row),
-/// `INFINITY` as soon as a row has an empty sample there. Lane-wise maxima so
-/// it vectorises; keys are never NaN.
-fn block_far(key: &[f32], cols: usize, blk: usize) -> f32 {
+/// Largest key of column block `blk` over all rows of `key` (`stride` a
+/// row, of which the first `cols` are the view's), `INFINITY` as soon as a
+/// row has an empty sample there. Lane-wise maxima so it vectorises; keys
+/// are never NaN.
+fn block_far(key: &[f32], stride: usize, cols: usize, blk: usize) -> f32 {
     let (b0, b1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(cols));
     let mut m = [f32::NEG_INFINITY; 8];
-    for row in key.chunks_exact(cols) {
+    for row in key.chunks_exact(stride) {
         let mut lanes = row[b0..b1].chunks_exact(8);
         for c in &mut lanes {
             for (m, &k) in m.iter_mut().zip(c) {
@@ -76,12 +81,98 @@ fn block_far(key: &[f32], cols: usize, blk: usize) -> f32 {
     m.into_iter().fold(f32::NEG_INFINITY, f32::max)
 }
 
+/// One sphere as the depth test sees it: view-space centre, squared radius,
+/// particle id (for ties) and slot in `prims`.
+#[derive(Clone, Copy)]
+struct Disc {
+    at: V3,
+    r2: f32,
+    pid: u32,
+    me: u32,
+}
+
+/// Depth-tests `d` on the first `4·quads` samples of `xs` (plane `u`s of one
+/// row, `dy` below the disc centre), keeping each sample's nearest in
+/// `key`/`id`/`slot` (slices from the same first column). Testing samples
+/// outside the disc is harmless: the exact test decides.
+#[inline(always)]
+fn depth_test(
+    d: Disc,
+    dy: f32,
+    quads: usize,
+    xs: &[f32],
+    key: &mut [f32],
+    id: &mut [u32],
+    slot: &mut [u32],
+) {
+    let n = 4 * quads;
+    let (xs, key, id, slot) = (&xs[..n], &mut key[..n], &mut id[..n], &mut slot[..n]);
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of x86_64; every access is an unaligned 4-lane
+    // load or store within the first `n` elements of a slice of length `n`.
+    unsafe {
+        use std::arch::x86_64::*;
+        let ax = _mm_set1_ps(d.at[0]);
+        let az = _mm_set1_ps(d.at[2]);
+        let dy2 = _mm_set1_ps(dy * dy);
+        let r2 = _mm_set1_ps(d.r2);
+        let neg = _mm_set1_ps(-0.0);
+        let inf = _mm_set1_ps(f32::INFINITY);
+        // Unsigned `pid < id` as a signed compare with both sign bits flipped.
+        let flip = _mm_set1_epi32(i32::MIN);
+        let pid = _mm_set1_epi32(d.pid as i32);
+        let pid_flipped = _mm_xor_si128(pid, flip);
+        let me = _mm_set1_epi32(d.me as i32);
+        for q in 0..quads {
+            let o = 4 * q;
+            let dx = _mm_sub_ps(_mm_loadu_ps(xs.as_ptr().add(o)), ax);
+            let d2 = _mm_add_ps(_mm_mul_ps(dx, dx), dy2);
+            // Key: −(ω-depth of the surface point), the sign flipped as `-x` does.
+            let z = _mm_xor_ps(_mm_add_ps(az, _mm_sqrt_ps(_mm_sub_ps(r2, d2))), neg);
+            let inside = _mm_cmplt_ps(d2, r2);
+            let z = _mm_or_ps(_mm_and_ps(inside, z), _mm_andnot_ps(inside, inf));
+            let kp = key.as_mut_ptr().add(o);
+            let ip = id.as_mut_ptr().add(o) as *mut __m128i;
+            let sp = slot.as_mut_ptr().add(o) as *mut __m128i;
+            let (k, i, sl) = (_mm_loadu_ps(kp), _mm_loadu_si128(ip), _mm_loadu_si128(sp));
+            let lower_id = _mm_cmplt_epi32(pid_flipped, _mm_xor_si128(i, flip));
+            let tie = _mm_and_si128(_mm_castps_si128(_mm_cmpeq_ps(z, k)), lower_id);
+            let wins = _mm_or_si128(_mm_castps_si128(_mm_cmplt_ps(z, k)), tie);
+            let wf = _mm_castsi128_ps(wins);
+            _mm_storeu_ps(kp, _mm_or_ps(_mm_and_ps(wf, z), _mm_andnot_ps(wf, k)));
+            _mm_storeu_si128(
+                ip,
+                _mm_or_si128(_mm_and_si128(wins, pid), _mm_andnot_si128(wins, i)),
+            );
+            _mm_storeu_si128(
+                sp,
+                _mm_or_si128(_mm_and_si128(wins, me), _mm_andnot_si128(wins, sl)),
+            );
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    for (((k, i), sl), &x) in key.iter_mut().zip(id).zip(slot).zip(xs) {
+        let dx = x - d.at[0];
+        let d2 = dx * dx + dy * dy;
+        let z = -(d.at[2] + (d.r2 - d2).sqrt());
+        // The select drops the NaN of a sample outside the disc.
+        let z = if d2 < d.r2 { z } else { f32::INFINITY };
+        let wins = (z < *k) | ((z == *k) & (d.pid < *i));
+        *k = if wins { z } else { *k };
+        *i = if wins { d.pid } else { *i };
+        *sl = if wins { d.me } else { *sl };
+    }
+}
+
 /// Per-task buffers of [`OrthoView::rasterise`].
 #[derive(Default)]
 struct Scratch {
-    /// Nearest key of each sample (`INFINITY`: none yet) and its particle id.
+    /// Nearest key of each sample (`INFINITY`: none yet), its particle id
+    /// (for the tie rule) and its slot in `prims` (so that making samples
+    /// needs no id-to-slot gather).
     key: Vec<f32>,
     id: Vec<u32>,
+    slot: Vec<u32>,
     /// Largest key of each column block of the band.
     far: Vec<f32>,
     /// The band's clusters as (near word | index, columns), sorted.
@@ -103,7 +194,10 @@ pub(crate) struct OrthoView<'a> {
     cam: OrthoCamera,
     s: usize,
     rows: Range<u32>,
-    /// Plane `u` of every sample column, `v` of every sample row of `rows`.
+    /// Sample columns.
+    cols: usize,
+    /// Plane `u` of every sample column (then [`LANES`] infinite padding
+    /// ones, which no disc covers), `v` of every sample row of `rows`.
     xs: Vec<f32>,
     ys: Vec<f32>,
     inv_dx: f32,
@@ -150,7 +244,10 @@ impl<'a> OrthoView<'a> {
             _ => 1.0,
         };
         let (inv_dx, inv_dy) = (1.0 / step(&xs), 1.0 / step(&ys));
-        let band_rows = su * (BAND_SAMPLES / xs.len().max(1) / su).max(1);
+        let cols = xs.len();
+        let band_rows = su * (BAND_SAMPLES / cols.max(1) / su).max(1);
+        let mut xs = xs;
+        xs.resize(cols + LANES, f32::INFINITY);
         let f32v = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
         let b = c.basis;
         let mut view = OrthoView {
@@ -158,6 +255,7 @@ impl<'a> OrthoView<'a> {
             cam: *c,
             s: su,
             rows,
+            cols,
             xs,
             ys,
             inv_dx,
@@ -170,7 +268,7 @@ impl<'a> OrthoView<'a> {
             band_clusters: Vec::new(),
             band_start: Vec::new(),
         };
-        if !view.xs.is_empty() && !view.ys.is_empty() {
+        if cols > 0 && !view.ys.is_empty() {
             view.bucket();
         }
         view
@@ -223,7 +321,7 @@ impl<'a> OrthoView<'a> {
         let (cv, ev) = (dot(c, u), dot(e, abs(u)) + self.margin);
         let near = -(dot(c, w) + dot(e, abs(w))) - self.margin;
         let (x0, y0) = (self.xs[0], self.ys[0]);
-        let cols = grid_span(cu - eu, cu + eu, x0, self.inv_dx, self.xs.len())?;
+        let cols = grid_span(cu - eu, cu + eu, x0, self.inv_dx, self.cols)?;
         let rows = grid_span(
             y0 - (cv + ev),
             y0 - (cv - ev),
@@ -258,7 +356,7 @@ impl<'a> OrthoView<'a> {
     #[inline]
     fn span(&self, p: &Prim, at: V3) -> Option<((usize, usize), (usize, usize))> {
         let (x0, y0) = (self.xs[0], self.ys[0]);
-        let cols = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, self.xs.len())?;
+        let cols = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, self.cols)?;
         let rows = grid_span(
             y0 - (at[1] + p.r),
             y0 - (at[1] - p.r),
@@ -272,18 +370,15 @@ impl<'a> OrthoView<'a> {
     /// Nearest key and its particle id of every sample of band-local rows
     /// `r0..r1` (row-major in `scratch`, cleared here).
     fn rasterise(&self, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
-        let cols = self.xs.len();
+        let (cols, stride) = (self.cols, self.cols + LANES);
+        scratch.clear(r1 - r0, stride);
         let Scratch {
             key,
             id,
+            slot,
             far,
             order,
         } = scratch;
-        let n = (r1 - r0) * cols;
-        key.clear();
-        key.resize(n, f32::INFINITY);
-        id.clear();
-        id.resize(n, u32::MAX);
         far.clear();
         far.resize(cols.div_ceil(BLOCK), f32::INFINITY);
         // Nearest first, ties by cluster index: the far keys then fall early.
@@ -310,7 +405,9 @@ impl<'a> OrthoView<'a> {
             }
             let cl = &self.scene.clusters[(word & 0xffff_ffff) as usize];
             let (mut t0, mut t1) = (usize::MAX, 0);
-            for p in &self.scene.prims[cl.first as usize..cl.end as usize] {
+            let first = cl.first as usize;
+            for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
+                let me = (first + me) as u32;
                 let at = self.project(p);
                 let Some(((a, z), cs)) = self.span(p, at) else {
                     continue;
@@ -320,46 +417,48 @@ impl<'a> OrthoView<'a> {
                     continue;
                 }
                 (t0, t1) = (t0.min(cs.0), t1.max(cs.1));
-                let r2 = p.r * p.r;
-                let pid = p.id;
-                // Small discs test their whole box; wide ones each row's
-                // exact chord (one sample of slack), skipping the rest.
-                let small = cs.1 - cs.0 < 8;
+                let d = Disc {
+                    at,
+                    r2: p.r * p.r,
+                    pid: p.id,
+                    me,
+                };
+                // Small discs test their whole column range per row; wide
+                // ones each row's exact chord (one sample of slack). Whole
+                // quads from the first column: the padding columns take
+                // the overhang. Outside the disc `z` is infinite: it may take
+                // the id of a still-empty sample, which stays a miss.
+                let small = cs.1 - cs.0 < LANES;
                 for row in a..=z {
                     let dy = self.ys[row] - at[1];
+                    // Exact: then every sample's `d2 ≥ dy² ≥ r2`.
+                    if dy * dy >= d.r2 {
+                        continue;
+                    }
                     let (c0, c1) = if small {
                         cs
                     } else {
-                        let h2 = r2 - dy * dy;
-                        if h2 < 0.0 {
-                            continue;
-                        }
-                        let hw = h2.sqrt();
+                        let hw = (d.r2 - dy * dy).sqrt();
                         match grid_span(at[0] - hw, at[0] + hw, x0, self.inv_dx, cols) {
                             Some(c) => c,
                             None => continue,
                         }
                     };
-                    let at_row = (row - r0) * cols;
-                    let krow = &mut key[at_row + c0..=at_row + c1];
-                    let irow = &mut id[at_row + c0..=at_row + c1];
-                    // Branch-free so the span vectorises; the select drops
-                    // the NaN of a sample outside the disc.
-                    for ((k, i), &x) in krow.iter_mut().zip(irow).zip(&self.xs[c0..=c1]) {
-                        let dx = x - at[0];
-                        let d2 = dx * dx + dy * dy;
-                        // Key: −(ω-depth of the surface point).
-                        let z = -(at[2] + (r2 - d2).sqrt());
-                        let z = if d2 < r2 { z } else { f32::INFINITY };
-                        // Outside the disc `z` is infinite: it may take the
-                        // id of a still-empty sample, which stays a miss.
-                        let wins = (z < *k) | ((z == *k) & (pid < *i));
-                        *k = if wins { z } else { *k };
-                        *i = if wins { pid } else { *i };
-                    }
+                    let o = (row - r0) * stride + c0;
+                    depth_test(
+                        d,
+                        dy,
+                        (c1 - c0) / 4 + 1,
+                        &self.xs[c0..],
+                        &mut key[o..],
+                        &mut id[o..],
+                        &mut slot[o..],
+                    );
                 }
             }
-            // Refresh the far keys of the blocks the cluster may have lowered.
+            // Refresh the far keys of the blocks the cluster may have lowered
+            // (a small disc's samples past `t1` may have been lowered too:
+            // their block's far key then stays an upper bound, still safe).
             if t0 <= t1 {
                 for (blk, f) in far
                     .iter_mut()
@@ -367,27 +466,33 @@ impl<'a> OrthoView<'a> {
                     .take(t1 / BLOCK + 1)
                     .skip(t0 / BLOCK)
                 {
-                    *f = block_far(key, cols, blk);
+                    *f = block_far(key, stride, cols, blk);
                 }
             }
         }
     }
 
-    /// The hit of sample (`col`, view-local `row`) from its z-buffer entry.
+    /// DESIGN §3's view normal of sample (`col`, view-local `row`) on `p`:
+    /// `n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²))`.
     #[inline]
-    fn hit(&self, key: f32, id: u32, col: usize, row: usize) -> Option<Hit> {
-        if key == f32::INFINITY {
-            return None;
-        }
-        let p = &self.scene.prims[self.scene.slot_of[id as usize] as usize];
+    fn view_normal(&self, p: &Prim, col: usize, row: usize) -> Vec3 {
         let [r, u, _] = self.basis;
-        // DESIGN §3: n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²)).
         let (dx, dy) = (
             (self.xs[col] - dot(p.c, r)) / p.r,
             (self.ys[row] - dot(p.c, u)) / p.r,
         );
         let nz = (1.0 - dx * dx - dy * dy).max(0.0).sqrt();
-        let view_normal = Vec3::new(dx as f64, dy as f64, nz as f64);
+        Vec3::new(dx as f64, dy as f64, nz as f64)
+    }
+
+    /// The hit of sample (`col`, view-local `row`) from its z-buffer entry.
+    #[inline]
+    fn hit(&self, key: f32, slot: u32, col: usize, row: usize) -> Option<Hit> {
+        if key == f32::INFINITY {
+            return None;
+        }
+        let p = &self.scene.prims[slot as usize];
+        let view_normal = self.view_normal(p, col, row);
         Some(Hit {
             t: self.cam.frame.radius as f32 + key,
             particle: p.id,
@@ -403,10 +508,43 @@ impl<'a> OrthoView<'a> {
         rows: Range<u32>,
         sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
     ) {
+        self.emit_rows(
+            rows,
+            |v, key, slot, col, row| v.hit(key, slot, col, row),
+            sink,
+        )
+    }
+
+    /// [`crate::Sampler::view_normals`]: the view normals of the same
+    /// winners as [`Self::trace_rows`], without the rest of each hit.
+    pub(crate) fn view_normals(
+        &self,
+        rows: Range<u32>,
+        sink: &mut impl FnMut(u32, u32, &[Option<Vec3>]),
+    ) {
+        self.emit_rows(
+            rows,
+            |v, key, slot, col, row| {
+                (key != f32::INFINITY)
+                    .then(|| v.view_normal(&v.scene.prims[slot as usize], col, row))
+            },
+            sink,
+        )
+    }
+
+    /// Rasterises the bands of pixel rows `rows` and hands each pixel's `S²`
+    /// samples, made by `make(self, key, slot, col, view-local row)` from
+    /// their z-buffer entries, to `sink` in row-major pixel order.
+    fn emit_rows<T: Clone>(
+        &self,
+        rows: Range<u32>,
+        make: impl Fn(&Self, f32, u32, usize, usize) -> Option<T>,
+        sink: &mut impl FnMut(u32, u32, &[Option<T>]),
+    ) {
         let s = self.s;
         let w = self.cam.width as usize;
-        let cols = self.xs.len();
-        let mut hits = vec![None; s * s];
+        let stride = self.cols + LANES;
+        let mut samples = vec![None; s * s];
         let mut scratch = Scratch::default();
         let local = |y: u32| (y - self.rows.start) as usize * s;
         let (mut r0, end) = (local(rows.start), local(rows.end));
@@ -414,24 +552,159 @@ impl<'a> OrthoView<'a> {
             let band = r0 / self.band_rows;
             let r1 = ((band + 1) * self.band_rows).min(end);
             if self.band_start.is_empty() {
-                scratch.key.clear();
-                scratch.key.resize((r1 - r0) * cols, f32::INFINITY);
-                scratch.id.clear();
-                scratch.id.resize((r1 - r0) * cols, u32::MAX);
+                scratch.clear(r1 - r0, stride);
             } else {
                 self.rasterise(band, r0, r1, &mut scratch);
             }
             for py in (r0..r1).step_by(s) {
                 for x in 0..w {
-                    for (k, h) in hits.iter_mut().enumerate() {
+                    for (k, h) in samples.iter_mut().enumerate() {
                         let (row, col) = (py + k / s, x * s + k % s);
-                        let at = (row - r0) * cols + col;
-                        *h = self.hit(scratch.key[at], scratch.id[at], col, row);
+                        let at = (row - r0) * stride + col;
+                        *h = make(self, scratch.key[at], scratch.slot[at], col, row);
                     }
-                    sink(x as u32, self.rows.start + (py / s) as u32, &hits);
+                    sink(x as u32, self.rows.start + (py / s) as u32, &samples);
                 }
             }
             r0 = r1;
         }
+    }
+}
+
+impl Scratch {
+    /// An empty z-buffer of `rows × stride` samples.
+    fn clear(&mut self, rows: usize, stride: usize) {
+        let n = rows * stride;
+        for (v, fill) in [(&mut self.id, u32::MAX), (&mut self.slot, u32::MAX)] {
+            v.clear();
+            v.resize(n, fill);
+        }
+        self.key.clear();
+        self.key.resize(n, f32::INFINITY);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndfi_math::SplitMix64;
+    use ndfi_particles::ParticleSet;
+
+    use crate::camera::ViewBasis;
+
+    /// The scalar statement of the depth test's rule (DESIGN §3 key, ties to
+    /// the lower particle id), which the vector kernel must match bit for bit.
+    fn depth_test_scalar(d: Disc, dy: f32, xs: &[f32], key: &mut [f32], id: &mut [u32]) {
+        for ((k, i), &x) in key.iter_mut().zip(id).zip(xs) {
+            let dx = x - d.at[0];
+            let d2 = dx * dx + dy * dy;
+            if d2 < d.r2 {
+                let z = -(d.at[2] + (d.r2 - d2).sqrt());
+                if z < *k || (z == *k && d.pid < *i) {
+                    (*k, *i) = (z, d.pid);
+                }
+            }
+        }
+    }
+
+    /// Random discs over a row of samples whose keys are partly those discs'
+    /// own keys (exact ties), with ids on both sides of the disc's (and above
+    /// `i32::MAX`, for the unsigned compare): the kernel keeps the same key
+    /// bits and ids as the scalar rule, and the slot of every sample it took.
+    #[test]
+    fn depth_test_kernel_is_the_scalar_rule() {
+        let mut rng = SplitMix64::new(5);
+        let n = 4 * 3;
+        let xs: Vec<f32> = (0..n).map(|c| c as f32 * 0.25 - 1.5).collect();
+        let mut changed = 0;
+        for round in 0..2000 {
+            let d = Disc {
+                at: [rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5],
+                r2: rng.next_f32() * 2.0,
+                pid: rng.next_u64() as u32 >> (round % 2),
+                me: round,
+            };
+            let dy = rng.next_f32() - 0.5;
+            let mut key: Vec<f32> = (0..n)
+                .map(|c| match rng.next_u64() % 4 {
+                    0 => f32::INFINITY,
+                    // The disc's own key there: a tie if inside.
+                    1 => {
+                        let dx = xs[c] - d.at[0];
+                        -(d.at[2] + (d.r2 - (dx * dx + dy * dy)).sqrt())
+                    }
+                    _ => rng.next_f32() * 2.0 - 1.0,
+                })
+                .map(|k| if k.is_nan() { f32::INFINITY } else { k })
+                .collect();
+            let mut id: Vec<u32> = (0..n)
+                .map(|_| {
+                    d.pid
+                        .wrapping_add(rng.next_u64() as u32 % 3)
+                        .wrapping_sub(1)
+                })
+                .collect();
+            let mut slot = vec![u32::MAX; n];
+            let (mut want_key, mut want_id) = (key.clone(), id.clone());
+            depth_test_scalar(d, dy, &xs, &mut want_key, &mut want_id);
+            let before = key.clone();
+            depth_test(d, dy, n / 4, &xs, &mut key, &mut id, &mut slot);
+            for c in 0..n {
+                assert_eq!(
+                    key[c].to_bits(),
+                    want_key[c].to_bits(),
+                    "round {round} col {c}"
+                );
+                if key[c] != f32::INFINITY {
+                    assert_eq!(id[c], want_id[c], "round {round} col {c}");
+                }
+                if key[c] != before[c] {
+                    assert_eq!(slot[c], d.me);
+                    changed += 1;
+                }
+            }
+        }
+        assert!(
+            changed > 1000,
+            "too few samples taken to mean anything: {changed}"
+        );
+    }
+
+    /// The bake's light sampler sees exactly the view normals of the full
+    /// hits, sample for sample, for small discs (plain framing) and wide ones
+    /// (zoomed in, windows cutting discs), at 1 and 3 samples a side.
+    #[test]
+    fn view_normals_are_the_hits_view_normals() {
+        let mut rng = SplitMix64::new(8);
+        let pos: Vec<[f32; 3]> = (0..3000)
+            .map(|_| [0; 3].map(|_| rng.next_f32() * 10.0 - 5.0))
+            .collect();
+        let set = ParticleSet::from_positions(&pos, 0.3);
+        let scene = Scene::new(&set);
+        let frame = set.bounding_sphere();
+        let mut hits = 0;
+        for (zoom, s) in [(1.0, 1), (1.0, 3), (6.0, 3)] {
+            let Camera::Ortho(mut oc) =
+                Camera::ortho(frame, ViewBasis::from_az_el(30.0, 20.0), 37, 29)
+            else {
+                unreachable!()
+            };
+            oc.zoom = zoom;
+            let cam = Camera::Ortho(oc);
+            let sampler = scene.sampler(&cam, s);
+            let mut full = Vec::new();
+            sampler.trace_rows(0..29, &mut |x, y, hs| {
+                full.push((x, y, hs.iter().map(|h| h.map(|h| h.view_normal)).collect()))
+            });
+            let mut light = Vec::new();
+            sampler.view_normals(0..29, &mut |x, y, ns| light.push((x, y, ns.to_vec())));
+            assert!(full == light, "zoom {zoom}, s {s}");
+            hits += light
+                .iter()
+                .flat_map(|p| &p.2)
+                .filter(|n| n.is_some())
+                .count();
+        }
+        assert!(hits > 1000, "too few hits to mean anything: {hits}");
     }
 }

@@ -293,6 +293,25 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// The view normals (`Hit::view_normal`) of [`Self::trace_rows`]'s hits,
+    /// sample for sample: the same positions and winners, for consumers such
+    /// as the NDF bake that need nothing else. Orthographic views skip the
+    /// rest of each hit (world normal, distance, particle).
+    pub fn view_normals(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Option<Vec3>])) {
+        match &self.view {
+            View::Ortho(v) => v.view_normals(rows, sink),
+            View::Perspective(_) => {
+                let mut normals = vec![None; (self.s * self.s) as usize];
+                self.trace_rows(rows, &mut |x, y, hits| {
+                    for (n, h) in normals.iter_mut().zip(hits) {
+                        *n = h.map(|h| h.view_normal);
+                    }
+                    sink(x, y, &normals);
+                })
+            }
+        }
+    }
+
     /// Rows per block for callers splitting the view across threads: a
     /// block of a whole multiple of it rasterises no band twice.
     pub fn band_pixels(&self) -> u32 {
