@@ -19,6 +19,9 @@ use super::report::{
 };
 use super::{Ctx, Scratch, Which};
 
+/// Builds a dataset only when its figures are measured.
+type MakeSet = Box<dyn Fn() -> ParticleSet>;
+
 fn slab(n: usize) -> Result<ParticleSet> {
     Ok(SynthKind::parse("slab", n)?.generate(1))
 }
@@ -47,7 +50,7 @@ pub fn raycast(ctx: &Ctx) -> Vec<Section> {
     let runs = ctx.runs(Which::Raycast);
     let m = 1_000_000;
     let slab_n = ctx.size(10_000_000, 1_000_000);
-    let sets: [(&str, Box<dyn Fn() -> ParticleSet>); 3] = [
+    let sets: [(&str, MakeSet); 3] = [
         ("1M gas", Box::new(move || gas(m))),
         ("1M sphere shell", Box::new(move || shell(m))),
         (
@@ -60,7 +63,8 @@ pub fn raycast(ctx: &Ctx) -> Vec<Section> {
     let mut out = Vec::new();
     for (name, make) in sets {
         let set = make();
-        let at_1m = set.len() == m;
+        // The rays/s targets are for the 1M gas and shell.
+        let at_1m = set.len() == m && !name.ends_with("slab");
         let (builds, scene) = time_runs(runs.min(3), || Scene::new(&set));
         let data = set.len() as f64 * 16.0;
         let mut s = Section::new(format!("raycast: {name} ({} particles) (#3)", set.len()));

@@ -142,7 +142,7 @@ impl Section {
             let [med, spread, unit, runs, target, ratio] = f.cells();
             let pad = w.unwrap_or(0) - f.name.chars().count();
             let mut line = format!(
-                "  {}{}  {med:>9} {unit:<9} (min–max {spread}, {runs} runs)",
+                "  {}{}  {med:>9} {unit:<9} (min–max {spread}, runs {runs})",
                 f.name,
                 " ".repeat(pad)
             );
