@@ -398,27 +398,12 @@ impl<'a> OrthoView<'a> {
             far[c0 / BLOCK..=c1 / BLOCK].iter().all(|&f| near > f)
         };
         let x0 = self.xs[0];
-        let cluster = |word: u64| &self.scene.clusters[(word & 0xffff_ffff) as usize];
-        for (j, &(word, (c0, c1))) in order.iter().enumerate() {
-            // The clusters come in depth order, scattered in memory: start
-            // loading the next one's first spheres while this one is drawn.
-            #[cfg(target_arch = "x86_64")]
-            if let Some(&(next, _)) = order.get(j + 1) {
-                let at = self.scene.prims[cluster(next).first as usize..].as_ptr();
-                for line in 0..4 {
-                    // SAFETY: prefetching has no memory effects; the address
-                    // is computed with wrapping arithmetic and never read.
-                    unsafe {
-                        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-                        _mm_prefetch::<_MM_HINT_T0>(at.cast::<i8>().wrapping_add(64 * line));
-                    }
-                }
-            }
+        for &(word, (c0, c1)) in order.iter() {
             let near = from_order_bits((word >> 32) as u32);
             if hidden(far, near, (c0 as usize, c1 as usize)) {
                 continue;
             }
-            let cl = cluster(word);
+            let cl = &self.scene.clusters[(word & 0xffff_ffff) as usize];
             let (mut t0, mut t1) = (usize::MAX, 0);
             let first = cl.first as usize;
             for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
