@@ -5,10 +5,11 @@
 //! Scene build and file writing are included in the bake time; dataset
 //! generation is not.
 //!
-//! Measured (release, shared 2-core box, 2 rayon threads, commit after fae2312):
-//! 1 000 525 sphere-sawtooth particles, W 256, V 4, B 8, S 4: 16.8 M samples
-//! in 4.05 s = 4.14 M samples/s (V 2: 3.54 M/s, scene build included),
-//! 341 MiB file, 22.3 MiB of slices held, 26.7 MiB scene.
+//! Measured (release, shared 2-core box, 2 rayon threads, after ecd7932 vs
+//! its parent, same box and hour, median of 3): 1 000 525 sphere-sawtooth
+//! particles, W 256, V 4, B 8, S 4: 16.8 M samples, 9.85 → 11.85 M samples/s
+//! (scene build and the 341 MiB file write included). 48 M slab, W 256, V 8,
+//! S 4 (one run each): 43.4 → 36.7 s, peak RSS 2.47 GB both (1.51 GiB scene).
 
 use std::time::Instant;
 

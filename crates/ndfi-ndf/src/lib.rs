@@ -2,9 +2,10 @@
 //! particle set into per-pixel, per-view histograms of visible normals, their
 //! mip chain, and the safetensors-compatible imposter file.
 //!
-//! The bake takes its samples from `ndfi_raycast::Scene::trace_rows`, the same
-//! camera, sample positions and hit code as the supersampled ground truth, so
-//! NDF shading and ground truth differ only by normal binning.
+//! The bake takes its samples from `ndfi_raycast::Scene::sampler` (its
+//! `view_normals`: the view normals of exactly the hits its `trace_rows` gives
+//! the supersampled ground truth, with the same camera, sample positions and
+//! winners), so NDF shading and ground truth differ only by normal binning.
 //!
 //! Memory: a bake holds the scene plus one view's f32 slice of every level
 //! ([`BakeParams::peak_slice_bytes`]); the file is streamed view by view.
@@ -19,12 +20,12 @@ pub use bake::{
     bake, bake_view, downsample_ndf, mip_chain, view_camera, BakeParams, BakeSummary,
     MAX_SLICE_BYTES, MAX_SPP, UP,
 };
+pub use effective::{
+    effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
+};
 pub use error::{NdfError, Result};
 pub use format::{
     keys, level_resolutions, partial_path, Dtype, Imposter, ImposterInfo, LevelInfo, FORMAT_NAME,
     FORMAT_VERSION, MAX_HEADER_BYTES, MAX_RES, MAX_VIEWS,
-};
-pub use effective::{
-    effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
 };
 pub use render::{levels_for, render_imposter, shade_view, views_for, MipChoice, ViewInterp};
