@@ -2,10 +2,10 @@
 //! scene's clusters (small subtrees of the tree, see `bvh::clusters`) are
 //! projected once and bucketed by the bands of sample rows they may touch.
 //! A band then takes its clusters nearest-first and rasterises their spheres'
-//! exact discs over its sample rows into a z-buffer of packed `(depth key,
-//! particle id)` words: the minimum is the nearest surface point, equal
-//! depths going to the lower particle id, whatever order the spheres arrive
-//! in. A cluster or sphere whose nearest possible key lies behind every
+//! exact discs over its sample rows into a z-buffer of depth keys with the
+//! winner's particle id and slot: the least key is the nearest surface point,
+//! equal keys going to the lower particle id, whatever order the spheres
+//! arrive in. The depth test runs on whole 4-sample quads (SSE2 on x86_64). A cluster or sphere whose nearest possible key lies behind every
 //! sample of the column blocks it spans is skipped, which is what makes
 //! dense scenes cheap. Hits are made from each sample's winner with DESIGN
 //! §3's normal.
