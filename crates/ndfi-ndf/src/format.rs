@@ -513,13 +513,7 @@ fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             state: state.to_string(),
         });
     }
-    fn num<T>(
-        k: &str,
-        v: &str,
-        lo: T,
-        hi: T,
-        e: &dyn Fn(String) -> NdfError,
-    ) -> Result<T>
+    fn num<T>(k: &str, v: &str, lo: T, hi: T, e: &dyn Fn(String) -> NdfError) -> Result<T>
     where
         T: std::str::FromStr + PartialOrd + std::fmt::Display,
     {
