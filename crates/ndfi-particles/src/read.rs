@@ -167,10 +167,50 @@ pub fn read_bytes(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Files at least this large are memory-mapped instead of copied: a read
+/// from the page cache is then bound by decoding alone.
+const MAP_FROM_BYTES: u64 = 1 << 20;
+
+/// A file's bytes, copied or mapped.
+enum FileBytes {
+    Owned(Vec<u8>),
+    Mapped(memmap2::Mmap),
+}
+
+impl std::ops::Deref for FileBytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            FileBytes::Owned(v) => v,
+            FileBytes::Mapped(m) => m,
+        }
+    }
+}
+
+/// Large uncompressed files are mapped (checked against the same limit as
+/// a copy); everything else goes through [`read_bytes`].
+fn load(path: &Path, limits: &Limits) -> Result<FileBytes> {
+    let gz = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let len = std::fs::metadata(path)
+        .map_err(|e| ParticleError::io(path, e))?
+        .len();
+    if gz || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
+        return read_bytes(path, limits).map(FileBytes::Owned);
+    }
+    let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
+    // SAFETY: the map is read-only. As with any mapped file, another process
+    // truncating it during the read would fault; readers of files being
+    // rewritten should use `read_bytes`.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| ParticleError::io(path, e))?;
+    Ok(FileBytes::Mapped(map))
+}
+
 /// Reads any supported particle file, applies the radius rule and validates
 /// the result.
 pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
-    let bytes = read_bytes(path, &opts.limits)?;
+    let bytes = load(path, &opts.limits)?;
     let mut set = match Format::detect(path, &bytes[..bytes.len().min(4096)]) {
         Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
         Some(Format::LammpsDump) => lammps::parse(path, &bytes, opts)?,
@@ -190,6 +230,25 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mapped_and_copied_reads_agree() {
+        // 120k particles: 1.4 MB, above MAP_FROM_BYTES, so read_path maps it.
+        let pts: Vec<[f32; 3]> = (0..120_000)
+            .map(|i| [i as f32, (i % 7) as f32 * 0.5, -(i as f32) * 0.25])
+            .collect();
+        let set = ParticleSet::from_positions(&pts, 0.5);
+        let path = std::env::temp_dir().join(format!("ndfi-map-{}.mmpld", std::process::id()));
+        mmpld::write(&path, &set, &Default::default()).unwrap();
+        assert!(std::fs::metadata(&path).unwrap().len() >= MAP_FROM_BYTES);
+        let mapped = read_path(&path, &ReadOptions::default()).unwrap();
+        let bytes = read_bytes(&path, &Limits::default()).unwrap();
+        let copied = mmpld::parse(&path, &bytes, &ReadOptions::default()).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert_eq!(mapped, copied);
+        assert_eq!(mapped.x, set.x);
+        assert_eq!(mapped.z, set.z);
+    }
 
     #[test]
     fn parse_by_type_accepts_pairs_and_rejects_garbage() {

@@ -372,11 +372,23 @@ impl ParticleSet {
         if next != n {
             return Err(bad("lists do not cover every particle".into()));
         }
-        for i in 0..n {
-            let p = self.position(i);
-            if !p.iter().all(|c| c.is_finite()) {
-                return Err(bad(format!("particle {i} has a non-finite position {p:?}")));
-            }
+        // Branch-free scan first (it vectorises); find the culprit only on failure.
+        let finite = self
+            .x
+            .iter()
+            .zip(&self.y)
+            .zip(&self.z)
+            .fold(true, |ok, ((x, y), z)| {
+                ok & x.is_finite() & y.is_finite() & z.is_finite()
+            });
+        if !finite {
+            let i = (0..n)
+                .find(|&i| !self.position(i).iter().all(|c| c.is_finite()))
+                .unwrap_or(0);
+            return Err(bad(format!(
+                "particle {i} has a non-finite position {:?}",
+                self.position(i)
+            )));
         }
         if let Some(r) = &self.radius {
             if let Some(i) = r.iter().position(|r| !(r.is_finite() && *r > 0.0)) {

@@ -38,8 +38,6 @@ pub struct Scene {
     /// In tree order.
     pub(crate) prims: Vec<Prim>,
     pub(crate) nodes: Vec<Node>,
-    /// Slot in `prims` of each particle id.
-    pub(crate) slot_of: Vec<u32>,
     /// Small subtrees tiling `prims`: the orthographic splatter's units of culling.
     pub(crate) clusters: Vec<Cluster>,
 }
@@ -69,16 +67,11 @@ impl Scene {
             })
             .collect();
         let nodes = bvh::build(&mut prims);
-        let mut slot_of = vec![0u32; prims.len()];
-        for (slot, p) in prims.iter().enumerate() {
-            slot_of[p.id as usize] = slot as u32;
-        }
         let clusters = bvh::clusters(&nodes, prims.len(), CLUSTER);
         Scene {
             frame,
             prims,
             nodes,
-            slot_of,
             clusters,
         }
     }
@@ -99,7 +92,6 @@ impl Scene {
     pub fn memory_bytes(&self) -> usize {
         self.prims.capacity() * std::mem::size_of::<Prim>()
             + self.nodes.capacity() * std::mem::size_of::<Node>()
-            + self.slot_of.capacity() * 4
             + self.clusters.capacity() * std::mem::size_of::<Cluster>()
     }
 

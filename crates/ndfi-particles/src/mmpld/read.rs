@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use rayon::prelude::*;
+
 use super::{ColourType, VertexType, HEADER_LEN, MAGIC, MEGAMOL_DEFAULT_RADIUS};
 use crate::error::{Location, ParticleError, Result};
 use crate::read::ReadOptions;
@@ -682,22 +684,34 @@ fn fill_xyz<const V: usize, const C: usize>(
     data: &[u8],
     stride: usize,
     n: usize,
-    get: impl Fn(&[u8; V]) -> [f32; 3],
+    get: impl Fn(&[u8; V]) -> [f32; 3] + Sync,
 ) -> Option<(usize, usize, usize)> {
     let (mut x, mut y, mut z) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
-    let mut finite = true;
-    for (((px, py), pz), rec) in x
-        .iter_mut()
-        .zip(y.iter_mut())
-        .zip(z.iter_mut())
-        .zip(data.chunks_exact(stride))
-    {
-        if let Some(v) = rec.first_chunk::<V>() {
-            let [a, b, c] = get(v);
-            (*px, *py, *pz) = (a, b, c);
-            finite &= a.is_finite() & b.is_finite() & c.is_finite();
-        }
-    }
+    // Chunks decode in parallel (a page-cache read is bound by this loop);
+    // the result is a plain copy, so it is the same for any thread count.
+    const CHUNK: usize = 1 << 15;
+    let finite = x
+        .par_chunks_mut(CHUNK)
+        .zip(y.par_chunks_mut(CHUNK))
+        .zip(z.par_chunks_mut(CHUNK))
+        .zip(data.par_chunks(CHUNK * stride))
+        .map(|(((xs, ys), zs), recs)| {
+            let mut finite = true;
+            for (((px, py), pz), rec) in xs
+                .iter_mut()
+                .zip(ys.iter_mut())
+                .zip(zs.iter_mut())
+                .zip(recs.chunks_exact(stride))
+            {
+                if let Some(v) = rec.first_chunk::<V>() {
+                    let [a, b, c] = get(v);
+                    (*px, *py, *pz) = (a, b, c);
+                    finite &= a.is_finite() & b.is_finite() & c.is_finite();
+                }
+            }
+            finite
+        })
+        .reduce(|| true, |a, b| a & b);
     let bad = if finite {
         None
     } else {

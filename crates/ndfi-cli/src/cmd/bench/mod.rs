@@ -28,13 +28,13 @@ pub enum Which {
     SlabBake,
     /// NDF shading fps, bandwidth, and ratio to ground truth (#5).
     Shade,
-    /// Volume splatting and ray marching (#6).
+    /// Volume splatting and ray marching (#7).
     Volume,
-    /// Image metrics on two 1024² images (#7).
+    /// Image metrics on two 1024² images (#6).
     Compare,
-    /// ndfi ground truth vs POV-Ray, whole processes (#8; external).
+    /// ndfi ground truth vs POV-Ray, whole processes (#3; external).
     Povray,
-    /// ndfi ground truth vs OVITO's Tachyon, whole processes (#8; external).
+    /// ndfi ground truth vs OVITO's Tachyon, whole processes (#3; external).
     Ovito,
     /// Every figure, the slow and external ones included.
     All,

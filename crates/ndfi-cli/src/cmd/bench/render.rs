@@ -1,5 +1,5 @@
-//! Ray casting (#3), baking (#4), NDF shading (#5), volumes (#6) and image
-//! metrics (#7).
+//! Ray casting (#3), baking (#4), NDF shading (#5), volumes (#7) and image
+//! metrics (#6).
 
 use anyhow::Result;
 use ndfi::metrics::compare as compare_images;
@@ -389,7 +389,7 @@ pub fn volume(ctx: &Ctx) -> Result<Section> {
     );
     let brdf = Lambert { albedo: [0.8; 3] };
     let tf = TransferFunction::default();
-    let mut s = Section::new("volume: slab splatted and ray marched (#6)");
+    let mut s = Section::new("volume: slab splatted and ray marched (#7)");
     for n in sizes {
         let set = slab(n)?;
         let label = format!("{:.1}M", set.len() as f64 / 1e6);
@@ -450,7 +450,7 @@ pub fn compare(ctx: &Ctx) -> Result<Section> {
     let b = noisy(&a, 0.05, 1);
     let (secs, c) = time_runs(ctx.runs(Which::Compare), || compare_images(&a, &b));
     c?;
-    let mut s = Section::new("compare: image metrics (#7)");
+    let mut s = Section::new("compare: image metrics (#6)");
     s.push(Figure::new(
         format!("compare {side}² (RMSE, PSNR, SSIM, FLIP)"),
         "s",
