@@ -43,6 +43,15 @@ impl InputArgs {
     pub fn read(&self, path: &Path) -> Result<ParticleSet> {
         Ok(particles::read_path(path, &self.read_options())?)
     }
+
+    /// [`Self::read`] for commands that draw: an empty file is an error.
+    pub fn read_nonempty(&self, path: &Path) -> Result<ParticleSet> {
+        let set = self.read(path)?;
+        if set.is_empty() {
+            anyhow::bail!("{}: the file holds no particles", path.display());
+        }
+        Ok(set)
+    }
 }
 
 /// `--radius-by-type` pairs (a newtype so clap takes the list as one value).

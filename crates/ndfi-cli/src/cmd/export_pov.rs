@@ -29,10 +29,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let set = args.input.read(&args.data)?;
-    if set.is_empty() {
-        bail!("{}: the file holds no particles", args.data.display());
-    }
+    let set = args.input.read_nonempty(&args.data)?;
     let height = args.height.unwrap_or(args.res);
     // The framing sphere of DESIGN §2, exactly what `ndfi render` frames by.
     let frame = set.bounding_sphere();

@@ -98,10 +98,7 @@ pub fn run(args: Args) -> Result<()> {
             args.pyramid
         );
     }
-    let set = args.input.read(&args.data)?;
-    if set.is_empty() {
-        bail!("{}: the file holds no particles", args.data.display());
-    }
+    let set = args.input.read_nonempty(&args.data)?;
     let t0 = Instant::now();
     let scene = Scene::new(&set);
     let t_build = t0.elapsed();
