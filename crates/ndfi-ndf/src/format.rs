@@ -26,6 +26,7 @@ use std::fs::File;
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+use half::slice::HalfBitsSliceExt;
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
 use ndfi_particles::BoundingSphere;
 use serde_json::Value;
@@ -396,13 +397,39 @@ impl Imposter {
     /// borrowed from the map for F32 on little-endian hosts, else converted.
     /// `None` if either index is out of range.
     pub fn view_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
+        Some(decode(self.view_bytes(level, view)?, self.info.dtype))
+    }
+
+    /// [`Imposter::view_slice`] of an F16 file without widening it, for
+    /// shading that reads half the bytes: borrowed from the map on
+    /// little-endian hosts, else byte-swapped. `None` if an index is out of
+    /// range or the file is not F16.
+    pub fn view_slice_f16(&self, level: usize, view: usize) -> Option<Cow<'_, [half::f16]>> {
+        if self.info.dtype != Dtype::F16 {
+            return None;
+        }
+        let bytes = self.view_bytes(level, view)?;
+        if cfg!(target_endian = "little") {
+            if let Ok(bits) = bytemuck::try_cast_slice::<u8, u16>(bytes) {
+                return Some(Cow::Borrowed(bits.reinterpret_cast()));
+            }
+        }
+        Some(Cow::Owned(
+            bytes
+                .chunks_exact(2)
+                .map(|c| half::f16::from_le_bytes([c[0], c[1]]))
+                .collect(),
+        ))
+    }
+
+    /// The stored bytes of one view's slice of one level.
+    fn view_bytes(&self, level: usize, view: usize) -> Option<&[u8]> {
         if level >= self.info.levels.len() || view >= (self.info.views as usize).pow(2) {
             return None;
         }
         let n = self.layout.view_len(level)? as usize;
         let size = self.info.dtype.size() as usize;
-        let bytes = &self.level_bytes(level)?[view * n * size..(view + 1) * n * size];
-        Some(decode(bytes, self.info.dtype))
+        Some(&self.level_bytes(level)?[view * n * size..(view + 1) * n * size])
     }
 
     /// The `B²` bin values of pixel `(x, y)` (row 0 at the top) of one view.

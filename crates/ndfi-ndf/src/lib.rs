@@ -28,4 +28,6 @@ pub use format::{
     keys, level_resolutions, partial_path, Dtype, Imposter, ImposterInfo, LevelInfo, FORMAT_NAME,
     FORMAT_VERSION, MAX_HEADER_BYTES, MAX_RES, MAX_VIEWS,
 };
-pub use render::{levels_for, render_imposter, shade_view, views_for, MipChoice, ViewInterp};
+pub use render::{
+    levels_for, render_imposter, render_imposter_into, shade_view, views_for, MipChoice, ViewInterp,
+};

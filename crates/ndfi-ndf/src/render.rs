@@ -10,9 +10,9 @@
 
 use ndfi_math::{Image, Vec3};
 use ndfi_raycast::ViewBasis;
-use ndfi_shade::{bin_radiance, shade_slice, Brdf, Lighting};
+use ndfi_shade::{bin_radiance, shade_slice_f16_into, shade_slice_into, Brdf, Lighting};
 
-use crate::format::Imposter;
+use crate::format::{Dtype, Imposter};
 
 /// Which mip level(s) to shade.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,17 +96,42 @@ pub fn shade_view(
     brdf: &dyn Brdf,
     lighting: &Lighting,
 ) -> Option<Image> {
+    let w = imp.info().levels.get(level)?.res;
+    let mut img = Image::new(w, w, [0.0; 4]);
+    shade_view_into(imp, level, view, basis, brdf, lighting, &mut img.pixels)?;
+    Some(img)
+}
+
+/// [`shade_view`] into `out` (`W_l²` pixels, overwritten). F16 files are
+/// shaded from their half-precision bytes in place, which equals widening the
+/// slice first bit for bit. `None` (and `out` untouched) if an index is out
+/// of range.
+fn shade_view_into(
+    imp: &Imposter,
+    level: usize,
+    view: usize,
+    basis: &ViewBasis,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    out: &mut [[f32; 4]],
+) -> Option<()> {
     let info = imp.info();
     let w = info.levels.get(level)?.res as usize;
-    let slice = imp.view_slice(level, view)?;
-    let rad = bin_radiance(
-        &info.normal_bins(),
-        [basis.right, basis.up, basis.omega],
-        brdf,
-        lighting,
-        [1.0; 3],
-    );
-    Some(shade_slice(&slice, w, &rad, lighting.background))
+    let rad = || {
+        bin_radiance(
+            &info.normal_bins(),
+            [basis.right, basis.up, basis.omega],
+            brdf,
+            lighting,
+            [1.0; 3],
+        )
+    };
+    let bg = lighting.background;
+    match info.dtype {
+        Dtype::F16 => shade_slice_f16_into(&imp.view_slice_f16(level, view)?, w, &rad(), bg, out),
+        Dtype::F32 => shade_slice_into(&imp.view_slice(level, view)?, w, &rad(), bg, out),
+    }
+    Some(())
 }
 
 /// Renders the imposter seen from `omega` (unit, scene → camera) at
@@ -123,17 +148,49 @@ pub fn render_imposter(
     mip: MipChoice,
     interp: ViewInterp,
 ) -> Image {
+    let mut out = Image::new(out_res, out_res, [0.0; 4]);
+    render_imposter_into(imp, omega, &mut out, brdf, lighting, mip, interp);
+    out
+}
+
+/// [`render_imposter`] into `out` (square, its side is the output size; any
+/// contents are overwritten), so a viewer reuses one buffer per frame. When a
+/// single baked view and level has weight 1 at exactly the output's size (a
+/// baked direction, or `Nearest`, at a level's side) the slice is shaded
+/// straight into `out`, with no intermediate image; that is bit-identical to
+/// blending it with weight 1.
+///
+/// Panics if `out` is not square (a programming error).
+#[allow(clippy::too_many_arguments)]
+pub fn render_imposter_into(
+    imp: &Imposter,
+    omega: Vec3,
+    out: &mut Image,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    mip: MipChoice,
+    interp: ViewInterp,
+) {
+    assert_eq!(out.width, out.height, "imposter renders are square");
     let info = imp.info();
     let res: Vec<u32> = info.levels.iter().map(|l| l.res).collect();
-    let mut out = Image::new(out_res, out_res, [0.0; 4]);
-    for (view, basis, wv) in views_for(imp, omega, interp) {
-        for (level, wl) in levels_for(&res, out_res, mip) {
-            let img = shade_view(imp, level, view, &basis, brdf, lighting)
-                .expect("indices come from the validated header");
-            accumulate_resampled(&img, (wv * wl) as f32, &mut out);
+    let views = views_for(imp, omega, interp);
+    let levels = levels_for(&res, out.width, mip);
+    const INDICES: &str = "indices come from the validated header";
+    if let ([(view, basis, wv)], [(level, wl)]) = (&views[..], &levels[..]) {
+        if wv * wl == 1.0 && res[*level] == out.width {
+            shade_view_into(imp, *level, *view, basis, brdf, lighting, &mut out.pixels)
+                .expect(INDICES);
+            return;
         }
     }
-    out
+    out.pixels.fill([0.0; 4]);
+    for (view, basis, wv) in &views {
+        for &(level, wl) in &levels {
+            let img = shade_view(imp, level, *view, basis, brdf, lighting).expect(INDICES);
+            accumulate_resampled(&img, (wv * wl) as f32, out);
+        }
+    }
 }
 
 /// `out += weight · bilinear(src)` sampled at the output's pixel centres

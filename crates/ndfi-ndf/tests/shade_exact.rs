@@ -7,13 +7,14 @@ mod common;
 use common::{bake_open, random_spheres, scratch};
 use ndfi_math::{Image, NormalMapping, Vec3};
 use ndfi_ndf::{
-    effective_brdf, render_imposter, shade_effective, shade_view, view_camera, views_for,
-    BakeParams, Imposter, MipChoice, ViewInterp,
+    effective_brdf, render_imposter, render_imposter_into, shade_effective, shade_view,
+    view_camera, views_for, BakeParams, Dtype, Imposter, MipChoice, ViewInterp,
 };
 use ndfi_particles::synth::SynthKind;
 use ndfi_raycast::{render, ColorSource, Scene, ViewBasis};
 use ndfi_shade::{
-    BlinnPhong, Brdf, DirectionalLight, EnvLight, EnvMap, Ggx, Lambert, Lighting, Phong,
+    bin_radiance, shade_slice, BlinnPhong, Brdf, DirectionalLight, EnvLight, EnvMap, Ggx, Lambert,
+    Lighting, Phong,
 };
 
 fn params(res: u32, views: u32, bins: u32, spp: u32) -> BakeParams {
@@ -296,5 +297,119 @@ fn white_furnace_holds_through_the_renderer_at_any_size() {
                 assert!((p[0] - p[3]).abs() < 1e-6 && (p[2] - p[3]).abs() < 1e-6);
             }
         }
+    }
+}
+
+fn bits(img: &Image) -> Vec<u32> {
+    img.pixels.iter().flatten().map(|v| v.to_bits()).collect()
+}
+
+fn render_cube(
+    imp: &Imposter,
+    omega: Vec3,
+    side: u32,
+    brdf: &dyn Brdf,
+    interp: ViewInterp,
+) -> Image {
+    let lighting = cube_lighting();
+    render_imposter(imp, omega, side, brdf, &lighting, MipChoice::Auto, interp)
+}
+
+#[test]
+fn f16_imposters_render_bit_identically_to_shading_their_widened_slices() {
+    let set = random_spheres(30, 5);
+    let p = BakeParams {
+        dtype: Dtype::F16,
+        ..params(16, 2, 8, 2)
+    };
+    let imp = bake_open(&set, &p, "shade_f16.ndfi");
+    let lighting = cube_lighting();
+    let brdf = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
+    for view in 0..4 {
+        let basis = baked_basis(&imp, view);
+        for level in 0..imp.info().levels.len() {
+            let w = imp.info().levels[level].res;
+            let wide = imp.view_slice(level, view).unwrap();
+            assert!(matches!(wide, std::borrow::Cow::Owned(_)), "F16 widens");
+            let rad = bin_radiance(
+                &imp.info().normal_bins(),
+                [basis.right, basis.up, basis.omega],
+                &brdf,
+                &lighting,
+                [1.0; 3],
+            );
+            let want = shade_slice(&wide, w as usize, &rad, lighting.background);
+            // Nearest at the level's own side takes the in-place path.
+            let got = render_cube(&imp, basis.omega, w, &brdf, ViewInterp::Nearest);
+            assert_eq!(bits(&got), bits(&want), "view {view} level {level}");
+            let got = shade_view(&imp, level, view, &basis, &brdf, &lighting).unwrap();
+            assert_eq!(bits(&got), bits(&want), "view {view} level {level}");
+        }
+    }
+    assert!(imp.view_slice_f16(0, 4).is_none() && imp.view_slice_f16(5, 0).is_none());
+    let f32_file = bake_open(&set, &params(16, 2, 8, 2), "shade_f16_as_f32.ndfi");
+    assert!(f32_file.view_slice_f16(0, 0).is_none(), "not an F16 file");
+}
+
+#[test]
+fn rendering_into_a_reused_buffer_equals_a_fresh_render() {
+    let set = random_spheres(30, 6);
+    let imp = bake_open(&set, &params(16, 3, 4, 2), "shade_into.ndfi");
+    let lighting = cube_lighting();
+    let brdf = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
+    let between = Vec3::new(0.3, -0.5, 0.8).normalize();
+    // Nearest at a level side (shaded in place), a magnified level, a
+    // blend of views and levels (accumulated).
+    for (omega, side, interp) in [
+        (baked_basis(&imp, 4).omega, 8, ViewInterp::Nearest),
+        (between, 16, ViewInterp::Nearest),
+        (between, 21, ViewInterp::Nearest),
+        (between, 11, ViewInterp::Blend),
+    ] {
+        let fresh = render_cube(&imp, omega, side, &brdf, interp);
+        let mut reused = Image::new(side, side, [f32::NAN, -1.0, 7.0, 0.25]);
+        render_imposter_into(
+            &imp,
+            omega,
+            &mut reused,
+            &brdf,
+            &lighting,
+            MipChoice::Auto,
+            interp,
+        );
+        assert_eq!(bits(&reused), bits(&fresh), "side {side} {interp:?}");
+    }
+    // The in-place path is the weight-1 blend: the shaded level itself.
+    let basis = baked_basis(&imp, 4);
+    let level1 = shade_view(&imp, 1, 4, &basis, &brdf, &lighting).unwrap();
+    let nearest = render_cube(&imp, basis.omega, 8, &brdf, ViewInterp::Nearest);
+    assert_eq!(bits(&nearest), bits(&level1));
+}
+
+#[test]
+fn renders_are_bit_identical_on_one_and_two_threads() {
+    let set = random_spheres(30, 7);
+    for dtype in [Dtype::F32, Dtype::F16] {
+        let p = BakeParams {
+            dtype,
+            ..params(16, 3, 8, 2)
+        };
+        let imp = bake_open(&set, &p, &format!("shade_threads_{}.ndfi", dtype.name()));
+        let brdf = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
+        let omega = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                [
+                    render_cube(&imp, omega, 16, &brdf, ViewInterp::Nearest),
+                    render_cube(&imp, omega, 12, &brdf, ViewInterp::Blend),
+                ]
+                .map(|img| bits(&img))
+            })
+        };
+        assert_eq!(run(1), run(2), "{}", dtype.name());
     }
 }

@@ -27,7 +27,7 @@ pub use ggx::Ggx;
 pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
 pub use phong::Phong;
-pub use slice::{bin_radiance, shade_slice, shade_slice_into, BinRadiance};
+pub use slice::{bin_radiance, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance};
 
 use ndfi_math::Vec3;
 

@@ -3,6 +3,7 @@
 //! of its NDF with them, `I(p) = Σ_b NDF[p][b]·L(n_b) + (1 − coverage)·bg`.
 //! The slice is read once, contiguously, so this is memory-bandwidth bound.
 
+use half::{f16, slice::HalfFloatSliceExt};
 use ndfi_math::{Image, NormalBins, Vec3};
 use rayon::prelude::*;
 
@@ -77,26 +78,90 @@ pub fn shade_slice_into(
     background: [f32; 4],
     out: &mut [[f32; 4]],
 ) {
+    shade_rows(ndf, w, rad, background, out);
+}
+
+/// [`shade_slice_into`] for a half-precision slice, read in place: bins are
+/// widened to f32 a few pixels at a time into a small buffer that stays in
+/// L1, so the slice costs half the memory traffic of f32. f16 → f32 is exact, so the image
+/// is bit-identical to converting the whole slice first and shading that.
+pub fn shade_slice_f16_into(
+    ndf: &[f16],
+    w: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
+    shade_rows(ndf, w, rad, background, out);
+}
+
+/// A storage type of NDF bins.
+trait Bin: Copy + Sync {
+    /// Bins widened per batch (a multiple of `B²` is used); `None`: read as is.
+    const BATCH: Option<usize>;
+    /// `src` as f32: itself, or converted into `buf[..src.len()]`.
+    fn widen<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32];
+}
+
+impl Bin for f32 {
+    const BATCH: Option<usize> = None;
+    fn widen<'a>(src: &'a [f32], _: &'a mut [f32]) -> &'a [f32] {
+        src
+    }
+}
+
+impl Bin for f16 {
+    // 16 KiB of f32: stays in L1 between the conversion and the dot products.
+    const BATCH: Option<usize> = Some(4096);
+    fn widen<'a>(src: &'a [f16], buf: &'a mut [f32]) -> &'a [f32] {
+        let dst = &mut buf[..src.len()];
+        src.convert_to_f32_slice(dst);
+        dst
+    }
+}
+
+fn shade_rows<T: Bin>(
+    ndf: &[T],
+    w: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
     let b2 = rad.len();
     assert_eq!(ndf.len(), w * w * b2, "slice is not [w, w, B²]");
     assert_eq!(out.len(), w * w, "output is not w²");
-    if w == 0 {
+    if w == 0 || b2 == 0 {
+        out.fill(background);
         return;
     }
+    // Pixels per widened batch (at least one), and the batch buffer's length.
+    let (per, buf_len) = match T::BATCH {
+        None => (w, 0),
+        Some(n) => {
+            let per = (n / b2).clamp(1, w);
+            (per, per * b2)
+        }
+    };
     out.par_chunks_mut(w)
         .zip(ndf.par_chunks(w * b2))
-        .for_each(|(row, src)| {
-            for (px, hist) in row.iter_mut().zip(src.chunks_exact(b2)) {
-                let [r, g, b, c] = dot4(hist, rad);
-                let open = 1.0 - c;
-                *px = [
-                    r + open * background[0],
-                    g + open * background[1],
-                    b + open * background[2],
-                    c + open * background[3],
-                ];
-            }
-        });
+        .for_each_init(
+            || vec![0.0f32; buf_len],
+            |buf, (row, src)| {
+                for (pixels, bins) in row.chunks_mut(per).zip(src.chunks(per * b2)) {
+                    let bins = T::widen(bins, buf);
+                    for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
+                        let [r, g, b, c] = dot4(hist, rad);
+                        let open = 1.0 - c;
+                        *px = [
+                            r + open * background[0],
+                            g + open * background[1],
+                            b + open * background[2],
+                            c + open * background[3],
+                        ];
+                    }
+                }
+            },
+        );
 }
 
 const LANES: usize = 8;
@@ -185,5 +250,62 @@ mod tests {
         assert_eq!(img.get(1, 0), [1.0, 0.0, 0.5, 0.75]);
         assert_eq!(img.get(0, 1), [2.0, 0.0, 0.0, 1.0]);
         assert_eq!(img.get(1, 1), [0.5, 0.0, 0.75, 0.625]);
+    }
+
+    /// Bins that exercise f16's range: subnormals, exact halves, rounding.
+    fn f16_slice(w: usize, b2: usize) -> Vec<f16> {
+        (0..w * w * b2)
+            .map(|i| f16::from_f32(((i * 37 % 101) as f32 / 101.0).powi(3) / b2 as f32))
+            .collect()
+    }
+
+    #[test]
+    fn f16_slices_shade_bit_identically_to_their_f32_conversion() {
+        // 64 and 256 bins (one and several pixels per batch), 81 and 4225 (a
+        // ragged lane tail; more bins than one batch holds).
+        for (w, b2) in [(5usize, 64usize), (7, 81), (3, 256), (2, 4225)] {
+            let ndf = f16_slice(w, b2);
+            let wide: Vec<f32> = ndf.iter().map(|h| h.to_f32()).collect();
+            let rad = BinRadiance {
+                r: (0..b2).map(|i| 0.1 + (i % 7) as f32 * 0.3).collect(),
+                g: (0..b2).map(|i| (i % 5) as f32 * 0.7).collect(),
+                b: vec![0.4; b2],
+            };
+            let bg = [0.1, 0.2, 0.3, 0.5];
+            let want = shade_slice(&wide, w, &rad, bg);
+            let mut got = vec![[f32::NAN; 4]; w * w];
+            shade_slice_f16_into(&ndf, w, &rad, bg, &mut got);
+            let bits =
+                |p: &[[f32; 4]]| -> Vec<u32> { p.iter().flatten().map(|v| v.to_bits()).collect() };
+            assert_eq!(bits(&got), bits(&want.pixels), "w {w}, B² {b2}");
+        }
+    }
+
+    #[test]
+    fn slices_shade_bit_identically_on_one_and_two_threads() {
+        let (w, b2) = (33usize, 64usize);
+        let ndf = f16_slice(w, b2);
+        let wide: Vec<f32> = ndf.iter().map(|h| h.to_f32()).collect();
+        let rad = BinRadiance {
+            r: (0..b2).map(|i| (i % 9) as f32 * 0.21).collect(),
+            g: vec![1.0; b2],
+            b: (0..b2).map(|i| 1.0 / (1 + i) as f32).collect(),
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut half = vec![[0.0; 4]; w * w];
+                shade_slice_f16_into(&ndf, w, &rad, [0.0; 4], &mut half);
+                (shade_slice(&wide, w, &rad, [0.0; 4]).pixels, half)
+            })
+        };
+        let bits =
+            |p: &[[f32; 4]]| -> Vec<u32> { p.iter().flatten().map(|v| v.to_bits()).collect() };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(bits(&a.0), bits(&b.0));
+        assert_eq!(bits(&a.1), bits(&b.1));
     }
 }
