@@ -1,0 +1,132 @@
+//! The `ndfi` binary end to end: the README's first command runs and writes
+//! what it promises, and bad input ends in one clear message naming the file
+//! and the place, with a non-zero exit and no panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn ndfi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ndfi"))
+        .args(args)
+        .output()
+        .expect("run ndfi")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ndfi-cli-tests");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_dir_all(&p);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A failure: non-zero exit, one `error:` line naming `file`, no panic.
+fn assert_clean_failure(o: &Output, file: &Path, place: &str) {
+    let e = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success: {e}");
+    assert!(!e.contains("panicked"), "panic: {e}");
+    assert!(e.starts_with("error: "), "{e}");
+    assert!(
+        e.contains(&file.display().to_string()),
+        "file not named: {e}"
+    );
+    assert!(e.contains(place), "`{place}` not in: {e}");
+}
+
+#[test]
+fn demo_writes_images_numbers_and_an_imposter() {
+    let out = scratch("demo");
+    let o = ndfi(&[
+        "demo",
+        "--out",
+        out.to_str().unwrap(),
+        "--n",
+        "20000",
+        "--res",
+        "32",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "dataset.mmpld",
+        "dataset.ndf",
+        "info.txt",
+        "imposter.txt",
+        "direct.png",
+        "ndf.png",
+        "ground_truth.png",
+        "montage.png",
+        "results.txt",
+    ] {
+        assert!(out.join(f).is_file(), "demo did not write {f}");
+    }
+    let results = std::fs::read_to_string(out.join("results.txt")).unwrap();
+    assert!(results.contains("round trip bit-exact"), "{results}");
+    assert!(
+        results.contains("direct 1-spp") && results.contains("NDF imposter"),
+        "{results}"
+    );
+    // The imposter it wrote is a valid one.
+    let info = ndfi(&["info", out.join("dataset.ndf").to_str().unwrap()]);
+    assert!(info.status.success(), "{}", stderr(&info));
+    assert!(String::from_utf8_lossy(&info.stdout).contains("views:       4×4"));
+}
+
+#[test]
+fn gen_then_info_reports_the_count() {
+    let f = scratch("gas.mmpld");
+    let o = ndfi(&["gen", "gas", "-o", f.to_str().unwrap(), "--n", "1000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = ndfi(&["info", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("particles:   1000"), "{text}");
+    assert!(text.contains("MMPLD 1.3 (103)"), "{text}");
+}
+
+#[test]
+fn truncated_mmpld_names_file_and_offset() {
+    let f = scratch("cut.mmpld");
+    let o = ndfi(&["gen", "gas", "-o", f.to_str().unwrap(), "--n", "100"]);
+    assert!(o.status.success());
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..bytes.len() - 5]).unwrap();
+    for cmd in ["info", "render", "bake"] {
+        let out = scratch("cut-out.ndf");
+        let o = match cmd {
+            "info" => ndfi(&["info", f.to_str().unwrap()]),
+            _ => ndfi(&[cmd, f.to_str().unwrap(), "-o", out.to_str().unwrap()]),
+        };
+        assert_clean_failure(&o, &f, "byte offset");
+        assert!(!out.exists(), "{cmd} left an output behind");
+    }
+}
+
+#[test]
+fn nan_coordinate_and_zero_radius_name_the_line() {
+    let xyz = scratch("nan.xyz");
+    std::fs::write(&xyz, "2\ncomment\nAl 0 0 0\nAl 1 nan 0\n").unwrap();
+    assert_clean_failure(&ndfi(&["info", xyz.to_str().unwrap()]), &xyz, "line 4");
+    let dump = scratch("zero.dump");
+    std::fs::write(
+        &dump,
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n\
+         ITEM: ATOMS id type x y z radius\n1 1 0.5 0.5 0.5 0\n",
+    )
+    .unwrap();
+    assert_clean_failure(&ndfi(&["info", dump.to_str().unwrap()]), &dump, "line 10");
+}
+
+#[test]
+fn bad_options_are_refused_before_any_work() {
+    let o = ndfi(&["render", "x.mmpld", "-o", "y.png", "--light", "30"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--light"), "{}", stderr(&o));
+    let o = ndfi(&["gen", "no-such-kind", "-o", "z.mmpld"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("possible values"), "{}", stderr(&o));
+}
