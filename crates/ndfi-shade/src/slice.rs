@@ -3,7 +3,8 @@
 //! of its NDF with them, `I(p) = Σ_b NDF[p][b]·L(n_b) + (1 − coverage)·bg`.
 //! The slice is read once, contiguously, so this is memory-bandwidth bound.
 
-use half::{f16, slice::HalfFloatSliceExt};
+use half::f16;
+use half::slice::HalfFloatSliceExt;
 use ndfi_math::{Image, NormalBins, Vec3};
 use rayon::prelude::*;
 
@@ -101,6 +102,14 @@ trait Bin: Copy + Sync {
     const BATCH: Option<usize>;
     /// `src` as f32: itself, or converted into `buf[..src.len()]`.
     fn widen<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32];
+    /// [`Bin::widen`] with AVX2 and F16C instructions.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and F16C.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn widen_avx2<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32] {
+        Self::widen(src, buf)
+    }
 }
 
 impl Bin for f32 {
@@ -117,6 +126,37 @@ impl Bin for f16 {
         let dst = &mut buf[..src.len()];
         src.convert_to_f32_slice(dst);
         dst
+    }
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn widen_avx2<'a>(src: &'a [f16], buf: &'a mut [f32]) -> &'a [f32] {
+        let dst = &mut buf[..src.len()];
+        // SAFETY: the caller guarantees AVX2 and F16C.
+        unsafe { widen_f16c(src, dst) };
+        dst
+    }
+}
+
+/// `dst = src` widened eight at a time with `vcvtph2ps`, inlined into the
+/// AVX2 row kernel (`half`'s slice conversion dispatches per call, which
+/// cost as much as the dot products). Exact, like every f16 → f32.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,f16c")]
+fn widen_f16c(src: &[f16], dst: &mut [f32]) {
+    use std::arch::x86_64::{_mm256_cvtph_ps, _mm256_storeu_ps, _mm_loadu_si128};
+    let bits: &[u16] = src.reinterpret_cast();
+    let (mut s, mut d) = (bits.chunks_exact(8), dst.chunks_exact_mut(8));
+    for (s8, d8) in (&mut s).zip(&mut d) {
+        // SAFETY: `s8` holds 16 readable bytes and `d8` 32 writable ones; both
+        // intrinsics take unaligned pointers.
+        unsafe {
+            _mm256_storeu_ps(
+                d8.as_mut_ptr(),
+                _mm256_cvtph_ps(_mm_loadu_si128(s8.as_ptr().cast())),
+            )
+        };
+    }
+    for (x, y) in s.remainder().iter().zip(d.into_remainder()) {
+        *y = f16::from_bits(*x).to_f32();
     }
 }
 
@@ -146,22 +186,105 @@ fn shade_rows<T: Bin>(
         .zip(ndf.par_chunks(w * b2))
         .for_each_init(
             || vec![0.0f32; buf_len],
-            |buf, (row, src)| {
-                for (pixels, bins) in row.chunks_mut(per).zip(src.chunks(per * b2)) {
-                    let bins = T::widen(bins, buf);
-                    for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
-                        let [r, g, b, c] = dot4(hist, rad);
-                        let open = 1.0 - c;
-                        *px = [
-                            r + open * background[0],
-                            g + open * background[1],
-                            b + open * background[2],
-                            c + open * background[3],
-                        ];
-                    }
-                }
-            },
+            |buf, (row, src)| shade_row(row, src, per, rad, background, buf),
         );
+}
+
+/// One output row, through an AVX2 build of the same code where the CPU has
+/// it (with SSE2 alone the kernel is bound by instruction count before
+/// bandwidth). Rust never fuses `a * b + c`, so both builds do the same IEEE
+/// operations in the same order and give the same bits.
+fn shade_row<T: Bin>(
+    row: &mut [[f32; 4]],
+    src: &[T],
+    per: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    buf: &mut [f32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("f16c") {
+        // SAFETY: the CPU has AVX2 and F16C, checked just above.
+        return unsafe { shade_row_avx2(row, src, per, rad, background, buf) };
+    }
+    shade_row_portable::<T, false>(row, src, per, rad, background, buf)
+}
+
+/// # Safety
+/// The CPU has AVX2 and F16C.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,f16c")]
+unsafe fn shade_row_avx2<T: Bin>(
+    row: &mut [[f32; 4]],
+    src: &[T],
+    per: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    buf: &mut [f32],
+) {
+    shade_row_portable::<T, true>(row, src, per, rad, background, buf)
+}
+
+/// Pixels in batches of `per` (bins widened into `buf` if `T` needs it);
+/// `AVX2` only where the caller has checked the CPU for AVX2 and F16C.
+#[inline(always)]
+fn shade_row_portable<T: Bin, const AVX2: bool>(
+    row: &mut [[f32; 4]],
+    src: &[T],
+    per: usize,
+    rad: &BinRadiance,
+    background: [f32; 4],
+    buf: &mut [f32],
+) {
+    let b2 = rad.len();
+    let stored = src.as_ptr().cast::<u8>();
+    let pixel_bytes = std::mem::size_of_val(&src[..b2]);
+    let mut at = 0;
+    for (pixels, bins) in row.chunks_mut(per).zip(src.chunks(per * b2)) {
+        let bins = match AVX2 {
+            // SAFETY: `AVX2` is set only by `shade_row_avx2`, whose caller checked.
+            #[cfg(target_arch = "x86_64")]
+            true => unsafe { T::widen_avx2(bins, buf) },
+            _ => T::widen(bins, buf),
+        };
+        for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
+            prefetch_ahead(stored, at, at + pixel_bytes);
+            at += pixel_bytes;
+            let [r, g, b, c] = dot4(hist, rad);
+            let open = 1.0 - c;
+            *px = [
+                r + open * background[0],
+                g + open * background[1],
+                b + open * background[2],
+                c + open * background[3],
+            ];
+        }
+    }
+}
+
+/// How far ahead of the pixel being shaded its slice is requested from
+/// memory. The hardware prefetcher alone left the kernel at under half the
+/// probe's bandwidth: `ndfi bench shade`, 512² B 8 f32, 48 → 99 fps on the
+/// shared 2-core box (4 KiB and 16 KiB within noise, 64 KiB worse).
+const PREFETCH_AHEAD: usize = 4096;
+
+/// Prefetches the cache lines of bytes `from..to` of the row at `stored`,
+/// [`PREFETCH_AHEAD`] further on (past the row's end too: a prefetch never
+/// faults and `wrapping_add` keeps the address arithmetic defined).
+#[inline(always)]
+fn prefetch_ahead(stored: *const u8, from: usize, to: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let mut at = from;
+        while at < to {
+            // SAFETY: prefetching reads nothing and cannot fault.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(stored.wrapping_add(at + PREFETCH_AHEAD).cast()) };
+            at += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (stored, from, to);
 }
 
 const LANES: usize = 8;
@@ -169,7 +292,7 @@ const LANES: usize = 8;
 /// `(Σ h·r, Σ h·g, Σ h·b, Σ h)` with `LANES` interleaved partial sums per
 /// channel, so the compiler keeps them in vector registers without
 /// reassociating anything; then a fixed reduction tree.
-#[inline]
+#[inline(always)]
 fn dot4(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
     let mut ar = [0.0f32; LANES];
     let mut ag = [0.0f32; LANES];
@@ -307,5 +430,42 @@ mod tests {
         let (a, b) = (run(1), run(2));
         assert_eq!(bits(&a.0), bits(&b.0));
         assert_eq!(bits(&a.1), bits(&b.1));
+    }
+
+    #[test]
+    fn the_dispatched_row_kernel_equals_the_portable_one_bit_for_bit() {
+        // On an AVX2 + F16C machine `shade_row` takes the AVX2 build; either
+        // way it must give the portable build's bits (ragged tail: 81 bins).
+        for (w, b2) in [(9usize, 64usize), (6, 81), (4, 256)] {
+            let half = f16_slice(w, b2);
+            let wide: Vec<f32> = half.iter().map(|h| h.to_f32()).collect();
+            let rad = BinRadiance {
+                r: (0..b2).map(|i| 0.3 + (i % 11) as f32 * 0.17).collect(),
+                g: (0..b2).map(|i| (i % 4) as f32).collect(),
+                b: vec![0.9; b2],
+            };
+            let bg = [0.25, 0.5, 0.75, 0.5];
+            let bits =
+                |p: &[[f32; 4]]| -> Vec<u32> { p.iter().flatten().map(|v| v.to_bits()).collect() };
+            let mut buf = vec![0.0; w * b2];
+            let mut a = vec![[0.0; 4]; w];
+            let mut b = vec![[0.0; 4]; w];
+            for y in 0..w {
+                let rows = y * w * b2..(y + 1) * w * b2;
+                shade_row(&mut a, &wide[rows.clone()], w, &rad, bg, &mut buf);
+                shade_row_portable::<f32, false>(
+                    &mut b,
+                    &wide[rows.clone()],
+                    w,
+                    &rad,
+                    bg,
+                    &mut buf,
+                );
+                assert_eq!(bits(&a), bits(&b), "f32 w {w} B² {b2} row {y}");
+                shade_row(&mut a, &half[rows.clone()], 3, &rad, bg, &mut buf);
+                shade_row_portable::<f16, false>(&mut b, &half[rows], 3, &rad, bg, &mut buf);
+                assert_eq!(bits(&a), bits(&b), "f16 w {w} B² {b2} row {y}");
+            }
+        }
     }
 }
