@@ -4,7 +4,8 @@
 use anyhow::Result;
 use ndfi::metrics::compare as compare_images;
 use ndfi::ndf::{
-    bake as bake_ndf, render_imposter, view_camera, BakeParams, Imposter, MipChoice, ViewInterp,
+    bake as bake_ndf, render_imposter, view_camera, BakeParams, Dtype, Imposter, MipChoice,
+    ViewInterp,
 };
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
@@ -310,7 +311,10 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
     let bw_med = median(&bw);
     s.push(Figure::new("memory probe: parallel f32 sum", "GB/s", bw));
     let mut fps_512_b8 = None;
-    for bins in [8u32, 16] {
+    for (bins, dtype) in [8u32, 16]
+        .into_iter()
+        .flat_map(|b| [(b, Dtype::F32), (b, Dtype::F16)])
+    {
         // One imposter whose mip levels are the sides measured: a W-side
         // output reads exactly level W (MipChoice::Auto).
         let p = BakeParams {
@@ -318,13 +322,16 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
             views: 1,
             bins,
             spp,
+            dtype,
             source: "sphere-smooth".into(),
             ..BakeParams::default()
         };
-        let path = dir.path(&format!("b{bins}.ndf"));
+        let path = dir.path(&format!("b{bins}-{}.ndf", dtype.name()));
         bake_ndf(&set, &p, &path, &|_, _| {})?;
         let imp = Imposter::open(&path)?;
         let omega = imp.info().view_grid().direction(0, 0);
+        // f32 rows keep their names (and the target); f16 is marked.
+        let suffix = if dtype == Dtype::F16 { " f16" } else { "" };
         for &w in &sides {
             let (secs, _) = time_runs(runs, || {
                 render_imposter(
@@ -338,22 +345,20 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
                 )
             });
             let fps: Vec<f64> = secs.iter().map(|t| 1.0 / t).collect();
-            let bytes = (w as f64).powi(2) * ((bins * bins) as f64 * 4.0 + 16.0);
+            let bin_bytes = (bins * bins) as f64 * dtype.size() as f64;
+            let bytes = (w as f64).powi(2) * (bin_bytes + 16.0);
             let gbs = median(&rates(bytes, &secs, 1e-9));
-            let target = if w == 512 && bins == 8 {
-                Some(Target::AtLeast(100.0))
-            } else {
-                None
-            };
-            let mut f = Figure::new(format!("{w}² B {bins}"), "fps", fps);
+            let headline = w == 512 && bins == 8 && dtype == Dtype::F32;
+            let target = headline.then_some(Target::AtLeast(100.0));
+            let mut f = Figure::new(format!("{w}² B {bins}{suffix}"), "fps", fps);
             f.target = target;
             s.push(f);
             s.note(format!(
-                "{w}² B {bins}: {:.1} GB/s of NDF read + image write = {:.0}% of the probe",
+                "{w}² B {bins}{suffix}: {:.1} GB/s of NDF read + image write = {:.0}% of the probe",
                 gbs,
                 100.0 * gbs / bw_med
             ));
-            if w == 512 && bins == 8 {
+            if headline {
                 fps_512_b8 = Some((median(&secs), omega));
             }
         }
