@@ -83,9 +83,10 @@ pub fn shade_slice_into(
 }
 
 /// [`shade_slice_into`] for a half-precision slice, read in place: bins are
-/// widened to f32 a few pixels at a time into a small buffer that stays in
-/// L1, so the slice costs half the memory traffic of f32. f16 → f32 is exact, so the image
-/// is bit-identical to converting the whole slice first and shading that.
+/// widened to f32 eight at a time in registers (F16C), or a few pixels at a
+/// time into a small buffer that stays in L1 without it, so the slice costs
+/// half the memory traffic of f32. f16 → f32 is exact, so the image is
+/// bit-identical to converting the whole slice first and shading that.
 pub fn shade_slice_f16_into(
     ndf: &[f16],
     w: usize,
@@ -102,20 +103,24 @@ trait Bin: Copy + Sync {
     const BATCH: Option<usize>;
     /// `src` as f32: itself, or converted into `buf[..src.len()]`.
     fn widen<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32];
-    /// [`Bin::widen`] with AVX2 and F16C instructions.
+    /// [`dot4`] of one pixel's bins read as they are stored, for the AVX2
+    /// build: F16C widens eight bins in a register, with no buffer round trip.
     ///
     /// # Safety
     /// The CPU has AVX2 and F16C.
     #[cfg(target_arch = "x86_64")]
-    unsafe fn widen_avx2<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32] {
-        Self::widen(src, buf)
-    }
+    unsafe fn dot4_avx2(h: &[Self], rad: &BinRadiance) -> [f32; 4];
 }
 
 impl Bin for f32 {
     const BATCH: Option<usize> = None;
     fn widen<'a>(src: &'a [f32], _: &'a mut [f32]) -> &'a [f32] {
         src
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn dot4_avx2(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
+        dot4(h, rad)
     }
 }
 
@@ -128,35 +133,25 @@ impl Bin for f16 {
         dst
     }
     #[cfg(target_arch = "x86_64")]
-    unsafe fn widen_avx2<'a>(src: &'a [f16], buf: &'a mut [f32]) -> &'a [f32] {
-        let dst = &mut buf[..src.len()];
-        // SAFETY: the caller guarantees AVX2 and F16C.
-        unsafe { widen_f16c(src, dst) };
-        dst
-    }
-}
-
-/// `dst = src` widened eight at a time with `vcvtph2ps`, inlined into the
-/// AVX2 row kernel (`half`'s slice conversion dispatches per call, which
-/// cost as much as the dot products). Exact, like every f16 → f32.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,f16c")]
-fn widen_f16c(src: &[f16], dst: &mut [f32]) {
-    use std::arch::x86_64::{_mm256_cvtph_ps, _mm256_storeu_ps, _mm_loadu_si128};
-    let bits: &[u16] = src.reinterpret_cast();
-    let (mut s, mut d) = (bits.chunks_exact(8), dst.chunks_exact_mut(8));
-    for (s8, d8) in (&mut s).zip(&mut d) {
-        // SAFETY: `s8` holds 16 readable bytes and `d8` 32 writable ones; both
-        // intrinsics take unaligned pointers.
-        unsafe {
-            _mm256_storeu_ps(
-                d8.as_mut_ptr(),
-                _mm256_cvtph_ps(_mm_loadu_si128(s8.as_ptr().cast())),
-            )
+    #[inline(always)]
+    unsafe fn dot4_avx2(h: &[f16], rad: &BinRadiance) -> [f32; 4] {
+        use std::arch::x86_64::{_mm256_cvtph_ps, _mm256_storeu_ps, _mm_loadu_si128};
+        let bits: &[u16] = h.reinterpret_cast();
+        let lanes = |i: usize| {
+            let eight: &[u16; LANES] = bits[i..i + LANES].try_into().unwrap();
+            let mut out = [0.0f32; LANES];
+            // SAFETY: `eight` is 16 readable bytes, `out` 32 writable ones
+            // (both intrinsics take unaligned pointers); the caller
+            // guarantees F16C and AVX.
+            unsafe {
+                _mm256_storeu_ps(
+                    out.as_mut_ptr(),
+                    _mm256_cvtph_ps(_mm_loadu_si128(eight.as_ptr().cast())),
+                )
+            };
+            out
         };
-    }
-    for (x, y) in s.remainder().iter().zip(d.into_remainder()) {
-        *y = f16::from_bits(*x).to_f32();
+        dot4_by(h.len(), lanes, |i| h[i].to_f32(), rad)
     }
 }
 
@@ -241,16 +236,7 @@ fn shade_row_portable<T: Bin, const AVX2: bool>(
     let pixel_bytes = std::mem::size_of_val(&src[..b2]);
     let mut at = 0;
     for (pixels, bins) in row.chunks_mut(per).zip(src.chunks(per * b2)) {
-        let bins = match AVX2 {
-            // SAFETY: `AVX2` is set only by `shade_row_avx2`, whose caller checked.
-            #[cfg(target_arch = "x86_64")]
-            true => unsafe { T::widen_avx2(bins, buf) },
-            _ => T::widen(bins, buf),
-        };
-        for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
-            prefetch_ahead(stored, at, at + pixel_bytes);
-            at += pixel_bytes;
-            let [r, g, b, c] = dot4(hist, rad);
+        let shade = |px: &mut [f32; 4], [r, g, b, c]: [f32; 4]| {
             let open = 1.0 - c;
             *px = [
                 r + open * background[0],
@@ -258,6 +244,22 @@ fn shade_row_portable<T: Bin, const AVX2: bool>(
                 b + open * background[2],
                 c + open * background[3],
             ];
+        };
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
+                prefetch_ahead(stored, at, at + pixel_bytes);
+                at += pixel_bytes;
+                // SAFETY: `AVX2` is set only by `shade_row_avx2`, whose caller checked.
+                shade(px, unsafe { T::dot4_avx2(hist, rad) });
+            }
+            continue;
+        }
+        let bins = T::widen(bins, buf);
+        for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
+            prefetch_ahead(stored, at, at + pixel_bytes);
+            at += pixel_bytes;
+            shade(px, dot4(hist, rad));
         }
     }
 }
@@ -294,15 +296,28 @@ const LANES: usize = 8;
 /// reassociating anything; then a fixed reduction tree.
 #[inline(always)]
 fn dot4(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
+    let lanes = |i: usize| -> [f32; LANES] { h[i..i + LANES].try_into().unwrap() };
+    dot4_by(h.len(), lanes, |i| h[i], rad)
+}
+
+/// [`dot4`] of `n` bins read through `lanes(i)` (bins `i..i + LANES`) and
+/// `one(i)`, so every storage type runs the same sums in the same order.
+#[inline(always)]
+fn dot4_by(
+    n: usize,
+    lanes: impl Fn(usize) -> [f32; LANES],
+    one: impl Fn(usize) -> f32,
+    rad: &BinRadiance,
+) -> [f32; 4] {
     let mut ar = [0.0f32; LANES];
     let mut ag = [0.0f32; LANES];
     let mut ab = [0.0f32; LANES];
     let mut ac = [0.0f32; LANES];
-    let full = h.len() / LANES * LANES;
-    let (r, g, b) = (&rad.r[..h.len()], &rad.g[..h.len()], &rad.b[..h.len()]);
+    let full = n / LANES * LANES;
+    let (r, g, b) = (&rad.r[..n], &rad.g[..n], &rad.b[..n]);
     let mut i = 0;
     while i < full {
-        let hh: &[f32; LANES] = h[i..i + LANES].try_into().unwrap();
+        let hh = lanes(i);
         let rr: &[f32; LANES] = r[i..i + LANES].try_into().unwrap();
         let gg: &[f32; LANES] = g[i..i + LANES].try_into().unwrap();
         let bb: &[f32; LANES] = b[i..i + LANES].try_into().unwrap();
@@ -314,8 +329,8 @@ fn dot4(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
         }
         i += LANES;
     }
-    for k in 0..h.len() - full {
-        let hh = h[full + k];
+    for k in 0..n - full {
+        let hh = one(full + k);
         ar[k] += hh * r[full + k];
         ag[k] += hh * g[full + k];
         ab[k] += hh * b[full + k];
