@@ -1,5 +1,5 @@
-//! One dataset, one baked imposter and the three renderers that every
-//! experiment compares: direct 1-spp, NDF imposter, ground truth.
+//! One dataset, one baked imposter and the renderers that the experiments
+//! compare: direct 1-spp, NDF imposter, ground truth, and the volume baseline.
 
 use std::path::{Path, PathBuf};
 
@@ -9,6 +9,7 @@ use ndfi::ndf::{bake, render_imposter, view_camera, BakeParams, Imposter, MipCho
 use ndfi::particles::{BoundingSphere, ParticleSet};
 use ndfi::raycast::{render, render_pyramid, Camera, ColorSource, Scene};
 use ndfi::shade::{Brdf, DirectionalLight, Lighting, Phong};
+use ndfi::volume::{render_volume, TransferFunction, Volume, VolumeParams};
 
 use crate::error::{EvalError, Result};
 
@@ -91,12 +92,35 @@ impl Bench {
         render(&self.scene, &cam, 1, brdf, lighting, ColorSource::White)
     }
 
+    /// The volume baseline at level `level`'s side, with the camera of the
+    /// other renderers and the default transfer function, one ray a pixel.
+    pub fn volume(
+        &self,
+        volume: &Volume,
+        level: usize,
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+    ) -> Image {
+        let cam = self.camera(self.level_res[level]);
+        render_volume(volume, &cam, brdf, lighting, &TransferFunction::default())
+    }
+
     /// Removes the imposter file (the bench must not be used afterwards).
     pub fn remove(self) -> Result<()> {
         let Bench { imp, path, .. } = self;
         drop(imp);
         std::fs::remove_file(&path).map_err(|e| EvalError::io(&path, e))
     }
+}
+
+/// The `ndfi-volume` baseline of `set` with `grid` voxels across the longest
+/// axis of its bounding box, otherwise default parameters.
+pub(crate) fn baseline_volume(set: &ParticleSet, grid: u32) -> Result<Volume> {
+    let params = VolumeParams {
+        grid: Some(grid),
+        ..VolumeParams::default()
+    };
+    Ok(Volume::build(set, &params)?)
 }
 
 /// The glossy material of the evaluation: energy-normalised Phong, 60%

@@ -10,9 +10,8 @@ use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::ViewBasis;
 use ndfi::shade::{Brdf, EnvLight, EnvMap, Lambert, Lighting};
-use ndfi::volume::{render_volume, TransferFunction, Volume, VolumeParams};
 
-use crate::bench::{bake_params, glossy, key_lighting, Bench};
+use crate::bench::{bake_params, baseline_volume, glossy, key_lighting, Bench};
 use crate::config::Config;
 use crate::error::Result;
 use crate::output::{metric_fields, num, sci, table, Output, Section, METRIC_HEADER};
@@ -60,12 +59,7 @@ fn scale_sweep(
     bench: &Bench,
 ) -> Result<(Section, Claim)> {
     let (brdf, light) = (glossy(), key_lighting(bench.omega, 50.0));
-    let vparams = VolumeParams {
-        grid: Some(cfg.e1_volume_grid),
-        ..VolumeParams::default()
-    };
-    let volume = Volume::build(set, &vparams)?;
-    let tf = TransferFunction::default();
+    let volume = baseline_volume(set, cfg.e1_volume_grid)?;
     let levels: Vec<usize> = (0..bench.level_res.len())
         .filter(|&l| bench.level_res[l] >= ndfi::metrics::SSIM_WINDOW)
         .collect();
@@ -81,7 +75,7 @@ fn scale_sweep(
         let tests = [
             bench.direct(l, &brdf, &light),
             bench.ndf(l, &brdf, &light),
-            render_volume(&volume, &bench.camera(res), &brdf, &light, &tf),
+            bench.volume(&volume, l, &brdf, &light),
         ];
         let p = set.particles_per_pixel(res);
         ppp.push(p);

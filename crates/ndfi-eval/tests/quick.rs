@@ -98,12 +98,22 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
     assert!(column(&h, &rows, "rmse_linear").iter().all(|&v| v > 0.0));
     let (h, rows) = csv("e4_mip_consistency.csv");
     assert!(column(&h, &rows, "max_abs_rgba").iter().all(|&v| v <= 1e-5));
-    for n in [
-        "e3_micro_geometry.csv",
-        "e5_temporal.csv",
-        "e6_radius_sweep.csv",
-        "e7_lighting.csv",
+    // E3: per sphere the imposter and the volume against the truth, per pair
+    // the truths, the imposters and the volumes against each other.
+    let (h, rows) = csv("e3_micro_geometry.csv");
+    let k = h.iter().position(|c| c == "pair").expect("pair column");
+    for (what, n) in [
+        ("ndf-vs-truth", 4),
+        ("volume-vs-truth", 4),
+        ("truth-vs-truth", 6),
+        ("ndf-vs-ndf", 6),
+        ("volume-vs-volume", 6),
     ] {
+        assert_eq!(rows.iter().filter(|r| r[k] == what).count(), n, "{what}");
+    }
+    assert_eq!(rows.len(), 26);
+    assert!(column(&h, &rows, "rmse_linear").iter().all(|&v| v > 0.0));
+    for n in ["e5_temporal.csv", "e6_radius_sweep.csv", "e7_lighting.csv"] {
         csv(n);
     }
     let json: serde_json::Value =
