@@ -31,6 +31,7 @@ use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
 use ndfi_particles::BoundingSphere;
 use serde_json::Value;
 
+use crate::bake::BakeParams;
 use crate::error::{NdfError, Result};
 
 /// Value of the `format` metadata key.
@@ -308,19 +309,13 @@ pub struct LevelInfo {
 /// The validated contents of an imposter header.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImposterInfo {
-    pub res: u32,
-    pub views: u32,
-    pub hemisphere: bool,
-    pub bins: u32,
-    pub spp: u32,
-    pub mapping: NormalMapping,
-    pub dtype: Dtype,
+    /// The parameters the file was baked with (`source` from its metadata).
+    pub params: BakeParams,
     pub levels: Vec<LevelInfo>,
     pub frame: BoundingSphere,
     pub up: Vec3,
     pub dataset_checksum: u64,
     pub particles: u64,
-    pub source: String,
     pub ndfi_version: String,
     /// Bytes of the header including its 8-byte length.
     pub header_bytes: u64,
@@ -328,11 +323,11 @@ pub struct ImposterInfo {
 
 impl ImposterInfo {
     pub fn view_grid(&self) -> ViewGrid {
-        ViewGrid::new(self.views, self.hemisphere)
+        ViewGrid::new(self.params.views, self.params.hemisphere)
     }
     /// The bins with their representative normals (computed, not read).
     pub fn normal_bins(&self) -> NormalBins {
-        NormalBins::new(self.mapping, self.bins)
+        NormalBins::new(self.params.mapping, self.params.bins)
     }
 }
 
@@ -397,7 +392,10 @@ impl Imposter {
     /// borrowed from the map for F32 on little-endian hosts, else converted.
     /// `None` if either index is out of range.
     pub fn view_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
-        Some(decode(self.view_bytes(level, view)?, self.info.dtype))
+        Some(decode(
+            self.view_bytes(level, view)?,
+            self.info.params.dtype,
+        ))
     }
 
     /// [`Imposter::view_slice`] of an F16 file without widening it, for
@@ -405,7 +403,7 @@ impl Imposter {
     /// little-endian hosts, else byte-swapped. `None` if an index is out of
     /// range or the file is not F16.
     pub fn view_slice_f16(&self, level: usize, view: usize) -> Option<Cow<'_, [half::f16]>> {
-        if self.info.dtype != Dtype::F16 {
+        if self.info.params.dtype != Dtype::F16 {
             return None;
         }
         let bytes = self.view_bytes(level, view)?;
@@ -424,11 +422,11 @@ impl Imposter {
 
     /// The stored bytes of one view's slice of one level.
     fn view_bytes(&self, level: usize, view: usize) -> Option<&[u8]> {
-        if level >= self.info.levels.len() || view >= (self.info.views as usize).pow(2) {
+        if level >= self.info.levels.len() || view >= (self.info.params.views as usize).pow(2) {
             return None;
         }
         let n = self.layout.view_len(level)? as usize;
-        let size = self.info.dtype.size() as usize;
+        let size = self.info.params.dtype.size() as usize;
         Some(&self.level_bytes(level)?[view * n * size..(view + 1) * n * size])
     }
 
@@ -438,7 +436,7 @@ impl Imposter {
         if x >= w || y >= w {
             return None;
         }
-        let b2 = (self.info.bins * self.info.bins) as usize;
+        let b2 = (self.info.params.bins * self.info.params.bins) as usize;
         let slice = self.view_slice(level, view)?;
         let at = (y as usize * w as usize + x as usize) * b2;
         Some(slice[at..at + b2].to_vec())
@@ -685,19 +683,21 @@ fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         ));
     }
     let info = ImposterInfo {
-        res,
-        views,
-        hemisphere,
-        bins,
-        spp,
-        mapping,
-        dtype,
+        params: BakeParams {
+            res,
+            views,
+            hemisphere,
+            bins,
+            spp,
+            mapping,
+            dtype,
+            source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
+        },
         levels,
         frame: BoundingSphere { center, radius },
         up,
         dataset_checksum,
         particles,
-        source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
         ndfi_version: metadata
             .get(keys::NDFI_VERSION)
             .cloned()

@@ -127,7 +127,7 @@ fn shade_view_into(
         )
     };
     let bg = lighting.background;
-    match info.dtype {
+    match info.params.dtype {
         Dtype::F16 => shade_slice_f16_into(&imp.view_slice_f16(level, view)?, w, &rad(), bg, out),
         Dtype::F32 => shade_slice_into(&imp.view_slice(level, view)?, w, &rad(), bg, out),
     }

@@ -27,14 +27,23 @@ fn header_round_trips_every_parameter() {
     let imp = bake_open(&set, &p, "roundtrip.ndf");
     let info = imp.info();
     assert_eq!(
-        (info.res, info.views, info.hemisphere, info.bins, info.spp),
+        (
+            info.params.res,
+            info.params.views,
+            info.params.hemisphere,
+            info.params.bins,
+            info.params.spp
+        ),
         (8, 2, false, 4, 2)
     );
-    assert_eq!((info.mapping, info.dtype), (p.mapping, p.dtype));
+    assert_eq!(
+        (info.params.mapping, info.params.dtype),
+        (p.mapping, p.dtype)
+    );
     assert_eq!(info.frame, set.bounding_sphere());
     assert_eq!(info.dataset_checksum, set.checksum());
     assert_eq!(info.particles, 50);
-    assert_eq!(info.source, "spheres.xyz");
+    assert_eq!(info.params.source, "spheres.xyz");
     assert_eq!(info.ndfi_version, env!("CARGO_PKG_VERSION"));
     let res: Vec<u32> = info.levels.iter().map(|l| l.res).collect();
     assert_eq!(res, vec![8, 4, 2, 1]);

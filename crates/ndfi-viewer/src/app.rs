@@ -401,7 +401,7 @@ impl ViewerApp {
         let shown_px = side * self.state.zoom;
         let ppp = ui.ctx().pixels_per_point() as f64;
         let level0 = match &self.source {
-            Ok(l) => l.imposter.info().res,
+            Ok(l) => l.imposter.info().params.res,
             Err(_) => 1,
         };
         let res = frame::output_res(shown_px * ppp, level0, self.opts.max_res);

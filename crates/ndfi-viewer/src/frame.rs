@@ -155,7 +155,7 @@ pub fn inspect(
         x: x as u32,
         y: y as u32,
         coverage: ndf.iter().sum(),
-        bins: info.bins,
+        bins: info.params.bins,
         ndf,
         effective,
     })

@@ -190,9 +190,9 @@ pub fn describe_imposter(imp: &Imposter) -> String {
     let _ = writeln!(
         o,
         "views:       {}×{} octahedral over the {}",
-        i.views,
-        i.views,
-        if i.hemisphere {
+        i.params.views,
+        i.params.views,
+        if i.params.hemisphere {
             "upper hemisphere"
         } else {
             "full sphere"
@@ -201,19 +201,23 @@ pub fn describe_imposter(imp: &Imposter) -> String {
     let _ = writeln!(
         o,
         "pixels:      {}×{} at level 0, {} levels",
-        i.res,
-        i.res,
+        i.params.res,
+        i.params.res,
         i.levels.len()
     );
     let _ = writeln!(
         o,
         "bins:        {}×{} ({})",
-        i.bins,
-        i.bins,
-        i.mapping.name()
+        i.params.bins,
+        i.params.bins,
+        i.params.mapping.name()
     );
-    let _ = writeln!(o, "samples:     {}×{} per pixel", i.spp, i.spp);
-    let _ = writeln!(o, "dtype:       {}", i.dtype.name());
+    let _ = writeln!(
+        o,
+        "samples:     {}×{} per pixel",
+        i.params.spp, i.params.spp
+    );
+    let _ = writeln!(o, "dtype:       {}", i.params.dtype.name());
     let _ = writeln!(
         o,
         "framing:     centre ({:.4}, {:.4}, {:.4}), radius {:.4}, up ({}, {}, {})",
@@ -228,7 +232,7 @@ pub fn describe_imposter(imp: &Imposter) -> String {
     let _ = writeln!(
         o,
         "dataset:     {} particles from `{}`, checksum {:016x}",
-        i.particles, i.source, i.dataset_checksum
+        i.particles, i.params.source, i.dataset_checksum
     );
     let total: u64 = i.levels.iter().map(|l| l.bytes).sum();
     let _ = writeln!(
@@ -243,12 +247,12 @@ pub fn describe_imposter(imp: &Imposter) -> String {
             "  level{k}: {}×{} pixels, shape [{}, {}, {}, {}, {}, {}], {:.2} MiB at offset {}",
             l.res,
             l.res,
-            i.views,
-            i.views,
+            i.params.views,
+            i.params.views,
             l.res,
             l.res,
-            i.bins,
-            i.bins,
+            i.params.bins,
+            i.params.bins,
             l.bytes as f64 / 1048576.0,
             l.offset
         );

@@ -42,10 +42,10 @@ pub fn run(args: Args) -> Result<()> {
     let imp = Imposter::open(&args.imposter)?;
     let info = imp.info();
     let (i, j) = args.view;
-    if i >= info.views || j >= info.views {
+    if i >= info.params.views || j >= info.params.views {
         bail!(
             "--view {i},{j} is outside the {0}×{0} view grid",
-            info.views
+            info.params.views
         );
     }
     let level = info.levels.get(args.level).ok_or_else(|| {
@@ -64,13 +64,13 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     // Views are stored row-major over (i, j) as the bake wrote them.
-    let view = (j * info.views + i) as usize;
+    let view = (j * info.params.views + i) as usize;
     let hist = imp
         .pixel(args.level, view, x, y)
         .ok_or_else(|| anyhow!("pixel out of range"))?;
     let grid = info.view_grid();
     let dir = grid.direction(i, j);
-    let b = info.bins as usize;
+    let b = info.params.bins as usize;
     let coverage: f64 = hist.iter().map(|v| *v as f64).sum();
     let mut o = String::new();
     let _ = writeln!(
@@ -80,7 +80,7 @@ pub fn run(args: Args) -> Result<()> {
         dir.y,
         dir.z,
         args.level,
-        info.mapping.name(),
+        info.params.mapping.name(),
         res = level.res,
     );
     let _ = writeln!(o, "coverage {coverage:.6}");
@@ -101,7 +101,7 @@ pub fn run(args: Args) -> Result<()> {
             .cloned()
             .fold(0.0f32, f32::max)
             .max(f32::MIN_POSITIVE);
-        let side = info.bins * args.cell;
+        let side = info.params.bins * args.cell;
         let mut img = Image::new(side, side, [0.0, 0.0, 0.0, 1.0]);
         for py in 0..side {
             for px in 0..side {
