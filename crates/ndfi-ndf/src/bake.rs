@@ -162,10 +162,10 @@ pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (V
             let mut hits = 0u64;
             sampler.view_normals(y0..y1, &mut |x, y, samples| {
                 counts.fill(0);
-                for &n in samples.iter().flatten() {
-                    counts[bins.bin(n) as usize] += 1;
-                    hits += 1;
+                for &[nx, ny] in samples {
+                    counts[bins.mapping().bin(nx as f64, ny as f64, bins.bins()) as usize] += 1;
                 }
+                hits += samples.len() as u64;
                 let at = ((y - y0) as usize * w + x as usize) * b2;
                 for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
                     *dst = c as f32 / s2;

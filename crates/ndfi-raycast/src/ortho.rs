@@ -472,15 +472,22 @@ impl<'a> OrthoView<'a> {
         }
     }
 
+    /// DESIGN §3's view-plane normal `(d_x/r, d_y/r)` of sample (`col`,
+    /// view-local `row`) on `p`; `n_z = sqrt(1 − n_x² − n_y²)`.
+    #[inline]
+    fn plane_normal(&self, p: &Prim, col: usize, row: usize) -> [f32; 2] {
+        let [r, u, _] = self.basis;
+        [
+            (self.xs[col] - dot(p.c, r)) / p.r,
+            (self.ys[row] - dot(p.c, u)) / p.r,
+        ]
+    }
+
     /// DESIGN §3's view normal of sample (`col`, view-local `row`) on `p`:
     /// `n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²))`.
     #[inline]
     fn view_normal(&self, p: &Prim, col: usize, row: usize) -> Vec3 {
-        let [r, u, _] = self.basis;
-        let (dx, dy) = (
-            (self.xs[col] - dot(p.c, r)) / p.r,
-            (self.ys[row] - dot(p.c, u)) / p.r,
-        );
+        let [dx, dy] = self.plane_normal(p, col, row);
         let nz = (1.0 - dx * dx - dy * dy).max(0.0).sqrt();
         Vec3::new(dx as f64, dy as f64, nz as f64)
     }
@@ -510,41 +517,43 @@ impl<'a> OrthoView<'a> {
     ) {
         self.emit_rows(
             rows,
-            |v, key, slot, col, row| v.hit(key, slot, col, row),
+            |v, key, slot, col, row, out| out.push(v.hit(key, slot, col, row)),
             sink,
         )
     }
 
-    /// [`crate::Sampler::view_normals`]: the view normals of the same
-    /// winners as [`Self::trace_rows`], without the rest of each hit.
+    /// [`crate::Sampler::view_normals`]: the plane normals of the same
+    /// winners as [`Self::trace_rows`], hits only, without the rest of each hit.
     pub(crate) fn view_normals(
         &self,
         rows: Range<u32>,
-        sink: &mut impl FnMut(u32, u32, &[Option<Vec3>]),
+        sink: &mut impl FnMut(u32, u32, &[[f32; 2]]),
     ) {
         self.emit_rows(
             rows,
-            |v, key, slot, col, row| {
-                (key != f32::INFINITY)
-                    .then(|| v.view_normal(&v.scene.prims[slot as usize], col, row))
+            |v, key, slot, col, row, out| {
+                if key != f32::INFINITY {
+                    out.push(v.plane_normal(&v.scene.prims[slot as usize], col, row));
+                }
             },
             sink,
         )
     }
 
-    /// Rasterises the bands of pixel rows `rows` and hands each pixel's `S²`
-    /// samples, made by `make(self, key, slot, col, view-local row)` from
-    /// their z-buffer entries, to `sink` in row-major pixel order.
-    fn emit_rows<T: Clone>(
+    /// Rasterises the bands of pixel rows `rows` and hands each pixel's
+    /// samples, pushed by `make(self, key, slot, col, view-local row, out)`
+    /// from their z-buffer entries in sample order, to `sink` in row-major
+    /// pixel order.
+    fn emit_rows<T>(
         &self,
         rows: Range<u32>,
-        make: impl Fn(&Self, f32, u32, usize, usize) -> Option<T>,
-        sink: &mut impl FnMut(u32, u32, &[Option<T>]),
+        make: impl Fn(&Self, f32, u32, usize, usize, &mut Vec<T>),
+        sink: &mut impl FnMut(u32, u32, &[T]),
     ) {
         let s = self.s;
         let w = self.cam.width as usize;
         let stride = self.cols + LANES;
-        let mut samples = vec![None; s * s];
+        let mut samples = Vec::with_capacity(s * s);
         let mut scratch = Scratch::default();
         let local = |y: u32| (y - self.rows.start) as usize * s;
         let (mut r0, end) = (local(rows.start), local(rows.end));
@@ -558,10 +567,19 @@ impl<'a> OrthoView<'a> {
             }
             for py in (r0..r1).step_by(s) {
                 for x in 0..w {
-                    for (k, h) in samples.iter_mut().enumerate() {
-                        let (row, col) = (py + k / s, x * s + k % s);
-                        let at = (row - r0) * stride + col;
-                        *h = make(self, scratch.key[at], scratch.slot[at], col, row);
+                    samples.clear();
+                    for row in py..py + s {
+                        let at = (row - r0) * stride;
+                        for col in x * s..(x + 1) * s {
+                            make(
+                                self,
+                                scratch.key[at + col],
+                                scratch.slot[at + col],
+                                col,
+                                row,
+                                &mut samples,
+                            );
+                        }
                     }
                     sink(x as u32, self.rows.start + (py / s) as u32, &samples);
                 }
@@ -694,16 +712,28 @@ mod tests {
             let sampler = scene.sampler(&cam, s);
             let mut full = Vec::new();
             sampler.trace_rows(0..29, &mut |x, y, hs| {
-                full.push((x, y, hs.iter().map(|h| h.map(|h| h.view_normal)).collect()))
+                full.push((
+                    x,
+                    y,
+                    hs.iter()
+                        .map(|h| h.map(|h| h.view_normal))
+                        .collect::<Vec<_>>(),
+                ))
             });
             let mut light = Vec::new();
-            sampler.view_normals(0..29, &mut |x, y, ns| light.push((x, y, ns.to_vec())));
+            sampler.view_normals(0..29, &mut |x, y, ns| {
+                let lifted = ns.iter().map(|&[nx, ny]| {
+                    let nz = (1.0 - nx * nx - ny * ny).max(0.0).sqrt();
+                    Vec3::new(nx as f64, ny as f64, nz as f64)
+                });
+                light.push((x, y, lifted.collect::<Vec<_>>()))
+            });
+            let full: Vec<_> = full
+                .into_iter()
+                .map(|(x, y, ns)| (x, y, ns.into_iter().flatten().collect::<Vec<_>>()))
+                .collect();
             assert!(full == light, "zoom {zoom}, s {s}");
-            hits += light
-                .iter()
-                .flat_map(|p| &p.2)
-                .filter(|n| n.is_some())
-                .count();
+            hits += light.iter().map(|p| p.2.len()).sum::<usize>();
         }
         assert!(hits > 1000, "too few hits to mean anything: {hits}");
     }

@@ -285,19 +285,24 @@ impl<'a> Sampler<'a> {
         }
     }
 
-    /// The view normals (`Hit::view_normal`) of [`Self::trace_rows`]'s hits,
-    /// sample for sample: the same positions and winners, for consumers such
-    /// as the NDF bake that need nothing else. Orthographic views skip the
-    /// rest of each hit (world normal, distance, particle).
-    pub fn view_normals(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Option<Vec3>])) {
+    /// The view-plane normals `(n_x, n_y)` (of `Hit::view_normal`, in f32;
+    /// `n_z = sqrt(1 − n_x² − n_y²)`) of [`Self::trace_rows`]'s hits, in
+    /// sample order with the misses left out: the same positions and
+    /// winners, for consumers such as the NDF bake that need nothing else.
+    /// Orthographic views skip the rest of each hit (world normal, distance,
+    /// particle).
+    pub fn view_normals(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[[f32; 2]])) {
         match &self.view {
             View::Ortho(v) => v.view_normals(rows, sink),
             View::Perspective(_) => {
-                let mut normals = vec![None; (self.s * self.s) as usize];
+                let mut normals = Vec::with_capacity((self.s * self.s) as usize);
                 self.trace_rows(rows, &mut |x, y, hits| {
-                    for (n, h) in normals.iter_mut().zip(hits) {
-                        *n = h.map(|h| h.view_normal);
-                    }
+                    normals.clear();
+                    normals.extend(
+                        hits.iter()
+                            .flatten()
+                            .map(|h| [h.view_normal.x as f32, h.view_normal.y as f32]),
+                    );
                     sink(x, y, &normals);
                 })
             }
