@@ -95,6 +95,93 @@ impl NormalMapping {
     }
 }
 
+/// `(4/π)·atan(q)/q` as a polynomial in `s = q²`, for `q ∈ [0, 1]`: a
+/// Chebyshev interpolant (7 nodes in `s`) rounded to f32. Its error against
+/// `(4/π)·atan(q)` after multiplying by `q` is below 5.6e-7 (checked on a
+/// dense grid by a test).
+const ATAN_POLY: [f32; 7] = [
+    1.273_238_5,
+    -0.424_315_72,
+    0.253_018_68,
+    -0.171_223_52,
+    0.105_839_886,
+    -0.046_295_54,
+    0.009_738_186,
+];
+
+/// `(4/π)·atan(q)` for `q ∈ [0, 1]` in f32, within [`PHI_ERROR`].
+#[inline]
+fn quarter_angle_f32(q: f32) -> f32 {
+    let s = q * q;
+    let mut p = ATAN_POLY[6];
+    for c in ATAN_POLY[..6].iter().rev() {
+        p = p * s + c;
+    }
+    q * p
+}
+
+/// Bound on `|quarter_angle_f32(q) − (4/π)·atan(q)|` for every f32 `q` in
+/// `[0, 1]` (q itself the rounded quotient, off by ≤ u = 2⁻²⁴): the
+/// polynomial's 5.6e-7, Horner's rounding in f32 without FMA
+/// (γ₁₂·Σ|cᵢ| ≤ 12u·2.29 ≤ 1.64e-6), the rounding of `s` and of the final
+/// product and the quotient's error times the slope 4/π (≤ 0.2e-6): 2.4e-6,
+/// rounded up.
+const PHI_ERROR: f32 = 3e-6;
+
+/// Unit roundoff of f32, 2⁻²⁴.
+const U: f32 = f32::EPSILON / 2.0;
+
+/// Bound on the error of either square coordinate `t` from f32, for
+/// `|x|, |y| ≤ 1` (so `r ≤ √2`): `r` is off by ≤ 2.01u·r ≤ 2.85u; the minor
+/// coordinate `r·φ` by ≤ 2.85u + √2·u (its rounding) + √2·PHI_ERROR.
+const SQUARE_ERROR: f32 = (2.85 + 1.42) * U + 1.42 * PHI_ERROR;
+
+/// Guard band, in cell widths per bin of `B`, around every cell boundary
+/// inside which [`NormalBins::bin_plane`] falls back to the f64 definition:
+/// `t + 1` and `·B/2` round by ≤ 2.42u each (|t| ≤ √2), so the cell
+/// coordinate `(t+1)·B/2` is off by ≤ B/2·(SQUARE_ERROR + 4.84u) ≈ B·2.4e-6
+/// (the f64 definition's own rounding, ~1e-15, is far inside the rounding
+/// up). The guard is twice that.
+const GUARD_PER_BIN: f32 = 2.0 * 0.5 * (SQUARE_ERROR + 4.84 * U);
+
+/// The cell of square coordinate `t` among `bins`, from f32 arithmetic, or
+/// `None` where `(t+1)·B/2` lies within `guard` of an integer and the f32
+/// error could put it on the other side.
+#[inline]
+fn cell_f32(t: f32, half_bins: f32, bins: u32, guard: f32) -> Option<u32> {
+    let c = (t + 1.0) * half_bins;
+    let floor = c.floor();
+    // Exact: `c` and its floor share their integer bits.
+    let frac = c - floor;
+    (frac > guard && frac < 1.0 - guard).then(|| (floor as u32).min(bins - 1))
+}
+
+/// [`NormalMapping::bin`] of `EqualArea` in f32 with a polynomial atan, or
+/// `None` where the result could differ from the f64 definition: outside
+/// `1e-9 ≤ max(|x|, |y|) ≤ 1` (NaN included) or within `guard` cells of a
+/// boundary. Mirrors [`concentric_disc_to_square`]: the major coordinate is
+/// `±r`, the minor `±r·(4/π)·atan(minor/major)`, signs from `x` and `y`.
+#[inline]
+fn equal_area_bin_f32(x: f32, y: f32, bins: u32, guard: f32) -> Option<u32> {
+    let (ax, ay) = (x.abs(), y.abs());
+    let major = ax.max(ay);
+    // `!(..)` also sends NaN to the fallback; the lower limit keeps x² normal.
+    if !(1e-9..=1.0).contains(&major) {
+        return None;
+    }
+    let r = (x * x + y * y).sqrt();
+    let m = r * quarter_angle_f32(ax.min(ay) / major);
+    let (a, b) = if ax > ay {
+        (r.copysign(x), m.copysign(y))
+    } else {
+        (m.copysign(x), r.copysign(y))
+    };
+    let half_bins = 0.5 * bins as f32;
+    let i = cell_f32(a, half_bins, bins, guard)?;
+    let j = cell_f32(b, half_bins, bins, guard)?;
+    Some(j * bins + i)
+}
+
 /// Shirley–Chiu concentric map, square `[-1,1]²` → unit disc (area × π/4).
 pub fn concentric_square_to_disc(a: f64, b: f64) -> (f64, f64) {
     if a == 0.0 && b == 0.0 {
@@ -202,6 +289,29 @@ impl NormalBins {
     #[inline]
     pub fn bin(&self, n: Vec3) -> u32 {
         self.mapping.bin(n.x, n.y, self.bins)
+    }
+
+    /// [`Self::bin`] of a plane normal `(n_x, n_y)` in f32, as the bake gets
+    /// them: bit for bit `self.mapping().bin(nx as f64, ny as f64, B)` for
+    /// every input, NaN included. `Disc` is that definition itself (a few
+    /// f64 multiplies, no libm). `EqualArea` replaces libm's f64 `hypot` and
+    /// `atan` by f32 arithmetic with a proven error bound and falls back to
+    /// the definition only within a guard band of a cell boundary
+    /// ([`GUARD_PER_BIN`]; about 4·B·5e-6 of uniform samples fall back, 0.02% at B 8).
+    #[inline]
+    pub fn bin_plane(&self, nx: f32, ny: f32) -> u32 {
+        self.bin_plane_guarded(nx, ny, GUARD_PER_BIN * self.bins as f32)
+    }
+
+    #[inline]
+    fn bin_plane_guarded(&self, nx: f32, ny: f32, guard: f32) -> u32 {
+        let exact = || self.mapping.bin(nx as f64, ny as f64, self.bins);
+        match self.mapping {
+            NormalMapping::Disc => exact(),
+            NormalMapping::EqualArea => {
+                equal_area_bin_f32(nx, ny, self.bins, guard).unwrap_or_else(exact)
+            }
+        }
     }
 
     /// The representative normal `n_b` (unit, `n_z ≥ 0`).
@@ -449,6 +559,148 @@ mod tests {
         // B = 1: the whole disc, centroid at the origin: the view direction.
         let n = NormalBins::new(NormalMapping::Disc, 1).representative(0);
         assert!(n.x.abs() < 1e-14 && n.y.abs() < 1e-14 && (n.z - 1.0).abs() < 1e-14);
+    }
+
+    const BIN_COUNTS: [u32; 8] = [1, 2, 3, 4, 8, 16, 32, 64];
+
+    /// Inputs `bin_plane` disagrees with the f64 `bin` on, for the guard
+    /// `guard_per_bin·B`, over every mapping and `B` of [`BIN_COUNTS`].
+    fn mismatches(
+        points: &[(f32, f32)],
+        guard_per_bin: f32,
+    ) -> Vec<(NormalMapping, u32, f32, f32)> {
+        let mut bad = Vec::new();
+        for mapping in NormalMapping::ALL {
+            for bins in BIN_COUNTS {
+                let nb = NormalBins::new(mapping, bins);
+                let guard = guard_per_bin * bins as f32;
+                for &(x, y) in points {
+                    if nb.bin_plane_guarded(x, y, guard) != mapping.bin(x as f64, y as f64, bins) {
+                        bad.push((mapping, bins, x, y));
+                    }
+                }
+            }
+        }
+        bad
+    }
+
+    #[test]
+    fn quarter_angle_stays_within_its_error_bound() {
+        let k = 4.0 / PI;
+        let (mut poly, mut total) = (0.0f64, 0.0f64);
+        // Step 2.5e-7 in q; the error's slope is below 1e-4, so between
+        // nodes it moves by under 1e-11.
+        let n = 4_000_000;
+        for i in 0..=n {
+            let q = (i as f64 / n as f64) as f32;
+            let exact = k * (q as f64).atan();
+            let s = q as f64 * q as f64;
+            let p = ATAN_POLY.iter().rev().fold(0.0, |p, &c| p * s + c as f64);
+            poly = poly.max((q as f64 * p - exact).abs());
+            total = total.max((quarter_angle_f32(q) as f64 - exact).abs());
+        }
+        assert!(poly < 5.6e-7, "polynomial error {poly}");
+        assert!(total < PHI_ERROR as f64, "f32 evaluation error {total}");
+    }
+
+    #[test]
+    fn bin_plane_is_bin_on_random_points() {
+        let mut r = SplitMix64::new(11);
+        let mut points = Vec::with_capacity(2_000_000);
+        for k in 0..2_000_000 {
+            let (u, v) = (r.next_f64() * 2.0 - 1.0, r.next_f64() * 2.0 - 1.0);
+            points.push(match k % 4 {
+                // The square, a little beyond the disc and beyond ±1.
+                0 => ((u * 1.02) as f32, (v * 1.02) as f32),
+                // Uniform over the disc, as a sphere's samples are.
+                1 => {
+                    let (x, y) = concentric_square_to_disc(u, v);
+                    (x as f32, y as f32)
+                }
+                // Near the rim and near the axes and diagonals.
+                2 => {
+                    let (x, y) = concentric_square_to_disc(u.signum(), v);
+                    ((x * (1.0 - 1e-4 * u.abs())) as f32, y as f32)
+                }
+                _ => {
+                    let x = (u * 1e-3) as f32;
+                    if v < 0.0 {
+                        (x, v as f32)
+                    } else {
+                        (v as f32, v as f32 + x * 1e-3)
+                    }
+                }
+            });
+        }
+        let special = [
+            0.0,
+            -0.0,
+            1e-30,
+            -1e-12,
+            1e-9,
+            1.0,
+            -1.0,
+            1.0 + 1e-7,
+            f32::NAN,
+            f32::INFINITY,
+        ];
+        for x in special {
+            for y in special {
+                points.push((x, y));
+            }
+        }
+        let bad = mismatches(&points, GUARD_PER_BIN);
+        assert!(
+            bad.is_empty(),
+            "{} mismatches, e.g. {:?}",
+            bad.len(),
+            &bad[..bad.len().min(5)]
+        );
+    }
+
+    /// Points a few f32 steps either side of every cell boundary of every
+    /// `B`, mapped back from the square to the disc: where the f32 path is
+    /// least sure. Without a guard band the f32 path gets some of them
+    /// wrong (the negative control), with it none.
+    #[test]
+    fn bin_plane_is_bin_at_every_cell_boundary() {
+        let step = |v: f32, k: i32| {
+            let bits = v.to_bits() as i64 + if v >= 0.0 { k as i64 } else { -k as i64 };
+            f32::from_bits(bits.max(0) as u32)
+        };
+        let mut r = SplitMix64::new(12);
+        let mut points = Vec::new();
+        for bins in BIN_COUNTS {
+            for edge in 0..=bins {
+                let t = -1.0 + 2.0 * edge as f64 / bins as f64;
+                for _ in 0..100 {
+                    let other = r.next_f64() * 2.0 - 1.0;
+                    for (a, b) in [(t, other), (other, t)] {
+                        for (x, y) in [(a, b), concentric_square_to_disc(a, b)] {
+                            let (x, y) = (x as f32, y as f32);
+                            for dx in -3..=3 {
+                                for dy in -3..=3 {
+                                    points.push((step(x, dx), step(y, dy)));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let bad = mismatches(&points, GUARD_PER_BIN);
+        assert!(
+            bad.is_empty(),
+            "{} mismatches, e.g. {:?}",
+            bad.len(),
+            &bad[..bad.len().min(5)]
+        );
+        let unguarded = mismatches(&points, 0.0);
+        assert!(
+            unguarded.len() > 100,
+            "only {} boundary points need the guard: the test is not sharp",
+            unguarded.len()
+        );
     }
 
     #[test]
