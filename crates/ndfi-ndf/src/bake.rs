@@ -13,8 +13,8 @@ use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
 use crate::format::{
-    keys, level_resolutions, Dtype, ImposterWriter, Layout, FORMAT_NAME, FORMAT_VERSION, MAX_RES,
-    MAX_VIEWS,
+    keys, level_resolutions, writes_in_place, Dtype, ImposterWriter, Layout, FORMAT_NAME,
+    FORMAT_VERSION, MAX_RES, MAX_VIEWS, WRITE_BUFFER_BYTES,
 };
 
 /// The world's up hint for every view basis (DESIGN §2: `+z` up).
@@ -104,13 +104,19 @@ impl BakeParams {
     }
 
     /// Peak bytes the bake holds besides the scene: one f32 view slice of
-    /// every level, `Σ_l W_l²·B²·4 ≈ (4/3)·W²·B²·4`, plus a 1 MiB write buffer.
+    /// every level, `Σ_l W_l²·B²·4 ≈ (4/3)·W²·B²·4`, plus a 1 MiB conversion
+    /// buffer for F16 (F32 is written from the slices themselves).
     /// At the defaults (W 256, B 8) that is about 21 MiB.
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
+        let buffer = if writes_in_place(self.dtype) {
+            0
+        } else {
+            WRITE_BUFFER_BYTES as u64
+        };
         (0..layout.level_res.len())
             .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
-            .fold(1 << 20, u64::saturating_add)
+            .fold(buffer, u64::saturating_add)
     }
 }
 
@@ -140,78 +146,116 @@ pub fn view_camera(frame: BoundingSphere, omega: Vec3, res: u32) -> Camera {
     Camera::ortho(frame, ViewBasis::from_direction(omega, UP), res, res)
 }
 
-/// Level 0 of one view: `[W, W, B, B]` row-major, `NDF[p][b] = count/S²`.
+/// Level 0 of one view into `level0` (`[W, W, B, B]` row-major,
+/// `NDF[p][b] = count/S²`); returns the number of hits.
 ///
 /// The view is prepared once ([`Scene::sampler`]), then sampled in parallel
 /// over the sampler's bands of rows; each pixel's bins are integer counts
-/// divided once, so the result is bit-identical for any thread count.
-pub fn bake_view(scene: &Scene, cam: &Camera, spp: u32, bins: &NormalBins) -> (Vec<f32>, u64) {
+/// divided once, so the result is bit-identical for any thread count. Every
+/// element is written exactly once, so `level0` may hold an earlier view.
+///
+/// # Panics
+/// If `level0` is not `W²·B²` long.
+pub fn bake_view(
+    scene: &Scene,
+    cam: &Camera,
+    spp: u32,
+    bins: &NormalBins,
+    level0: &mut [f32],
+) -> u64 {
     let w = cam.width() as usize;
     let b2 = bins.len();
+    assert_eq!(level0.len(), w * w * b2, "level-0 slice length");
     let sampler = scene.sampler(cam, spp);
     let band = sampler.band_pixels() as usize;
     let s2 = (spp * spp) as f32;
-    let mut slice = vec![0.0f32; w * w * b2];
-    let hits = slice
+    level0
         .par_chunks_mut(band * w * b2)
         .enumerate()
         .map(|(band_index, chunk)| {
             let y0 = (band_index * band) as u32;
-            let y1 = y0 + (chunk.len() / (w * b2)) as u32;
+            let pixels = chunk.len() / b2;
+            let y1 = y0 + (pixels / w) as u32;
             let mut counts = vec![0u32; b2];
-            let mut hits = 0u64;
+            let (mut hits, mut seen) = (0u64, 0usize);
             sampler.view_normals(y0..y1, &mut |x, y, samples| {
                 counts.fill(0);
                 for &[nx, ny] in samples {
-                    counts[bins.mapping().bin(nx as f64, ny as f64, bins.bins()) as usize] += 1;
+                    counts[bins.bin_plane(nx, ny) as usize] += 1;
                 }
                 hits += samples.len() as u64;
+                seen += 1;
                 let at = ((y - y0) as usize * w + x as usize) * b2;
                 for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
                     *dst = c as f32 / s2;
                 }
             });
+            // A skipped pixel would keep an earlier view's values.
+            assert_eq!(seen, pixels, "the sampler hands every pixel once");
             hits
         })
-        .sum();
-    (slice, hits)
+        .sum()
 }
 
 /// One mip step of a `[w, w, B², …]` slice: pixel `(x, y)` of the result is
 /// `((a + b) + (c + d)) · 0.25` of the pixels `a = (2x, 2y)`, `b = (2x+1, 2y)`,
 /// `c = (2x, 2y+1)`, `d = (2x+1, 2y+1)`, bin by bin, in f32. An odd side drops
-/// its last row and column.
+/// its last row and column. A side below 2 is copied.
 pub fn downsample_ndf(src: &[f32], w: usize, b2: usize) -> Vec<f32> {
-    let w2 = (w / 2).max(1);
     if w < 2 {
         return src.to_vec();
     }
-    let mut dst = vec![0.0f32; w2 * w2 * b2];
-    dst.par_chunks_mut(w2 * b2)
-        .enumerate()
-        .for_each(|(y, row)| {
-            let px = |xx: usize, yy: usize| &src[(yy * w + xx) * b2..(yy * w + xx + 1) * b2];
-            for x in 0..w2 {
-                let (a, b) = (px(2 * x, 2 * y), px(2 * x + 1, 2 * y));
-                let (c, d) = (px(2 * x, 2 * y + 1), px(2 * x + 1, 2 * y + 1));
-                for (k, out) in row[x * b2..(x + 1) * b2].iter_mut().enumerate() {
-                    *out = ((a[k] + b[k]) + (c[k] + d[k])) * 0.25;
-                }
-            }
-        });
+    let mut dst = vec![0.0f32; (w / 2).pow(2) * b2];
+    downsample_ndf_into(src, w, b2, &mut dst);
     dst
 }
 
-/// The full mip chain of one view's level-0 slice, finest first.
-pub fn mip_chain(level0: Vec<f32>, res: u32, b2: usize) -> Vec<Vec<f32>> {
+/// [`downsample_ndf`] into `dst` (`⌊w/2⌋²·B²` long, every element written).
+/// Each output element is a pure function of four inputs, so any split into
+/// rows gives the same bits.
+///
+/// # Panics
+/// If `w < 2` or a length does not match.
+pub fn downsample_ndf_into(src: &[f32], w: usize, b2: usize, dst: &mut [f32]) {
+    let w2 = w / 2;
+    let row = w * b2;
+    assert!(w >= 2 && src.len() == w * row && dst.len() == w2 * w2 * b2);
+    dst.par_chunks_mut(w2 * b2)
+        .zip(src.par_chunks_exact(2 * row))
+        .for_each(|(out, pair)| {
+            let (top, bottom) = pair.split_at(row);
+            // `chunks_exact(2·B²)` leaves out an odd side's last column.
+            for ((o, t), b) in out
+                .chunks_exact_mut(b2)
+                .zip(top.chunks_exact(2 * b2))
+                .zip(bottom.chunks_exact(2 * b2))
+            {
+                let (a, bb) = t.split_at(b2);
+                let (c, d) = b.split_at(b2);
+                for ((((o, a), bb), c), d) in o.iter_mut().zip(a).zip(bb).zip(c).zip(d) {
+                    *o = ((a + bb) + (c + d)) * 0.25;
+                }
+            }
+        });
+}
+
+/// One view's f32 slice of every level, finest first, allocated once and
+/// reused for every view.
+fn level_buffers(res: u32, b2: usize) -> Vec<Vec<f32>> {
+    level_resolutions(res)
+        .iter()
+        .map(|&w| vec![0.0f32; (w as usize).pow(2) * b2])
+        .collect()
+}
+
+/// Levels `1..` of `levels` from level 0 (the mip chain of one view).
+pub fn mip_chain(levels: &mut [Vec<f32>], res: u32, b2: usize) {
     let sizes = level_resolutions(res);
-    let mut levels = vec![level0];
-    for pair in sizes.windows(2) {
-        let next = downsample_ndf(levels.last().unwrap(), pair[0] as usize, b2);
-        debug_assert_eq!(next.len(), (pair[1] as usize).pow(2) * b2);
-        levels.push(next);
+    assert_eq!(levels.len(), sizes.len(), "one buffer per level");
+    for l in 1..levels.len() {
+        let (fine, coarse) = levels.split_at_mut(l);
+        downsample_ndf_into(&fine[l - 1], sizes[l - 1] as usize, b2, &mut coarse[0]);
     }
-    levels
 }
 
 fn view_map_formula(hemisphere: bool) -> &'static str {
@@ -325,11 +369,11 @@ pub fn bake(
     let directions = grid.directions();
     let mut hits = 0;
     let mut result = Ok(());
+    let mut levels = level_buffers(params.res, bins.len());
     for (k, &omega) in directions.iter().enumerate() {
         let cam = view_camera(frame, omega, params.res);
-        let (level0, view_hits) = bake_view(&scene, &cam, params.spp, &bins);
-        hits += view_hits;
-        let levels = mip_chain(level0, params.res, bins.len());
+        hits += bake_view(&scene, &cam, params.spp, &bins, &mut levels[0]);
+        mip_chain(&mut levels, params.res, bins.len());
         result = levels
             .iter()
             .enumerate()

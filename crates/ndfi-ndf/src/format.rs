@@ -164,6 +164,15 @@ fn header_json(meta: &BTreeMap<String, String>, layout: &Layout, min_len: usize)
     bytes
 }
 
+/// Most bytes [`ImposterWriter`] converts at a time (F16, or a big-endian host).
+pub(crate) const WRITE_BUFFER_BYTES: usize = 1 << 20;
+
+/// Whether [`ImposterWriter`] writes a slice of `dtype` from its own bytes,
+/// without [`WRITE_BUFFER_BYTES`] of conversion buffer.
+pub(crate) fn writes_in_place(dtype: Dtype) -> bool {
+    dtype == Dtype::F32 && cfg!(target_endian = "little")
+}
+
 /// Streams one imposter to `OUT.partial`, then commits it to `OUT`.
 pub(crate) struct ImposterWriter {
     path: PathBuf,
@@ -213,11 +222,14 @@ impl ImposterWriter {
             offsets,
             data_start,
             final_header,
-            buf: Vec::with_capacity(1 << 20),
+            // Grows to WRITE_BUFFER_BYTES on the first converted write.
+            buf: Vec::new(),
         })
     }
 
-    /// Writes view `view`'s slice of level `level` at its offset.
+    /// Writes view `view`'s slice of level `level` at its offset: F32 on a
+    /// little-endian host as the slice's own bytes in one write, else
+    /// converted through a bounded buffer.
     pub fn write_view(&mut self, level: usize, view: usize, data: &[f32]) -> Result<()> {
         let n = self.layout.view_len(level).expect("checked in create");
         assert_eq!(data.len() as u64, n, "slice length of level {level}");
@@ -225,7 +237,10 @@ impl ImposterWriter {
         let at = self.data_start + self.offsets[level].0 + view as u64 * n * size;
         let io = |e| NdfError::io(&self.tmp, e);
         self.file.seek(SeekFrom::Start(at)).map_err(io)?;
-        for chunk in data.chunks(1 << 18) {
+        if writes_in_place(self.layout.dtype) {
+            return self.file.write_all(bytemuck::cast_slice(data)).map_err(io);
+        }
+        for chunk in data.chunks(WRITE_BUFFER_BYTES / size as usize) {
             self.buf.clear();
             match self.layout.dtype {
                 Dtype::F32 => chunk
