@@ -150,10 +150,12 @@ const GUARD_PER_BIN: f32 = 2.0 * 0.5 * (SQUARE_ERROR + 4.84 * U);
 #[inline]
 fn cell_f32(t: f32, half_bins: f32, bins: u32, guard: f32) -> Option<u32> {
     let c = (t + 1.0) * half_bins;
-    let floor = c.floor();
-    // Exact: `c` and its floor share their integer bits.
-    let frac = c - floor;
-    (frac > guard && frac < 1.0 - guard).then(|| (floor as u32).min(bins - 1))
+    // Truncation, not `floor` (a libm call without SSE4.1): equal for c ≥ 0,
+    // and a c in (−1, 0) has a negative `frac`, so it falls back. Exact:
+    // `c` and its integer part share their leading bits.
+    let whole = c as i32;
+    let frac = c - whole as f32;
+    (frac > guard && frac < 1.0 - guard).then(|| (whole as u32).min(bins - 1))
 }
 
 /// [`NormalMapping::bin`] of `EqualArea` in f32 with a polynomial atan, or
