@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
 use std::time::Instant;
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
@@ -103,10 +104,11 @@ impl BakeParams {
         self.layout().offsets()?.last().map(|o| o.1)
     }
 
-    /// Peak bytes the bake holds besides the scene: one f32 view slice of
-    /// every level, `Σ_l W_l²·B²·4 ≈ (4/3)·W²·B²·4`, plus a 1 MiB conversion
-    /// buffer for F16 (F32 is written from the slices themselves).
-    /// At the defaults (W 256, B 8) that is about 21 MiB.
+    /// Peak bytes the bake holds besides the scene: two views' f32 slices of
+    /// every level (one sampled while the other is written, [`bake_views`]),
+    /// `2·Σ_l W_l²·B²·4 ≈ (8/3)·W²·B²·4`, plus a 1 MiB conversion buffer for
+    /// F16 (F32 is written from the slices themselves). At the defaults
+    /// (W 256, B 8) that is about 43 MiB.
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
         let buffer = if writes_in_place(self.dtype) {
@@ -116,7 +118,9 @@ impl BakeParams {
         };
         (0..layout.level_res.len())
             .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
-            .fold(buffer, u64::saturating_add)
+            .fold(0, u64::saturating_add)
+            .saturating_mul(BUFFER_SETS as u64)
+            .saturating_add(buffer)
     }
 }
 
@@ -345,9 +349,105 @@ fn metadata(
     m
 }
 
+/// Level buffers in use at once: one view is sampled into one set while
+/// the consumer still holds the previous view's.
+const BUFFER_SETS: usize = 2;
+
+/// What [`bake_views`] hands every view to: `(view index, its f32 slice of
+/// every level, finest first)`. Runs on a thread of its own.
+pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + 'a;
+
+/// The per-view loop of every bake, for the file ([`bake`]) and for
+/// compute-only consumers (benchmarks): samples, bins and mip-maps each view
+/// of `params` over `scene` (framed by `scene.frame()`) in file order, and
+/// hands it to `consume` on a second thread while the next view is computed
+/// on this one (in the caller's rayon pool). Two sets of level buffers are
+/// recycled between the threads, so memory is
+/// [`BakeParams::peak_slice_bytes`] whatever `V`. After view `k` is consumed,
+/// `progress(k + 1, V²)` is called on this thread, in order.
+///
+/// Returns the number of hits. The first error of `consume` stops the bake
+/// (no later view is handed over) and is returned.
+pub fn bake_views(
+    scene: &Scene,
+    params: &BakeParams,
+    consume: &mut ViewConsumer<'_>,
+    progress: &dyn Fn(usize, usize),
+) -> Result<u64> {
+    params.validate()?;
+    let bins = NormalBins::new(params.mapping, params.bins);
+    let directions = ViewGrid::new(params.views, params.hemisphere).directions();
+    let total = directions.len();
+    let frame = scene.frame();
+    let b2 = bins.len();
+    type Levels = Vec<Vec<f32>>;
+    std::thread::scope(|scope| {
+        // Filled views go to the consumer; consumed ones come back with its verdict.
+        let (filled, to_consume) = mpsc::sync_channel::<(usize, Levels)>(1);
+        let (consumed, back) = mpsc::channel::<(Levels, Result<()>)>();
+        let consumer = scope.spawn(move || {
+            for (k, levels) in to_consume {
+                let slices: Vec<&[f32]> = levels.iter().map(Vec::as_slice).collect();
+                let result = consume(k, &slices);
+                drop(slices);
+                let failed = result.is_err();
+                if consumed.send((levels, result)).is_err() || failed {
+                    break;
+                }
+            }
+        });
+        // The consumer only hangs up early after an error it has sent, or
+        // a panic that the join below re-raises.
+        let hung_up = || NdfError::Params("the view consumer stopped".into());
+        let take_back = |free: &mut Vec<Levels>, done: &mut usize| -> Result<()> {
+            let (levels, result) = back.recv().map_err(|_| hung_up())?;
+            result?;
+            free.push(levels);
+            *done += 1;
+            progress(*done, total);
+            Ok(())
+        };
+        let mut hits = 0;
+        let mut run = || -> Result<()> {
+            let mut free = Vec::with_capacity(BUFFER_SETS);
+            let mut done = 0;
+            for (k, &omega) in directions.iter().enumerate() {
+                if free.is_empty() {
+                    if k < BUFFER_SETS {
+                        free.push(level_buffers(params.res, b2));
+                    } else {
+                        take_back(&mut free, &mut done)?;
+                    }
+                }
+                let mut levels = free.pop().expect("a free set");
+                let cam = view_camera(frame, omega, params.res);
+                hits += bake_view(scene, &cam, params.spp, &bins, &mut levels[0]);
+                mip_chain(&mut levels, params.res, b2);
+                if filled.send((k, levels)).is_err() {
+                    // Gone after an error: collect it.
+                    loop {
+                        take_back(&mut free, &mut done)?;
+                    }
+                }
+            }
+            while done < total {
+                take_back(&mut free, &mut done)?;
+            }
+            Ok(())
+        };
+        let result = run();
+        drop(filled);
+        if let Err(panic) = consumer.join() {
+            std::panic::resume_unwind(panic);
+        }
+        result.map(|()| hits)
+    })
+}
+
 /// Bakes `set` into the imposter file `out` (written as `out.partial`, renamed
-/// when complete). Views are baked one at a time in file order; after each,
-/// its slices of every level are written and `progress(done, total)` is called.
+/// when complete): [`bake_views`] with a consumer that writes each view's
+/// slices of every level while the next view is computed. A failure leaves
+/// no file behind.
 /// The set must be valid (as every reader returns it) and non-empty.
 pub fn bake(
     set: &ParticleSet,
@@ -363,41 +463,33 @@ pub fn bake(
     let frame = set.bounding_sphere();
     let scene = Scene::with_frame(set, frame);
     let bins = NormalBins::new(params.mapping, params.bins);
-    let grid = ViewGrid::new(params.views, params.hemisphere);
-    let layout = params.layout();
-    let mut writer = ImposterWriter::create(out, metadata(set, params, frame, &bins), layout)?;
-    let directions = grid.directions();
-    let mut hits = 0;
-    let mut result = Ok(());
-    let mut levels = level_buffers(params.res, bins.len());
-    for (k, &omega) in directions.iter().enumerate() {
-        let cam = view_camera(frame, omega, params.res);
-        hits += bake_view(&scene, &cam, params.spp, &bins, &mut levels[0]);
-        mip_chain(&mut levels, params.res, bins.len());
-        result = levels
+    let meta = metadata(set, params, frame, &bins);
+    let mut writer = ImposterWriter::create(out, meta, params.layout())?;
+    let mut write = |k: usize, levels: &[&[f32]]| {
+        levels
             .iter()
             .enumerate()
-            .try_for_each(|(l, data)| writer.write_view(l, k, data));
-        if result.is_err() {
-            break;
+            .try_for_each(|(l, data)| writer.write_view(l, k, data))
+    };
+    let hits = match bake_views(&scene, params, &mut write, progress) {
+        Ok(hits) => hits,
+        Err(e) => {
+            writer.abandon();
+            return Err(e);
         }
-        progress(k + 1, directions.len());
-    }
-    if let Err(e) = result {
-        writer.abandon();
-        return Err(e);
-    }
+    };
     writer.finish()?;
     let file_bytes = std::fs::metadata(out)
         .map_err(|e| NdfError::io(out, e))?
         .len();
+    let views = (params.views as usize).pow(2);
     let per_side = params.res as u64 * params.spp as u64;
     Ok(BakeSummary {
         path: out.to_path_buf(),
         level_res: level_resolutions(params.res),
-        views: directions.len(),
+        views,
         file_bytes,
-        samples: directions.len() as u64 * per_side * per_side,
+        samples: views as u64 * per_side * per_side,
         hits,
         peak_slice_bytes: params.peak_slice_bytes(),
         scene_bytes: scene.memory_bytes() as u64,

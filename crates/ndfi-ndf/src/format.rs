@@ -256,8 +256,17 @@ impl ImposterWriter {
         Ok(())
     }
 
-    /// Marks the file complete, syncs it and renames it into place.
+    /// Marks the file complete, syncs it and renames it into place; on a
+    /// failure removes the partial file.
     pub fn finish(mut self) -> Result<()> {
+        let result = self.commit();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result
+    }
+
+    fn commit(&mut self) -> Result<()> {
         let io = |e| NdfError::io(&self.tmp, e);
         self.file.seek(SeekFrom::Start(8)).map_err(io)?;
         self.file.write_all(&self.final_header).map_err(io)?;

@@ -7,8 +7,9 @@
 //! the supersampled ground truth, with the same camera, sample positions and
 //! winners), so NDF shading and ground truth differ only by normal binning.
 //!
-//! Memory: a bake holds the scene plus one view's f32 slice of every level
-//! ([`BakeParams::peak_slice_bytes`]); the file is streamed view by view.
+//! Memory: a bake holds the scene plus two views' f32 slices of every level
+//! ([`BakeParams::peak_slice_bytes`]); the file is streamed view by view, one
+//! view written while the next is sampled ([`bake_views`]).
 
 mod bake;
 mod effective;
@@ -17,8 +18,8 @@ mod format;
 mod render;
 
 pub use bake::{
-    bake, bake_view, downsample_ndf, downsample_ndf_into, mip_chain, view_camera, BakeParams,
-    BakeSummary, MAX_SLICE_BYTES, MAX_SPP, UP,
+    bake, bake_view, bake_views, downsample_ndf, downsample_ndf_into, mip_chain, view_camera,
+    BakeParams, BakeSummary, ViewConsumer, MAX_SLICE_BYTES, MAX_SPP, UP,
 };
 pub use effective::{
     effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,

@@ -5,7 +5,8 @@ mod common;
 
 use common::{bake_open, random_spheres, scratch, unit_sphere};
 use ndfi_math::{NormalBins, NormalMapping};
-use ndfi_ndf::{bake, downsample_ndf, BakeParams, Imposter};
+use ndfi_ndf::{bake, bake_views, downsample_ndf, BakeParams, Imposter, NdfError};
+use ndfi_raycast::Scene;
 
 fn params(res: u32, views: u32, bins: u32, spp: u32, mapping: NormalMapping) -> BakeParams {
     BakeParams {
@@ -180,5 +181,84 @@ fn invalid_parameters_are_refused_before_writing() {
         let e = bake(&unit_sphere(), &p, &out, &|_, _| {}).unwrap_err();
         assert!(matches!(e, ndfi_ndf::NdfError::Params(_)), "{e}");
     }
+    assert!(!out.exists() && !ndfi_ndf::partial_path(&out).exists());
+}
+
+#[test]
+fn bake_views_hands_a_consumer_exactly_what_the_file_holds() {
+    let set = random_spheres(200, 6);
+    let p = params(12, 2, 4, 2, NormalMapping::EqualArea);
+    let out = scratch("consumer.ndf");
+    let summary = bake(&set, &p, &out, &|_, _| {}).unwrap();
+    let imp = Imposter::open(&out).unwrap();
+    let scene = Scene::with_frame(&set, set.bounding_sphere());
+    let mut seen: Vec<(usize, Vec<Vec<f32>>)> = Vec::new();
+    let mut keep = |k: usize, levels: &[&[f32]]| {
+        seen.push((k, levels.iter().map(|l| l.to_vec()).collect()));
+        Ok(())
+    };
+    let hits = bake_views(&scene, &p, &mut keep, &|_, _| {}).unwrap();
+    assert_eq!(hits, summary.hits);
+    assert_eq!(seen.iter().map(|v| v.0).collect::<Vec<_>>(), [0, 1, 2, 3]);
+    for (k, levels) in &seen {
+        assert_eq!(levels.len(), 4);
+        for (l, data) in levels.iter().enumerate() {
+            assert!(
+                imp.view_slice(l, *k).unwrap()[..] == data[..],
+                "view {k} level {l}"
+            );
+        }
+    }
+    assert!(seen[0].1[0].iter().any(|v| *v > 0.0));
+}
+
+#[test]
+fn a_failing_consumer_stops_the_bake_with_its_error() {
+    let scene = Scene::new(&unit_sphere());
+    let p = params(4, 3, 2, 1, NormalMapping::Disc);
+    let mut views = Vec::new();
+    let mut fail_third = |k: usize, _: &[&[f32]]| {
+        views.push(k);
+        if k == 2 {
+            Err(NdfError::Params("disk full".into()))
+        } else {
+            Ok(())
+        }
+    };
+    let progress = std::sync::Mutex::new(Vec::new());
+    let e = bake_views(&scene, &p, &mut fail_third, &|done, total| {
+        progress.lock().unwrap().push((done, total))
+    })
+    .unwrap_err();
+    assert!(matches!(&e, NdfError::Params(m) if m == "disk full"), "{e}");
+    assert_eq!(views, [0, 1, 2], "no view is handed over after the error");
+    assert_eq!(*progress.lock().unwrap(), [(1, 9), (2, 9)]);
+}
+
+/// The output's directory disappears during the bake (after the first view
+/// is written): the bake fails with an I/O error naming the file, and leaves
+/// neither file nor partial file.
+#[cfg(unix)]
+#[test]
+fn a_bake_whose_directory_vanishes_fails_naming_the_file() {
+    let dir = scratch("vanishing");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("gone.ndf");
+    let e = bake(
+        &unit_sphere(),
+        &params(8, 2, 4, 2, NormalMapping::Disc),
+        &out,
+        &|done, _| {
+            if done == 1 {
+                std::fs::remove_dir_all(&dir).unwrap();
+            }
+        },
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, NdfError::Io { path, .. } if path == &out),
+        "{e}"
+    );
+    assert!(e.to_string().contains("gone.ndf"), "{e}");
     assert!(!out.exists() && !ndfi_ndf::partial_path(&out).exists());
 }
