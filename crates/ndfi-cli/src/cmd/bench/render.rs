@@ -4,8 +4,8 @@
 use anyhow::Result;
 use ndfi::metrics::compare as compare_images;
 use ndfi::ndf::{
-    bake as bake_ndf, render_imposter, view_camera, BakeParams, Dtype, Imposter, MipChoice,
-    ViewInterp,
+    bake as bake_ndf, bake_views, render_imposter, view_camera, BakeParams, Dtype, Imposter,
+    MipChoice, ViewInterp,
 };
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
@@ -13,6 +13,7 @@ use ndfi::raycast::{render as render_direct, Camera, ColorSource, Scene, ViewBas
 use ndfi::shade::{DirectionalLight, EnvLight, EnvMap, Lambert, Lighting, Phong};
 use ndfi::volume::{render_volume, TransferFunction, Volume, VolumeParams};
 use rayon::prelude::*;
+use std::time::Instant;
 
 use super::data::{gas, noisy, picture, shell};
 use super::report::{
@@ -135,18 +136,33 @@ fn bake_params(res: u32, views: u32, spp: u32) -> BakeParams {
     }
 }
 
-/// Visible-normal samples per second, `V²·(W·S)² / time` (scene build and
-/// file writing included, dataset generation not), and its scaling.
+/// Visible-normal samples per second, `V²·(W·S)² / time`, twice: compute
+/// only (scene build, sampling, binning and mips, through the same
+/// `bake_views` loop the file bake runs, with a consumer that drops every
+/// view) and end to end (the file written and fsynced); dataset generation
+/// excluded. The scaling rows vary one parameter on the compute figure.
 pub fn bake(ctx: &Ctx) -> Result<Section> {
     let runs = ctx.runs(Which::Bake);
     let dir = Scratch::new("bake")?;
     let out = dir.path("bench.ndf");
-    let (res, views, spp) = ctx.size((256, 2, 4), (128, 2, 2));
+    // The issue's defaults; --quick keeps a smaller base.
+    let (res, views, spp) = ctx.size((256, 8, 4), (128, 2, 2));
     let sizes = ctx.size(vec![1_000_000, 10_000_000], vec![1_000_000]);
     let mut s = Section::new(format!(
         "bake: W {res} V {views} B 8 S {spp} on sphere-sawtooth (#4)"
     ));
-    let measure =
+    let samples = |p: &BakeParams| (p.views as f64).powi(2) * ((p.res * p.spp) as f64).powi(2);
+    let compute = |set: &ParticleSet, p: &BakeParams| -> Result<Vec<f64>> {
+        let mut msps = Vec::new();
+        for _ in 0..runs {
+            let start = Instant::now();
+            let scene = Scene::new(set);
+            bake_views(&scene, p, &mut |_, _| Ok(()), &|_, _| {})?;
+            msps.push(samples(p) / start.elapsed().as_secs_f64() / 1e6);
+        }
+        Ok(msps)
+    };
+    let end_to_end =
         |set: &ParticleSet, p: &BakeParams| -> Result<(Vec<f64>, ndfi::ndf::BakeSummary)> {
             let mut last = None;
             let mut msps = Vec::new();
@@ -160,18 +176,32 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
     let base = bake_params(res, views, spp);
     for n in sizes {
         let set = SynthKind::parse("sphere-sawtooth", n)?.generate(1);
-        let (msps, sum) = measure(&set, &base)?;
+        let m = n / 1_000_000;
         let at_1m = n == 1_000_000 && !ctx.quick;
+        let msps = compute(&set, &base)?;
+        let base_msps = median(&msps);
         s.push(
-            Figure::new(format!("{}M particles", n / 1_000_000), "M samples/s", msps)
-                .target_if(at_1m, Target::AtLeast(100.0)),
+            Figure::new(
+                format!("{m}M compute: sampling + binning + mips, no file"),
+                "M samples/s",
+                msps,
+            )
+            .target_if(at_1m, Target::AtLeast(100.0)),
         );
+        let (msps, sum) = end_to_end(&set, &base)?;
+        let secs = sum.samples as f64 / median(&msps) / 1e6;
+        s.push(Figure::new(
+            format!("{m}M end-to-end: file written and fsynced"),
+            "M samples/s",
+            msps,
+        ));
         s.note(format!(
-            "{}M: {:.1} M samples ({:.0}% hit), file {:.1} MiB, slices held {:.1} MiB, scene {:.1} MiB ({:.1} B/particle)",
-            n / 1_000_000,
+            "{m}M: {:.1} M samples ({:.0}% hit), file {:.1} MiB written at {:.0} MiB/s end to end \
+             (median), slices held {:.1} MiB, scene {:.1} MiB ({:.1} B/particle)",
             sum.samples as f64 / 1e6,
             100.0 * sum.hits as f64 / sum.samples as f64,
             sum.file_bytes as f64 / MIB,
+            sum.file_bytes as f64 / MIB / secs,
             sum.peak_slice_bytes as f64 / MIB,
             sum.scene_bytes as f64 / MIB,
             sum.scene_bytes as f64 / set.len() as f64,
@@ -180,7 +210,6 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
             continue;
         }
         // Scaling at 1M: one parameter changed at a time from the base.
-        let base_msps = median(&s.figures.last().expect("pushed").values);
         let mut scaling = Vec::new();
         for (label, p) in [
             ("W", bake_params(res / 2, views, spp)),
@@ -190,7 +219,7 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
             ("V", bake_params(res, views / 2, spp)),
             ("V", bake_params(res, views * 2, spp)),
         ] {
-            let (msps, _) = measure(&set, &p)?;
+            let msps = compute(&set, &p)?;
             let value = match label {
                 "W" => p.res,
                 "S" => p.spp,
@@ -201,19 +230,20 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
                 median(&msps) / base_msps
             ));
             s.push(Figure::new(
-                format!("  1M, {label} {value}"),
+                format!("  1M compute, {label} {value}"),
                 "M samples/s",
                 msps,
             ));
         }
         s.note(format!(
-            "samples/s relative to the base (1 = time linear in V²·(W·S)²): {}",
+            "compute samples/s relative to the base (1 = time linear in V²·(W·S)²): {}",
             scaling.join(", ")
         ));
     }
     s.note(
-        "peak memory = scene (spheres + tree, linear in N) + one view's slices of every level, \
-         Σ_l W_l²·B²·4 B ≈ (4/3)·W²·B²·4 B + 1 MiB write buffer; independent of V and S",
+        "peak memory = scene (spheres + tree, linear in N) + two views' slices of every level \
+         (one sampled while the other is written), 2·Σ_l W_l²·B²·4 B ≈ (8/3)·W²·B²·4 B \
+         (+ 1 MiB conversion buffer for f16); independent of V and S",
     );
     Ok(s)
 }
