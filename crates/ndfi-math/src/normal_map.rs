@@ -144,45 +144,49 @@ const SQUARE_ERROR: f32 = (2.85 + 1.42) * U + 1.42 * PHI_ERROR;
 /// up). The guard is twice that.
 const GUARD_PER_BIN: f32 = 2.0 * 0.5 * (SQUARE_ERROR + 4.84 * U);
 
-/// The cell of square coordinate `t` among `bins`, from f32 arithmetic, or
-/// `None` where `(t+1)·B/2` lies within `guard` of an integer and the f32
-/// error could put it on the other side.
-#[inline]
-fn cell_f32(t: f32, half_bins: f32, bins: u32, guard: f32) -> Option<u32> {
+/// The cell of square coordinate `t` among `bins` from f32 arithmetic, and
+/// whether it is certain: false where `(t+1)·B/2` lies within `guard` of an
+/// integer and the f32 error could put it on the other side. Branch-free,
+/// so that [`NormalBins::bin_planes`] vectorises.
+#[inline(always)]
+fn cell_f32(t: f32, half_bins: f32, bins: u32, guard: f32) -> (u32, bool) {
     let c = (t + 1.0) * half_bins;
     // Truncation, not `floor` (a libm call without SSE4.1): equal for c ≥ 0,
-    // and a c in (−1, 0) has a negative `frac`, so it falls back. Exact:
-    // `c` and its integer part share their leading bits.
+    // and a c < 0 has `frac ≤ 0`, so it is never certain. Exact: `c` and
+    // its integer part share their leading bits.
     let whole = c as i32;
     let frac = c - whole as f32;
-    (frac > guard && frac < 1.0 - guard).then(|| (whole as u32).min(bins - 1))
+    (
+        (whole as u32).min(bins - 1),
+        (frac > guard) & (frac < 1.0 - guard),
+    )
 }
 
-/// [`NormalMapping::bin`] of `EqualArea` in f32 with a polynomial atan, or
-/// `None` where the result could differ from the f64 definition: outside
+/// [`NormalMapping::bin`] of `EqualArea` in f32 with a polynomial atan, and
+/// whether it is certain to equal the f64 definition: not outside
 /// `1e-9 ≤ max(|x|, |y|) ≤ 1` (NaN included) or within `guard` cells of a
 /// boundary. Mirrors [`concentric_disc_to_square`]: the major coordinate is
 /// `±r`, the minor `±r·(4/π)·atan(minor/major)`, signs from `x` and `y`.
-#[inline]
-fn equal_area_bin_f32(x: f32, y: f32, bins: u32, guard: f32) -> Option<u32> {
+/// Branch-free (selects only), so that it vectorises across samples.
+#[inline(always)]
+fn equal_area_bin_f32(x: f32, y: f32, bins: u32, guard: f32) -> (u32, bool) {
     let (ax, ay) = (x.abs(), y.abs());
     let major = ax.max(ay);
-    // `!(..)` also sends NaN to the fallback; the lower limit keeps x² normal.
-    if !(1e-9..=1.0).contains(&major) {
-        return None;
-    }
+    // Comparisons are false for NaN; the lower limit keeps x² normal.
+    let in_domain = (major >= 1e-9) & (major <= 1.0);
     let r = (x * x + y * y).sqrt();
     let m = r * quarter_angle_f32(ax.min(ay) / major);
-    let (a, b) = if ax > ay {
-        (r.copysign(x), m.copysign(y))
-    } else {
-        (m.copysign(x), r.copysign(y))
-    };
+    let x_major = ax > ay;
+    let a = if x_major { r } else { m }.copysign(x);
+    let b = if x_major { m } else { r }.copysign(y);
     let half_bins = 0.5 * bins as f32;
-    let i = cell_f32(a, half_bins, bins, guard)?;
-    let j = cell_f32(b, half_bins, bins, guard)?;
-    Some(j * bins + i)
+    let (i, i_ok) = cell_f32(a, half_bins, bins, guard);
+    let (j, j_ok) = cell_f32(b, half_bins, bins, guard);
+    (j * bins + i, in_domain & i_ok & j_ok)
 }
+
+/// Normals [`NormalBins::bin_planes`] bins at once: two SSE or one AVX register.
+const LANES: usize = 8;
 
 /// Shirley–Chiu concentric map, square `[-1,1]²` → unit disc (area × π/4).
 pub fn concentric_square_to_disc(a: f64, b: f64) -> (f64, f64) {
@@ -310,8 +314,59 @@ impl NormalBins {
         let exact = || self.mapping.bin(nx as f64, ny as f64, self.bins);
         match self.mapping {
             NormalMapping::Disc => exact(),
-            NormalMapping::EqualArea => {
-                equal_area_bin_f32(nx, ny, self.bins, guard).unwrap_or_else(exact)
+            NormalMapping::EqualArea => match equal_area_bin_f32(nx, ny, self.bins, guard) {
+                (bin, true) => bin,
+                _ => exact(),
+            },
+        }
+    }
+
+    /// [`Self::bin_plane`] of every normal into `out` (as long as
+    /// `normals`): the same bits, with the f32 arithmetic of `EqualArea`
+    /// done for 8 normals at a time in SIMD lanes (the same IEEE
+    /// operations), the fallbacks after.
+    ///
+    /// # Panics
+    /// If the lengths differ.
+    pub fn bin_planes(&self, normals: &[[f32; 2]], out: &mut [u32]) {
+        self.bin_planes_guarded(normals, out, GUARD_PER_BIN * self.bins as f32)
+    }
+
+    fn bin_planes_guarded(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
+        assert_eq!(normals.len(), out.len(), "one bin per normal");
+        let exact = |&[x, y]: &[f32; 2]| self.mapping.bin(x as f64, y as f64, self.bins);
+        if self.mapping == NormalMapping::Disc {
+            out.iter_mut().zip(normals).for_each(|(o, n)| *o = exact(n));
+            return;
+        }
+        // Fixed-size lanes vectorise; a short last chunk is padded (any
+        // value: its lanes are dropped), so every normal goes through them.
+        let lanes = |n: &[[f32; 2]; LANES], o: &mut [u32; LANES]| {
+            let mut sure = [false; LANES];
+            for ((o, s), &[x, y]) in o.iter_mut().zip(&mut sure).zip(n) {
+                (*o, *s) = equal_area_bin_f32(x, y, self.bins, guard);
+            }
+            sure
+        };
+        let mut ins = normals.chunks_exact(LANES);
+        let mut outs = out.chunks_exact_mut(LANES);
+        for (n, o) in (&mut ins).zip(&mut outs) {
+            let o: &mut [u32; LANES] = o.try_into().expect("chunk of LANES");
+            let sure = lanes(n.try_into().expect("chunk of LANES"), o);
+            for ((o, s), n) in o.iter_mut().zip(sure).zip(n) {
+                if !s {
+                    *o = exact(n);
+                }
+            }
+        }
+        let (n, o) = (ins.remainder(), outs.into_remainder());
+        if !n.is_empty() {
+            let mut padded = [[0.5f32; 2]; LANES];
+            padded[..n.len()].copy_from_slice(n);
+            let mut cells = [0u32; LANES];
+            let sure = lanes(&padded, &mut cells);
+            for (((o, c), s), n) in o.iter_mut().zip(cells).zip(sure).zip(n) {
+                *o = if s { c } else { exact(n) };
             }
         }
     }
@@ -576,8 +631,22 @@ mod tests {
             for bins in BIN_COUNTS {
                 let nb = NormalBins::new(mapping, bins);
                 let guard = guard_per_bin * bins as f32;
-                for &(x, y) in points {
-                    if nb.bin_plane_guarded(x, y, guard) != mapping.bin(x as f64, y as f64, bins) {
+                // Batches of every length up to 19, so that lanes and
+                // remainders both see every kind of point.
+                let normals: Vec<[f32; 2]> = points.iter().map(|&(x, y)| [x, y]).collect();
+                let mut batched = vec![0; normals.len()];
+                let mut at = 0;
+                for len in (0..20).cycle() {
+                    let end = (at + len).min(normals.len());
+                    nb.bin_planes_guarded(&normals[at..end], &mut batched[at..end], guard);
+                    at = end;
+                    if at == normals.len() {
+                        break;
+                    }
+                }
+                for (&(x, y), &batch) in points.iter().zip(&batched) {
+                    let exact = mapping.bin(x as f64, y as f64, bins);
+                    if nb.bin_plane_guarded(x, y, guard) != exact || batch != exact {
                         bad.push((mapping, bins, x, y));
                     }
                 }

@@ -181,11 +181,14 @@ pub fn bake_view(
             let pixels = chunk.len() / b2;
             let y1 = y0 + (pixels / w) as u32;
             let mut counts = vec![0u32; b2];
+            let mut sample_bins = vec![0u32; (spp * spp) as usize];
             let (mut hits, mut seen) = (0u64, 0usize);
             sampler.view_normals(y0..y1, &mut |x, y, samples| {
+                let sample_bins = &mut sample_bins[..samples.len()];
+                bins.bin_planes(samples, sample_bins);
                 counts.fill(0);
-                for &[nx, ny] in samples {
-                    counts[bins.bin_plane(nx, ny) as usize] += 1;
+                for &b in sample_bins.iter() {
+                    counts[b as usize] += 1;
                 }
                 hits += samples.len() as u64;
                 seen += 1;
