@@ -28,21 +28,23 @@ type V3 = [f32; 3];
 
 /// Target samples in one band's z-buffer (8 bytes each: 256 KiB, in L2).
 const BAND_SAMPLES: usize = 1 << 15;
-/// Columns per block of the occlusion test's far words.
-const BLOCK: usize = 32;
+/// Sample rows per tile of the occlusion test's far keys; a tile's columns
+/// are one aligned [`LANES`] window. Small tiles matter: one empty sample
+/// (a pinhole between particles) makes its whole tile's far key infinite.
+const TILE_ROWS: usize = 4;
 /// Widest column range tested whole (no per-row chord); z-buffer rows and
 /// `xs` carry this many padding columns past the view's, for the 4-lane
 /// overhang of a range's last quad.
 const LANES: usize = 8;
 
-#[inline]
+#[inline(always)]
 fn dot(a: V3, b: V3) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Maps an f32 (not NaN) to a u32 with the same order; `-0.0` must have been
 /// folded into `+0.0` so that equal keys compare equal.
-#[inline]
+#[inline(always)]
 fn order_bits(key: f32) -> u32 {
     let b = key.to_bits();
     if b >> 31 == 1 {
@@ -52,26 +54,20 @@ fn order_bits(key: f32) -> u32 {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn from_order_bits(o: u32) -> f32 {
     f32::from_bits(if o >> 31 == 1 { o & 0x7fff_ffff } else { !o })
 }
 
-/// Largest key of column block `blk` over all rows of `key` (`stride` a
-/// row, of which the first `cols` are the view's), `INFINITY` as soon as a
-/// row has an empty sample there. Lane-wise maxima so it vectorises; keys
-/// are never NaN.
-fn block_far(key: &[f32], stride: usize, cols: usize, blk: usize) -> f32 {
-    let (b0, b1) = (blk * BLOCK, ((blk + 1) * BLOCK).min(cols));
-    let mut m = [f32::NEG_INFINITY; 8];
-    for row in key.chunks_exact(stride) {
-        let mut lanes = row[b0..b1].chunks_exact(8);
-        for c in &mut lanes {
-            for (m, &k) in m.iter_mut().zip(c) {
-                *m = if k > *m { k } else { *m };
-            }
-        }
-        for (m, &k) in m.iter_mut().zip(lanes.remainder()) {
+/// Largest key of tile (`tr`, `tc`) of a z-buffer of `rows` rows (`stride`
+/// a row), `INFINITY` as soon as one of its samples is still empty (the
+/// common case of sparse views, hence the early exit). The padding columns
+/// hold `-INFINITY` keys, which never count. Keys are never NaN.
+fn tile_far(key: &[f32], stride: usize, rows: usize, tr: usize, tc: usize) -> f32 {
+    let mut m = [f32::NEG_INFINITY; LANES];
+    for row in tr * TILE_ROWS..((tr + 1) * TILE_ROWS).min(rows) {
+        let at = row * stride + tc * LANES;
+        for (m, &k) in m.iter_mut().zip(&key[at..at + LANES]) {
             *m = if k > *m { k } else { *m };
         }
         if m.contains(&f32::INFINITY) {
@@ -164,19 +160,113 @@ fn depth_test(
     }
 }
 
+/// [`depth_test`] on 8 samples at once with AVX2: the same operations lane
+/// for lane (no fused multiply-add), so the same keys, ids and slots.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn depth_test8(
+    d: Disc,
+    dy: f32,
+    xs: &[f32],
+    key: &mut [f32],
+    id: &mut [u32],
+    slot: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    assert!(xs.len() >= 8 && key.len() >= 8 && id.len() >= 8 && slot.len() >= 8);
+    let ax = _mm256_set1_ps(d.at[0]);
+    let az = _mm256_set1_ps(d.at[2]);
+    let dy2 = _mm256_set1_ps(dy * dy);
+    let r2 = _mm256_set1_ps(d.r2);
+    let neg = _mm256_set1_ps(-0.0);
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    let flip = _mm256_set1_epi32(i32::MIN);
+    let pid = _mm256_set1_epi32(d.pid as i32);
+    let me = _mm256_set1_epi32(d.me as i32);
+    // SAFETY (loads and stores): 8 lanes within slices checked above.
+    let dx = _mm256_sub_ps(_mm256_loadu_ps(xs.as_ptr()), ax);
+    let d2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), dy2);
+    let z = _mm256_xor_ps(
+        _mm256_add_ps(az, _mm256_sqrt_ps(_mm256_sub_ps(r2, d2))),
+        neg,
+    );
+    let inside = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, r2);
+    let z = _mm256_blendv_ps(inf, z, inside);
+    let kp = key.as_mut_ptr();
+    let ip = id.as_mut_ptr() as *mut __m256i;
+    let sp = slot.as_mut_ptr() as *mut __m256i;
+    let (k, i, sl) = (
+        _mm256_loadu_ps(kp),
+        _mm256_loadu_si256(ip),
+        _mm256_loadu_si256(sp),
+    );
+    // Unsigned `pid < id` as a signed compare with both sign bits flipped.
+    let lower_id = _mm256_cmpgt_epi32(_mm256_xor_si256(i, flip), _mm256_xor_si256(pid, flip));
+    let tie = _mm256_and_si256(
+        _mm256_castps_si256(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, k)),
+        lower_id,
+    );
+    let wins = _mm256_or_si256(_mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(z, k)), tie);
+    let wf = _mm256_castsi256_ps(wins);
+    _mm256_storeu_ps(kp, _mm256_blendv_ps(k, z, wf));
+    _mm256_storeu_si256(ip, _mm256_blendv_epi8(i, pid, wins));
+    _mm256_storeu_si256(sp, _mm256_blendv_epi8(sl, me, wins));
+}
+
+/// A buffer of 4-byte values whose start is 32-byte aligned, so that with a
+/// row stride of a multiple of [`LANES`] every aligned 8-lane (or 4-lane)
+/// window of the z-buffer is one naturally aligned access. Successive discs
+/// of a cluster then load exactly what the previous one stored (store
+/// forwarding works), where unaligned overlapping windows stalled.
+#[derive(Default)]
+struct Aligned<T: Copy + Default> {
+    lanes: Vec<Lane8<T>>,
+}
+
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(32))]
+struct Lane8<T>([T; 8]);
+
+impl<T: Copy + Default> Aligned<T> {
+    /// `n` copies of `fill` (rounded up to whole lanes).
+    fn fill(&mut self, n: usize, fill: T) {
+        self.lanes.clear();
+        self.lanes.resize(n.div_ceil(8), Lane8([fill; 8]));
+    }
+}
+
+impl<T: Copy + Default> std::ops::Deref for Aligned<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        // SAFETY: `Lane8<T>` is `repr(C)` around `[T; 8]`, 32 bytes for the
+        // 4-byte `T`s used here, so the lanes are `8·len` contiguous `T`s.
+        unsafe { std::slice::from_raw_parts(self.lanes.as_ptr().cast(), self.lanes.len() * 8) }
+    }
+}
+
+impl<T: Copy + Default> std::ops::DerefMut for Aligned<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        // SAFETY: as in `deref`.
+        unsafe {
+            std::slice::from_raw_parts_mut(self.lanes.as_mut_ptr().cast(), self.lanes.len() * 8)
+        }
+    }
+}
+
 /// Per-task buffers of [`OrthoView::rasterise`].
 #[derive(Default)]
 struct Scratch {
     /// Nearest key of each sample (`INFINITY`: none yet), its particle id
     /// (for the tie rule) and its slot in `prims` (so that making samples
     /// needs no id-to-slot gather).
-    key: Vec<f32>,
-    id: Vec<u32>,
-    slot: Vec<u32>,
-    /// Largest key of each column block of the band.
+    key: Aligned<f32>,
+    id: Aligned<u32>,
+    slot: Aligned<u32>,
+    /// Largest key of each tile of the band (see [`tile_far`]), row-major.
     far: Vec<f32>,
-    /// The band's clusters as (near word | index, columns), sorted.
-    order: Vec<(u64, (u32, u32))>,
+    /// The band's clusters as (near word | index), sorted.
+    order: Vec<u64>,
 }
 
 /// Where a cluster may appear in this view.
@@ -185,6 +275,8 @@ struct Footprint {
     /// Order bits of its nearest possible key (see [`order_bits`]).
     near: u32,
     cols: (u32, u32),
+    /// Sample rows of the view (not band-local).
+    rows: (u32, u32),
 }
 
 /// One orthographic view prepared for sampling: sample coordinates and the
@@ -247,7 +339,7 @@ impl<'a> OrthoView<'a> {
         let cols = xs.len();
         let band_rows = su * (BAND_SAMPLES / cols.max(1) / su).max(1);
         let mut xs = xs;
-        xs.resize(cols + LANES, f32::INFINITY);
+        xs.resize((cols + LANES).next_multiple_of(LANES), f32::INFINITY);
         let f32v = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
         let b = c.basis;
         let mut view = OrthoView {
@@ -333,9 +425,16 @@ impl<'a> OrthoView<'a> {
             Footprint {
                 near: order_bits(near + 0.0),
                 cols: (cols.0 as u32, cols.1 as u32),
+                rows: (rows.0 as u32, rows.1 as u32),
             },
             (rows.0 / self.band_rows, rows.1 / self.band_rows),
         ))
+    }
+
+    /// Z-buffer row length: the view's columns and at least [`LANES`]
+    /// padding ones, a whole number of aligned 8-lane windows.
+    fn stride(&self) -> usize {
+        (self.cols + LANES).next_multiple_of(LANES)
     }
 
     /// Pixel rows per band: callers splitting the view across threads do
@@ -345,7 +444,7 @@ impl<'a> OrthoView<'a> {
     }
 
     /// `(u, v, ω-depth)` of a sphere centre.
-    #[inline]
+    #[inline(always)]
     fn project(&self, p: &Prim) -> V3 {
         let [r, u, w] = self.basis;
         [dot(p.c, r), dot(p.c, u), dot(p.c, w)]
@@ -353,7 +452,7 @@ impl<'a> OrthoView<'a> {
 
     /// Sample rows (of this view's rows) and columns the disc of `p` may
     /// touch, with one sample of slack.
-    #[inline]
+    #[inline(always)]
     fn span(&self, p: &Prim, at: V3) -> Option<((usize, usize), (usize, usize))> {
         let (x0, y0) = (self.xs[0], self.ys[0]);
         let cols = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, self.cols)?;
@@ -368,10 +467,36 @@ impl<'a> OrthoView<'a> {
     }
 
     /// Nearest key and its particle id of every sample of band-local rows
-    /// `r0..r1` (row-major in `scratch`, cleared here).
+    /// `r0..r1` (row-major in `scratch`, cleared here). Where the CPU has
+    /// AVX2 the same code runs with 8-lane small-disc tests: the same
+    /// IEEE operations per lane, so the same bits.
     fn rasterise(&self, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
-        let (cols, stride) = (self.cols, self.cols + LANES);
-        scratch.clear(r1 - r0, stride);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.rasterise_avx2(band, r0, r1, scratch) };
+        }
+        self.rasterise_with::<false, true>(band, r0, r1, scratch)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rasterise_avx2(&self, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
+        self.rasterise_with::<true, true>(band, r0, r1, scratch)
+    }
+
+    /// `CULL = false` skips the occlusion tests (for the test that culling
+    /// changes nothing).
+    #[inline(always)]
+    fn rasterise_with<const AVX2: bool, const CULL: bool>(
+        &self,
+        band: usize,
+        r0: usize,
+        r1: usize,
+        scratch: &mut Scratch,
+    ) {
+        let (cols, stride) = (self.cols, self.stride());
+        scratch.clear(r1 - r0, stride, self.cols);
         let Scratch {
             key,
             id,
@@ -379,8 +504,10 @@ impl<'a> OrthoView<'a> {
             far,
             order,
         } = scratch;
+        let rows = r1 - r0;
+        let tcols = stride / LANES;
         far.clear();
-        far.resize(cols.div_ceil(BLOCK), f32::INFINITY);
+        far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
         // Nearest first, ties by cluster index: the far keys then fall early.
         order.clear();
         order.extend(
@@ -388,23 +515,42 @@ impl<'a> OrthoView<'a> {
                 .iter()
                 .map(|&ci| {
                     let f = self.footprints[ci as usize].expect("bucketed clusters are visible");
-                    ((f.near as u64) << 32 | ci as u64, f.cols)
+                    (f.near as u64) << 32 | ci as u64
                 }),
         );
-        order.sort_unstable_by_key(|o| o.0);
-        // Behind every sample of columns `c0..=c1`: cannot win any of them
-        // (an equal key still may, on the id).
-        let hidden = |far: &[f32], near: f32, (c0, c1): (usize, usize)| {
-            far[c0 / BLOCK..=c1 / BLOCK].iter().all(|&f| near > f)
-        };
+        order.sort_unstable();
+        // Behind every sample of the tiles of columns `c0..=c1` and
+        // band-local rows `ra..=rz`: cannot win any of them (an equal key
+        // still may, on the id).
+        let hidden =
+            |far: &[f32], near: f32, (c0, c1): (usize, usize), (ra, rz): (usize, usize)| {
+                for tr in ra / TILE_ROWS..rz / TILE_ROWS + 1 {
+                    for &f in &far[tr * tcols + c0 / LANES..tr * tcols + c1 / LANES + 1] {
+                        if near <= f {
+                            return false;
+                        }
+                    }
+                }
+                true
+            };
         let x0 = self.xs[0];
-        for &(word, (c0, c1)) in order.iter() {
+        for &word in order.iter() {
             let near = from_order_bits((word >> 32) as u32);
-            if hidden(far, near, (c0 as usize, c1 as usize)) {
+            let ci = (word & 0xffff_ffff) as usize;
+            let f = self.footprints[ci].expect("bucketed clusters are visible");
+            // Callers may start mid-band: a bucketed cluster can miss `r0..r1`.
+            let (fa, fz) = (f.rows.0 as usize, f.rows.1 as usize);
+            if fz < r0 || fa >= r1 {
                 continue;
             }
-            let cl = &self.scene.clusters[(word & 0xffff_ffff) as usize];
+            let fcols = (f.cols.0 as usize, f.cols.1 as usize);
+            if CULL && hidden(far, near, fcols, (fa.max(r0) - r0, fz.min(r1 - 1) - r0)) {
+                continue;
+            }
+            let cl = &self.scene.clusters[ci];
+            // Columns and band-local rows the cluster's discs may have lowered.
             let (mut t0, mut t1) = (usize::MAX, 0);
+            let (mut ta, mut tz) = (usize::MAX, 0);
             let first = cl.first as usize;
             for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
                 let me = (first + me) as u32;
@@ -413,37 +559,66 @@ impl<'a> OrthoView<'a> {
                     continue;
                 };
                 let (a, z) = (a.max(r0), z.min(r1 - 1));
-                if a > z || hidden(far, -(at[2] + p.r) - self.margin, cs) {
+                if a > z || CULL && hidden(far, -(at[2] + p.r) - self.margin, cs, (a - r0, z - r0))
+                {
                     continue;
                 }
                 (t0, t1) = (t0.min(cs.0), t1.max(cs.1));
+                (ta, tz) = (ta.min(a - r0), tz.max(z - r0));
                 let d = Disc {
                     at,
                     r2: p.r * p.r,
                     pid: p.id,
                     me,
                 };
-                // Small discs test their whole column range per row; wide
-                // ones each row's exact chord (one sample of slack). Whole
-                // quads from the first column: the padding columns take
-                // the overhang. Outside the disc `z` is infinite: it may take
-                // the id of a still-empty sample, which stays a miss.
-                let small = cs.1 - cs.0 < LANES;
+                if cs.1 - cs.0 < LANES {
+                    // The common case of a dense view: one or two aligned
+                    // 8-lane windows a row, no per-row chord (samples outside
+                    // the disc get infinite `z`).
+                    let w0 = cs.0 & !(LANES - 1);
+                    let windows = if cs.1 - w0 < LANES { 1 } else { 2 };
+                    for row in a..=z {
+                        let dy = self.ys[row] - at[1];
+                        if dy * dy >= d.r2 {
+                            continue;
+                        }
+                        for w in 0..windows {
+                            let c = w0 + w * LANES;
+                            let o = (row - r0) * stride + c;
+                            let xs = &self.xs[c..c + LANES];
+                            let (kk, ii, ss) = (
+                                &mut key[o..o + LANES],
+                                &mut id[o..o + LANES],
+                                &mut slot[o..o + LANES],
+                            );
+                            #[cfg(target_arch = "x86_64")]
+                            if AVX2 {
+                                // SAFETY: only instantiated from `rasterise_avx2`.
+                                unsafe { depth_test8(d, dy, xs, kk, ii, ss) };
+                                continue;
+                            }
+                            depth_test(d, dy, LANES / 4, xs, kk, ii, ss);
+                        }
+                    }
+                    continue;
+                }
+                // Wide discs: each row's exact chord (one sample of slack),
+                // in whole quads from an aligned column (the padding takes
+                // the overhang). Outside the disc `z` is infinite: it may
+                // take the id of a still-empty sample, which stays a miss.
                 for row in a..=z {
                     let dy = self.ys[row] - at[1];
                     // Exact: then every sample's `d2 ≥ dy² ≥ r2`.
                     if dy * dy >= d.r2 {
                         continue;
                     }
-                    let (c0, c1) = if small {
-                        cs
-                    } else {
-                        let hw = (d.r2 - dy * dy).sqrt();
-                        match grid_span(at[0] - hw, at[0] + hw, x0, self.inv_dx, cols) {
-                            Some(c) => c,
-                            None => continue,
-                        }
+                    let hw = (d.r2 - dy * dy).sqrt();
+                    let Some((c0, c1)) = grid_span(at[0] - hw, at[0] + hw, x0, self.inv_dx, cols)
+                    else {
+                        continue;
                     };
+                    // Aligned quads (see `Aligned`); the padding takes the overhang.
+                    let c0 = c0 & !3;
                     let o = (row - r0) * stride + c0;
                     depth_test(
                         d,
@@ -456,17 +631,13 @@ impl<'a> OrthoView<'a> {
                     );
                 }
             }
-            // Refresh the far keys of the blocks the cluster may have lowered
-            // (a small disc's samples past `t1` may have been lowered too:
-            // their block's far key then stays an upper bound, still safe).
+            // Refresh the far keys of the tiles the cluster may have lowered
+            // (only samples inside a disc, which its spans cover, can be).
             if t0 <= t1 {
-                for (blk, f) in far
-                    .iter_mut()
-                    .enumerate()
-                    .take(t1 / BLOCK + 1)
-                    .skip(t0 / BLOCK)
-                {
-                    *f = block_far(key, stride, cols, blk);
+                for tr in ta / TILE_ROWS..tz / TILE_ROWS + 1 {
+                    for tc in t0 / LANES..t1 / LANES + 1 {
+                        far[tr * tcols + tc] = tile_far(key, stride, rows, tr, tc);
+                    }
                 }
             }
         }
@@ -552,7 +723,7 @@ impl<'a> OrthoView<'a> {
     ) {
         let s = self.s;
         let w = self.cam.width as usize;
-        let stride = self.cols + LANES;
+        let stride = self.stride();
         let mut samples = Vec::with_capacity(s * s);
         let mut scratch = Scratch::default();
         let local = |y: u32| (y - self.rows.start) as usize * s;
@@ -561,7 +732,7 @@ impl<'a> OrthoView<'a> {
             let band = r0 / self.band_rows;
             let r1 = ((band + 1) * self.band_rows).min(end);
             if self.band_start.is_empty() {
-                scratch.clear(r1 - r0, stride);
+                scratch.clear(r1 - r0, stride, self.cols);
             } else {
                 self.rasterise(band, r0, r1, &mut scratch);
             }
@@ -590,15 +761,17 @@ impl<'a> OrthoView<'a> {
 }
 
 impl Scratch {
-    /// An empty z-buffer of `rows × stride` samples.
-    fn clear(&mut self, rows: usize, stride: usize) {
+    /// An empty z-buffer of `rows × stride` samples, of which the first
+    /// `cols` a row are the view's: the padding ones get `-INFINITY` keys,
+    /// which no disc beats and every far key ignores.
+    fn clear(&mut self, rows: usize, stride: usize, cols: usize) {
         let n = rows * stride;
-        for (v, fill) in [(&mut self.id, u32::MAX), (&mut self.slot, u32::MAX)] {
-            v.clear();
-            v.resize(n, fill);
+        self.id.fill(n, u32::MAX);
+        self.slot.fill(n, u32::MAX);
+        self.key.fill(n, f32::INFINITY);
+        for row in self.key.chunks_exact_mut(stride) {
+            row[cols..].fill(f32::NEG_INFINITY);
         }
-        self.key.clear();
-        self.key.resize(n, f32::INFINITY);
     }
 }
 
@@ -635,6 +808,7 @@ mod tests {
         let n = 4 * 3;
         let xs: Vec<f32> = (0..n).map(|c| c as f32 * 0.25 - 1.5).collect();
         let mut changed = 0;
+        let mut avx2_checked = false;
         for round in 0..2000 {
             let d = Disc {
                 at: [rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5],
@@ -666,6 +840,29 @@ mod tests {
             let (mut want_key, mut want_id) = (key.clone(), id.clone());
             depth_test_scalar(d, dy, &xs, &mut want_key, &mut want_id);
             let before = key.clone();
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // The 8-lane kernel on the first 8 samples, then the
+                // 4-lane one on the rest: all must match the scalar rule.
+                let (mut k8, mut i8, mut s8) = (key.clone(), id.clone(), slot.clone());
+                // SAFETY: the CPU has AVX2.
+                unsafe { depth_test8(d, dy, &xs, &mut k8, &mut i8, &mut s8) };
+                depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut i8[8..], &mut s8[8..]);
+                for c in 0..n {
+                    assert_eq!(
+                        k8[c].to_bits(),
+                        want_key[c].to_bits(),
+                        "avx2 round {round} col {c}"
+                    );
+                    if k8[c] != f32::INFINITY {
+                        assert_eq!(i8[c], want_id[c], "avx2 round {round} col {c}");
+                    }
+                    if k8[c] != before[c] {
+                        assert_eq!(s8[c], d.me, "avx2 round {round} col {c}");
+                    }
+                }
+                avx2_checked = true;
+            }
             depth_test(d, dy, n / 4, &xs, &mut key, &mut id, &mut slot);
             for c in 0..n {
                 assert_eq!(
@@ -685,6 +882,78 @@ mod tests {
         assert!(
             changed > 1000,
             "too few samples taken to mean anything: {changed}"
+        );
+        // Say so when this CPU could not check the AVX2 kernel.
+        if !avx2_checked {
+            eprintln!("SKIPPED: no AVX2 on this CPU; the 8-lane depth test is unchecked here");
+        }
+    }
+
+    /// Occlusion culling and the AVX2 kernel change nothing: on a dense
+    /// slab (where culling skips most spheres) and a sparse gas, at several
+    /// views and sample counts, every band's keys, ids and slots equal those
+    /// of the portable kernel without culling, bit for bit.
+    #[test]
+    fn culling_and_avx2_change_no_sample() {
+        use ndfi_particles::synth::SynthKind;
+        let mut culled_some = false;
+        for (kind, n) in [
+            ("slab", 40_000),
+            ("gas", 20_000),
+            ("sphere-sawtooth", 30_000),
+        ] {
+            let set = SynthKind::parse(kind, n).unwrap().generate(3);
+            let scene = Scene::new(&set);
+            let frame = set.bounding_sphere();
+            for (az, el, s) in [(30.0, 20.0, 4), (200.0, -60.0, 3), (0.0, 90.0, 1)] {
+                let cam = Camera::ortho(frame, ViewBasis::from_az_el(az, el), 61, 61);
+                let Camera::Ortho(c) = &cam else {
+                    unreachable!()
+                };
+                let view = OrthoView::new(&scene, &cam, c, s, 0..61);
+                let nbands = view.ys.len().div_ceil(view.band_rows);
+                for band in 0..nbands {
+                    let (r0, r1) = (
+                        band * view.band_rows,
+                        ((band + 1) * view.band_rows).min(view.ys.len()),
+                    );
+                    let mut want = Scratch::default();
+                    view.rasterise_with::<false, false>(band, r0, r1, &mut want);
+                    let mut got = Scratch::default();
+                    view.rasterise_with::<false, true>(band, r0, r1, &mut got);
+                    let same = |a: &Scratch, b: &Scratch| {
+                        a.key
+                            .iter()
+                            .map(|k| k.to_bits())
+                            .eq(b.key.iter().map(|k| k.to_bits()))
+                            && a.slot[..] == b.slot[..]
+                            && a.key
+                                .iter()
+                                .zip(a.id.iter())
+                                .zip(b.id.iter())
+                                .all(|((k, x), y)| *k == f32::INFINITY || x == y)
+                    };
+                    assert!(
+                        same(&want, &got),
+                        "{kind} az {az} s {s} band {band}: culling changed samples"
+                    );
+                    culled_some |= got.far.iter().any(|f| f.is_finite());
+                    #[cfg(target_arch = "x86_64")]
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        let mut avx = Scratch::default();
+                        // SAFETY: the CPU has AVX2.
+                        unsafe { view.rasterise_avx2(band, r0, r1, &mut avx) };
+                        assert!(
+                            same(&want, &avx),
+                            "{kind} az {az} s {s} band {band}: AVX2 changed samples"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            culled_some,
+            "no tile ever became full: culling was not exercised"
         );
     }
 

@@ -57,7 +57,7 @@ trait Kernel {
 /// Indices `i` of a uniform grid `origin + i·step` (`n` points) whose
 /// position may lie in `[lo, hi]` (`inv_step = 1/step`), with one point of slack on each side for
 /// rounding (the exact per-sample test decides). Truncating casts, no libm.
-#[inline]
+#[inline(always)]
 pub(crate) fn grid_span(
     lo: f32,
     hi: f32,
@@ -69,7 +69,15 @@ pub(crate) fn grid_span(
     if !(b >= -1.0 && a <= n as f32) {
         return None;
     }
-    Some((a.max(0.0) as usize, (b.max(0.0) as usize + 1).min(n - 1)))
+    // Clamped into `[0, n]` first (not NaN: the test above failed for NaN),
+    // so the plain truncating conversion is exact; `as usize` would add a
+    // saturation sequence per bound, which showed in profiles.
+    let top = n as f32;
+    let cell = |t: f32| {
+        // SAFETY: `t` is finite and in `[0, n]` with `n < 2³²`.
+        unsafe { t.max(0.0).min(top).to_int_unchecked::<u32>() as usize }
+    };
+    Some((cell(a), (cell(b) + 1).min(n - 1)))
 }
 
 /// Perspective: plane coordinates are `(x, y)` at unit distance along `f`;
