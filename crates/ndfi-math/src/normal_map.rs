@@ -173,7 +173,7 @@ fn equal_area_bin_f32(x: f32, y: f32, bins: u32, guard: f32) -> (u32, bool) {
     let (ax, ay) = (x.abs(), y.abs());
     let major = ax.max(ay);
     // Comparisons are false for NaN; the lower limit keeps x² normal.
-    let in_domain = (major >= 1e-9) & (major <= 1.0);
+    let in_domain = (1e-9..=1.0).contains(&major);
     let r = (x * x + y * y).sqrt();
     let m = r * quarter_angle_f32(ax.min(ay) / major);
     let x_major = ax > ay;
