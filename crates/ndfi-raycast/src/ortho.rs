@@ -26,8 +26,9 @@ use crate::trace::{Hit, Scene};
 
 type V3 = [f32; 3];
 
-/// Target samples in one band's z-buffer (8 bytes each: 256 KiB, in L2).
-const BAND_SAMPLES: usize = 1 << 15;
+/// Target samples in one band's z-buffer (12 bytes each: 768 KiB, in L2;
+/// taller bands re-project fewer of the clusters that straddle two).
+const BAND_SAMPLES: usize = 1 << 16;
 /// Sample rows per tile of the occlusion test's far keys; a tile's columns
 /// are one aligned [`LANES`] window. Small tiles matter: one empty sample
 /// (a pinhole between particles) makes its whole tile's far key infinite.
@@ -209,9 +210,21 @@ unsafe fn depth_test8(
     );
     let wins = _mm256_or_si256(_mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(z, k)), tie);
     let wf = _mm256_castsi256_ps(wins);
-    _mm256_storeu_ps(kp, _mm256_blendv_ps(k, z, wf));
-    _mm256_storeu_si256(ip, _mm256_blendv_epi8(i, pid, wins));
-    _mm256_storeu_si256(sp, _mm256_blendv_epi8(sl, me, wins));
+    // And/or selects rather than blends: LLVM turns a blend-then-store of
+    // the loaded value into a masked store, which cannot forward to the
+    // next disc's load of the same window.
+    _mm256_storeu_ps(
+        kp,
+        _mm256_or_ps(_mm256_and_ps(wf, z), _mm256_andnot_ps(wf, k)),
+    );
+    _mm256_storeu_si256(
+        ip,
+        _mm256_or_si256(_mm256_and_si256(wins, pid), _mm256_andnot_si256(wins, i)),
+    );
+    _mm256_storeu_si256(
+        sp,
+        _mm256_or_si256(_mm256_and_si256(wins, me), _mm256_andnot_si256(wins, sl)),
+    );
 }
 
 /// A buffer of 4-byte values whose start is 32-byte aligned, so that with a
@@ -643,22 +656,26 @@ impl<'a> OrthoView<'a> {
         }
     }
 
-    /// DESIGN §3's view-plane normal `(d_x/r, d_y/r)` of sample (`col`,
-    /// view-local `row`) on `p`; `n_z = sqrt(1 − n_x² − n_y²)`.
-    #[inline]
-    fn plane_normal(&self, p: &Prim, col: usize, row: usize) -> [f32; 2] {
+    /// `(u, v, r)` of sphere `p`: its centre on the view plane and radius.
+    #[inline(always)]
+    fn plane_disc(&self, p: &Prim) -> [f32; 3] {
         let [r, u, _] = self.basis;
-        [
-            (self.xs[col] - dot(p.c, r)) / p.r,
-            (self.ys[row] - dot(p.c, u)) / p.r,
-        ]
+        [dot(p.c, r), dot(p.c, u), p.r]
+    }
+
+    /// DESIGN §3's view-plane normal `(d_x/r, d_y/r)` of sample (`col`,
+    /// view-local `row`) on the disc [`Self::plane_disc`] gave;
+    /// `n_z = sqrt(1 − n_x² − n_y²)`.
+    #[inline(always)]
+    fn plane_normal(&self, [cu, cv, r]: [f32; 3], col: usize, row: usize) -> [f32; 2] {
+        [(self.xs[col] - cu) / r, (self.ys[row] - cv) / r]
     }
 
     /// DESIGN §3's view normal of sample (`col`, view-local `row`) on `p`:
     /// `n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²))`.
     #[inline]
     fn view_normal(&self, p: &Prim, col: usize, row: usize) -> Vec3 {
-        let [dx, dy] = self.plane_normal(p, col, row);
+        let [dx, dy] = self.plane_normal(self.plane_disc(p), col, row);
         let nz = (1.0 - dx * dx - dy * dy).max(0.0).sqrt();
         Vec3::new(dx as f64, dy as f64, nz as f64)
     }
@@ -700,12 +717,19 @@ impl<'a> OrthoView<'a> {
         rows: Range<u32>,
         sink: &mut impl FnMut(u32, u32, &[[f32; 2]]),
     ) {
+        // Neighbouring samples mostly share a winner: its projected disc is
+        // kept (the same dot products, so the same bits).
+        let mut last = (u32::MAX, [0.0f32; 3]);
         self.emit_rows(
             rows,
             |v, key, slot, col, row, out| {
-                if key != f32::INFINITY {
-                    out.push(v.plane_normal(&v.scene.prims[slot as usize], col, row));
+                if key == f32::INFINITY {
+                    return;
                 }
+                if last.0 != slot {
+                    last = (slot, v.plane_disc(&v.scene.prims[slot as usize]));
+                }
+                out.push(v.plane_normal(last.1, col, row));
             },
             sink,
         )
@@ -718,7 +742,7 @@ impl<'a> OrthoView<'a> {
     fn emit_rows<T>(
         &self,
         rows: Range<u32>,
-        make: impl Fn(&Self, f32, u32, usize, usize, &mut Vec<T>),
+        mut make: impl FnMut(&Self, f32, u32, usize, usize, &mut Vec<T>),
         sink: &mut impl FnMut(u32, u32, &[T]),
     ) {
         let s = self.s;
