@@ -705,6 +705,7 @@ impl<'a> OrthoView<'a> {
     ) {
         self.emit_rows(
             rows,
+            false,
             |v, key, slot, col, row, out| out.push(v.hit(key, slot, col, row)),
             sink,
         )
@@ -722,6 +723,7 @@ impl<'a> OrthoView<'a> {
         let mut last = (u32::MAX, [0.0f32; 3]);
         self.emit_rows(
             rows,
+            true,
             |v, key, slot, col, row, out| {
                 if key == f32::INFINITY {
                     return;
@@ -738,10 +740,12 @@ impl<'a> OrthoView<'a> {
     /// Rasterises the bands of pixel rows `rows` and hands each pixel's
     /// samples, pushed by `make(self, key, slot, col, view-local row, out)`
     /// from their z-buffer entries in sample order, to `sink` in row-major
-    /// pixel order.
+    /// pixel order. `misses_silent`: `make` pushes nothing for a miss, so a
+    /// pixel without hits may skip it.
     fn emit_rows<T>(
         &self,
         rows: Range<u32>,
+        misses_silent: bool,
         mut make: impl FnMut(&Self, f32, u32, usize, usize, &mut Vec<T>),
         sink: &mut impl FnMut(u32, u32, &[T]),
     ) {
@@ -763,6 +767,18 @@ impl<'a> OrthoView<'a> {
             for py in (r0..r1).step_by(s) {
                 for x in 0..w {
                     samples.clear();
+                    let y = self.rows.start + (py / s) as u32;
+                    // Most pixels of a sparse view are empty: one pass over
+                    // their keys instead of `make` per sample.
+                    if misses_silent
+                        && (py..py + s).all(|row| {
+                            let at = (row - r0) * stride + x * s;
+                            scratch.key[at..at + s].iter().all(|&k| k == f32::INFINITY)
+                        })
+                    {
+                        sink(x as u32, y, &samples);
+                        continue;
+                    }
                     for row in py..py + s {
                         let at = (row - r0) * stride;
                         for col in x * s..(x + 1) * s {
@@ -776,7 +792,7 @@ impl<'a> OrthoView<'a> {
                             );
                         }
                     }
-                    sink(x as u32, self.rows.start + (py / s) as u32, &samples);
+                    sink(x as u32, y, &samples);
                 }
             }
             r0 = r1;
