@@ -167,6 +167,9 @@ fn header_json(meta: &BTreeMap<String, String>, layout: &Layout, min_len: usize)
 /// Most bytes [`ImposterWriter`] converts at a time (F16, or a big-endian host).
 pub(crate) const WRITE_BUFFER_BYTES: usize = 1 << 20;
 
+/// Data [`ImposterWriter`] lets accumulate in the page cache before it syncs.
+const SYNC_EVERY_BYTES: u64 = 64 << 20;
+
 /// Whether [`ImposterWriter`] writes a slice of `dtype` from its own bytes,
 /// without [`WRITE_BUFFER_BYTES`] of conversion buffer.
 pub(crate) fn writes_in_place(dtype: Dtype) -> bool {
@@ -183,6 +186,8 @@ pub(crate) struct ImposterWriter {
     data_start: u64,
     final_header: Vec<u8>,
     buf: Vec<u8>,
+    /// Bytes written since the last sync.
+    unsynced: u64,
 }
 
 /// The temporary name a bake writes to before the rename.
@@ -224,6 +229,7 @@ impl ImposterWriter {
             final_header,
             // Grows to WRITE_BUFFER_BYTES on the first converted write.
             buf: Vec::new(),
+            unsynced: 0,
         })
     }
 
@@ -238,20 +244,39 @@ impl ImposterWriter {
         let io = |e| NdfError::io(&self.tmp, e);
         self.file.seek(SeekFrom::Start(at)).map_err(io)?;
         if writes_in_place(self.layout.dtype) {
-            return self.file.write_all(bytemuck::cast_slice(data)).map_err(io);
-        }
-        for chunk in data.chunks(WRITE_BUFFER_BYTES / size as usize) {
-            self.buf.clear();
-            match self.layout.dtype {
-                Dtype::F32 => chunk
-                    .iter()
-                    .for_each(|v| self.buf.extend_from_slice(&v.to_le_bytes())),
-                Dtype::F16 => chunk.iter().for_each(|v| {
-                    self.buf
-                        .extend_from_slice(&half::f16::from_f32(*v).to_le_bytes())
-                }),
+            self.file
+                .write_all(bytemuck::cast_slice(data))
+                .map_err(io)?;
+        } else {
+            for chunk in data.chunks(WRITE_BUFFER_BYTES / size as usize) {
+                self.buf.clear();
+                match self.layout.dtype {
+                    Dtype::F32 => chunk
+                        .iter()
+                        .for_each(|v| self.buf.extend_from_slice(&v.to_le_bytes())),
+                    Dtype::F16 => chunk.iter().for_each(|v| {
+                        self.buf
+                            .extend_from_slice(&half::f16::from_f32(*v).to_le_bytes())
+                    }),
+                }
+                self.file.write_all(&self.buf).map_err(io)?;
             }
-            self.file.write_all(&self.buf).map_err(io)?;
+        }
+        self.write_back(n * size)
+    }
+
+    /// Syncs the data every [`SYNC_EVERY_BYTES`]: the page cache would
+    /// otherwise hold the whole file (the kernel starts writing back only at
+    /// a share of RAM, GBs) until `finish`'s fsync, so the disk would start
+    /// only after the last view. The bake writes on its own thread, so these
+    /// syncs overlap the sampling of the next views.
+    fn write_back(&mut self, bytes: u64) -> Result<()> {
+        self.unsynced += bytes;
+        if self.unsynced >= SYNC_EVERY_BYTES {
+            self.unsynced = 0;
+            self.file
+                .sync_data()
+                .map_err(|e| NdfError::io(&self.tmp, e))?;
         }
         Ok(())
     }
