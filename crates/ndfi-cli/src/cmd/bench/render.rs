@@ -167,6 +167,9 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
             let mut last = None;
             let mut msps = Vec::new();
             for _ in 0..runs {
+                // A new file each run: replacing the last run's would time
+                // the freeing of its blocks too (~0.6 s for 1.4 GB here).
+                let _ = std::fs::remove_file(&out);
                 let sum = bake_ndf(set, p, &out, &|_, _| {})?;
                 msps.push(sum.samples as f64 / sum.seconds / 1e6);
                 last = Some(sum);
