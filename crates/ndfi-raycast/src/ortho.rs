@@ -966,12 +966,11 @@ mod tests {
                             .iter()
                             .map(|k| k.to_bits())
                             .eq(b.key.iter().map(|k| k.to_bits()))
-                            && a.slot[..] == b.slot[..]
-                            && a.key
-                                .iter()
-                                .zip(a.id.iter())
-                                .zip(b.id.iter())
-                                .all(|((k, x), y)| *k == f32::INFINITY || x == y)
+                            && (0..a.key.len()).all(|i| {
+                                // An empty sample's id and slot are never read.
+                                a.key[i] == f32::INFINITY
+                                    || (a.id[i], a.slot[i]) == (b.id[i], b.slot[i])
+                            })
                     };
                     assert!(
                         same(&want, &got),
