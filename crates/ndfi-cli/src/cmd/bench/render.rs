@@ -243,6 +243,28 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
             scaling.join(", ")
         ));
     }
+    // The figure depends on the scene as much as on N: how many spheres a
+    // view must rasterise (occlusion culls most of a dense solid, little of
+    // a shell with pinholes or a sparse gas) and how many samples hit.
+    if !ctx.quick {
+        for kind in ["slab", "gas"] {
+            let set = SynthKind::parse(kind, 1_000_000)?.generate(1);
+            let msps = compute(&set, &base)?;
+            s.push(
+                Figure::new(
+                    format!("1M {kind} compute ({} particles)", set.len()),
+                    "M samples/s",
+                    msps,
+                )
+                .target_if(true, Target::AtLeast(100.0)),
+            );
+        }
+        s.note(
+            "slab: the FCC aluminium slab of `ndfi gen slab` (a dense solid, 11% of samples hit \
+             at this framing); gas: uniform random spheres (37% hit); sphere-sawtooth: a two-layer \
+             shell (78% hit) whose pinholes show its far side, so culling skips least",
+        );
+    }
     s.note(
         "peak memory = scene (spheres + tree, linear in N) + two views' slices of every level \
          (one sampled while the other is written), 2·Σ_l W_l²·B²·4 B ≈ (8/3)·W²·B²·4 B \
