@@ -184,6 +184,13 @@ pub fn bake_view(
             let mut sample_bins = vec![0u32; (spp * spp) as usize];
             let (mut hits, mut seen) = (0u64, 0usize);
             sampler.view_normals(y0..y1, &mut |x, y, samples| {
+                let at = ((y - y0) as usize * w + x as usize) * b2;
+                seen += 1;
+                if samples.is_empty() {
+                    // Most pixels of a sparse view: no bins to count.
+                    chunk[at..at + b2].fill(0.0);
+                    return;
+                }
                 let sample_bins = &mut sample_bins[..samples.len()];
                 bins.bin_planes(samples, sample_bins);
                 counts.fill(0);
@@ -191,8 +198,6 @@ pub fn bake_view(
                     counts[b as usize] += 1;
                 }
                 hits += samples.len() as u64;
-                seen += 1;
-                let at = ((y - y0) as usize * w + x as usize) * b2;
                 for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
                     *dst = c as f32 / s2;
                 }

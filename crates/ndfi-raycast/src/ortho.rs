@@ -278,8 +278,6 @@ struct Scratch {
     slot: Aligned<u32>,
     /// Largest key of each tile of the band (see [`tile_far`]), row-major.
     far: Vec<f32>,
-    /// The band's clusters as (near word | index), sorted.
-    order: Vec<u64>,
 }
 
 /// Where a cluster may appear in this view.
@@ -314,7 +312,8 @@ pub(crate) struct OrthoView<'a> {
     margin: f32,
     /// Per cluster, `None` outside the window.
     footprints: Vec<Option<Footprint>>,
-    /// Clusters of band `b`: `band_clusters[band_start[b]..band_start[b + 1]]`.
+    /// Clusters of band `b`, nearest first (ties by index):
+    /// `band_clusters[band_start[b]..band_start[b + 1]]`.
     band_clusters: Vec<u32>,
     band_start: Vec<u32>,
 }
@@ -398,14 +397,21 @@ impl<'a> OrthoView<'a> {
         for b in 0..nbands {
             start[b + 1] += start[b];
         }
-        let mut fill = start.clone();
-        let mut list = vec![0u32; start[nbands] as usize];
-        for (i, (_, (b0, b1))) in spans
+        // Nearest first, ties by cluster index, once for the whole view:
+        // every band's list then comes out in that order (the far keys fall
+        // early), with no sort per band.
+        let mut order: Vec<u64> = spans
             .iter()
             .enumerate()
-            .filter_map(|(i, s)| Some((i, s.as_ref()?)))
-        {
-            for f in &mut fill[*b0..=*b1] {
+            .filter_map(|(i, s)| Some((s.as_ref()?.0.near as u64) << 32 | i as u64))
+            .collect();
+        order.sort_unstable();
+        let mut fill = start.clone();
+        let mut list = vec![0u32; start[nbands] as usize];
+        for word in order {
+            let i = (word & 0xffff_ffff) as usize;
+            let (_, (b0, b1)) = spans[i].expect("visible");
+            for f in &mut fill[b0..=b1] {
                 list[*f as usize] = i as u32;
                 *f += 1;
             }
@@ -510,28 +516,11 @@ impl<'a> OrthoView<'a> {
     ) {
         let (cols, stride) = (self.cols, self.stride());
         scratch.clear(r1 - r0, stride, self.cols);
-        let Scratch {
-            key,
-            id,
-            slot,
-            far,
-            order,
-        } = scratch;
+        let Scratch { key, id, slot, far } = scratch;
         let rows = r1 - r0;
         let tcols = stride / LANES;
         far.clear();
         far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
-        // Nearest first, ties by cluster index: the far keys then fall early.
-        order.clear();
-        order.extend(
-            self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize]
-                .iter()
-                .map(|&ci| {
-                    let f = self.footprints[ci as usize].expect("bucketed clusters are visible");
-                    (f.near as u64) << 32 | ci as u64
-                }),
-        );
-        order.sort_unstable();
         // Behind every sample of the tiles of columns `c0..=c1` and
         // band-local rows `ra..=rz`: cannot win any of them (an equal key
         // still may, on the id).
@@ -547,10 +536,12 @@ impl<'a> OrthoView<'a> {
                 true
             };
         let x0 = self.xs[0];
-        for &word in order.iter() {
-            let near = from_order_bits((word >> 32) as u32);
-            let ci = (word & 0xffff_ffff) as usize;
+        let band_list =
+            &self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize];
+        for &ci in band_list {
+            let ci = ci as usize;
             let f = self.footprints[ci].expect("bucketed clusters are visible");
+            let near = from_order_bits(f.near);
             // Callers may start mid-band: a bucketed cluster can miss `r0..r1`.
             let (fa, fz) = (f.rows.0 as usize, f.rows.1 as usize);
             if fz < r0 || fa >= r1 {
