@@ -620,6 +620,17 @@ mod tests {
 
     const BIN_COUNTS: [u32; 8] = [1, 2, 3, 4, 8, 16, 32, 64];
 
+    /// `bin_plane` with the real guard agrees with the f64 `bin` on every point.
+    fn assert_no_mismatches(points: &[(f32, f32)]) {
+        let bad = mismatches(points, GUARD_PER_BIN);
+        assert!(
+            bad.is_empty(),
+            "{} mismatches, e.g. {:?}",
+            bad.len(),
+            &bad[..bad.len().min(5)]
+        );
+    }
+
     /// Inputs `bin_plane` disagrees with the f64 `bin` on, for the guard
     /// `guard_per_bin·B`, over every mapping and `B` of [`BIN_COUNTS`].
     fn mismatches(
@@ -720,13 +731,7 @@ mod tests {
                 points.push((x, y));
             }
         }
-        let bad = mismatches(&points, GUARD_PER_BIN);
-        assert!(
-            bad.is_empty(),
-            "{} mismatches, e.g. {:?}",
-            bad.len(),
-            &bad[..bad.len().min(5)]
-        );
+        assert_no_mismatches(&points);
     }
 
     /// Points a few f32 steps either side of every cell boundary of every
@@ -759,13 +764,7 @@ mod tests {
                 }
             }
         }
-        let bad = mismatches(&points, GUARD_PER_BIN);
-        assert!(
-            bad.is_empty(),
-            "{} mismatches, e.g. {:?}",
-            bad.len(),
-            &bad[..bad.len().min(5)]
-        );
+        assert_no_mismatches(&points);
         let unguarded = mismatches(&points, 0.0);
         assert!(
             unguarded.len() > 100,

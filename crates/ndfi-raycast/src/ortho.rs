@@ -848,7 +848,7 @@ mod tests {
                 me: round,
             };
             let dy = rng.next_f32() - 0.5;
-            let mut key: Vec<f32> = (0..n)
+            let key: Vec<f32> = (0..n)
                 .map(|c| match rng.next_u64() % 4 {
                     0 => f32::INFINITY,
                     // The disc's own key there: a tie if inside.
@@ -860,53 +860,46 @@ mod tests {
                 })
                 .map(|k| if k.is_nan() { f32::INFINITY } else { k })
                 .collect();
-            let mut id: Vec<u32> = (0..n)
+            let id: Vec<u32> = (0..n)
                 .map(|_| {
                     d.pid
                         .wrapping_add(rng.next_u64() as u32 % 3)
                         .wrapping_sub(1)
                 })
                 .collect();
-            let mut slot = vec![u32::MAX; n];
+            let slot = vec![u32::MAX; n];
             let (mut want_key, mut want_id) = (key.clone(), id.clone());
             depth_test_scalar(d, dy, &xs, &mut want_key, &mut want_id);
             let before = key.clone();
+            // The 4-lane kernel on all samples; where the CPU has AVX2, the
+            // 8-lane one on the first 8 and the 4-lane one on the rest.
+            let mut results = Vec::new();
+            let (mut k4, mut i4, mut s4) = (key.clone(), id.clone(), slot.clone());
+            depth_test(d, dy, n / 4, &xs, &mut k4, &mut i4, &mut s4);
+            results.push(("sse", k4, i4, s4));
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
-                // The 8-lane kernel on the first 8 samples, then the
-                // 4-lane one on the rest: all must match the scalar rule.
                 let (mut k8, mut i8, mut s8) = (key.clone(), id.clone(), slot.clone());
                 // SAFETY: the CPU has AVX2.
                 unsafe { depth_test8(d, dy, &xs, &mut k8, &mut i8, &mut s8) };
                 depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut i8[8..], &mut s8[8..]);
-                for c in 0..n {
-                    assert_eq!(
-                        k8[c].to_bits(),
-                        want_key[c].to_bits(),
-                        "avx2 round {round} col {c}"
-                    );
-                    if k8[c] != f32::INFINITY {
-                        assert_eq!(i8[c], want_id[c], "avx2 round {round} col {c}");
-                    }
-                    if k8[c] != before[c] {
-                        assert_eq!(s8[c], d.me, "avx2 round {round} col {c}");
-                    }
-                }
+                results.push(("avx2", k8, i8, s8));
                 avx2_checked = true;
             }
-            depth_test(d, dy, n / 4, &xs, &mut key, &mut id, &mut slot);
-            for c in 0..n {
-                assert_eq!(
-                    key[c].to_bits(),
-                    want_key[c].to_bits(),
-                    "round {round} col {c}"
-                );
-                if key[c] != f32::INFINITY {
-                    assert_eq!(id[c], want_id[c], "round {round} col {c}");
-                }
-                if key[c] != before[c] {
-                    assert_eq!(slot[c], d.me);
-                    changed += 1;
+            for (name, key, id, slot) in results {
+                for c in 0..n {
+                    assert_eq!(
+                        key[c].to_bits(),
+                        want_key[c].to_bits(),
+                        "{name} round {round} col {c}"
+                    );
+                    if key[c] != f32::INFINITY {
+                        assert_eq!(id[c], want_id[c], "{name} round {round} col {c}");
+                    }
+                    if key[c] != before[c] {
+                        assert_eq!(slot[c], d.me, "{name} round {round} col {c}");
+                        changed += 1;
+                    }
                 }
             }
         }
