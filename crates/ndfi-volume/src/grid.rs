@@ -410,20 +410,23 @@ fn plan(set: &ParticleSet, params: &VolumeParams) -> Result<(f32, Layout), Volum
         }
         Ok(Layout { dims, voxel, lo })
     };
+    // The one budget check of both ways of choosing the grid.
+    let within_budget = |layout: Layout| {
+        let bytes = state_bytes(layout.dims);
+        if bytes > params.max_bytes {
+            return Err(VolumeError::GridTooLarge {
+                dims: layout.dims,
+                bytes,
+                budget: params.max_bytes,
+            });
+        }
+        Ok(layout)
+    };
     let layout = match params.grid {
         Some(0) => return Err(VolumeError::ZeroGrid(0)),
         Some(g) => {
             let extent = (bhi - blo).to_array().into_iter().fold(0.0, f64::max);
-            let layout = layout_for(extent / g as f64)?;
-            let bytes = state_bytes(layout.dims);
-            if bytes > params.max_bytes {
-                return Err(VolumeError::GridTooLarge {
-                    dims: layout.dims,
-                    bytes,
-                    budget: params.max_bytes,
-                });
-            }
-            layout
+            within_budget(layout_for(extent / g as f64)?)?
         }
         None => {
             let mut layout = layout_for(params.voxel_per_radius * mean_r)?;
@@ -437,15 +440,7 @@ fn plan(set: &ParticleSet, params: &VolumeParams) -> Result<(f32, Layout), Volum
                 let grow = (bytes as f64 / params.max_bytes as f64).cbrt().max(1.0) * 1.01;
                 layout = layout_for(layout.voxel * grow)?;
             }
-            let bytes = state_bytes(layout.dims);
-            if bytes > params.max_bytes {
-                return Err(VolumeError::GridTooLarge {
-                    dims: layout.dims,
-                    bytes,
-                    budget: params.max_bytes,
-                });
-            }
-            layout
+            within_budget(layout)?
         }
     };
     Ok((mean_r as f32, layout))
