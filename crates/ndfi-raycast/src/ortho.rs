@@ -5,10 +5,12 @@
 //! exact discs over its sample rows into a z-buffer of depth keys with the
 //! winner's particle id and slot: the least key is the nearest surface point,
 //! equal keys going to the lower particle id, whatever order the spheres
-//! arrive in. The depth test runs on whole 4-sample quads (SSE2 on x86_64). A cluster or sphere whose nearest possible key lies behind every
-//! sample of the column blocks it spans is skipped, which is what makes
-//! dense scenes cheap. Hits are made from each sample's winner with DESIGN
-//! §3's normal.
+//! arrive in. The depth test runs on aligned 8-sample windows (AVX2 where
+//! the CPU has it, else two SSE2 quads; the same bits either way). A
+//! cluster or sphere whose nearest possible key lies behind every sample of
+//! the occlusion tiles (8 columns × 4 rows) it spans is skipped, which is
+//! what makes dense scenes cheap. Hits are made from each sample's winner
+//! with DESIGN §3's normal.
 //!
 //! Memory per view: the sample coordinates, a few words per cluster and per
 //! (cluster, band) pair, and one band's z-buffer per running task.
@@ -34,8 +36,8 @@ const BAND_SAMPLES: usize = 1 << 16;
 /// (a pinhole between particles) makes its whole tile's far key infinite.
 const TILE_ROWS: usize = 4;
 /// Widest column range tested whole (no per-row chord); z-buffer rows and
-/// `xs` carry this many padding columns past the view's, for the 4-lane
-/// overhang of a range's last quad.
+/// `xs` carry at least this many padding columns past the view's, for the
+/// overhang of a row's last aligned window.
 const LANES: usize = 8;
 
 #[inline(always)]
