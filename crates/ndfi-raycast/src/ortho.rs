@@ -3,9 +3,9 @@
 //! projected once and bucketed by the bands of sample rows they may touch.
 //! A band then takes its clusters nearest-first and rasterises their spheres'
 //! exact discs over its sample rows into a z-buffer of depth keys with the
-//! winner's particle id and slot: the least key is the nearest surface point,
-//! equal keys going to the lower particle id, whatever order the spheres
-//! arrive in. The depth test runs on aligned 8-sample windows (AVX2 where
+//! winner's slot: the least key is the nearest surface point, equal keys
+//! going to the lower particle id (looked up in the rare case of a tie),
+//! whatever order the spheres arrive in. The depth test runs on aligned 8-sample windows (AVX2 where
 //! the CPU has it, else two SSE2 quads; the same bits either way). A
 //! cluster or sphere whose nearest possible key lies behind every sample of
 //! the occlusion tiles (8 columns × 4 rows) it spans is skipped, which is
@@ -90,10 +90,27 @@ struct Disc {
     me: u32,
 }
 
+/// Of the lanes in `tie` (bit `l`: lane `l`'s key equals the disc's, inside
+/// the disc), those whose current winner has a higher particle id than the
+/// disc's, as a bit mask. Exact ties are rare, so the z-buffer holds slots
+/// only and the ids are looked up here.
+#[cold]
+#[inline(never)]
+fn lower_id_lanes(tie: u32, pid: u32, slots: &[u32], prims: &[Prim]) -> u32 {
+    let mut wins = 0;
+    for (l, &sl) in slots.iter().enumerate() {
+        if tie >> l & 1 == 1 && pid < prims[sl as usize].id {
+            wins |= 1 << l;
+        }
+    }
+    wins
+}
+
 /// Depth-tests `d` on the first `4·quads` samples of `xs` (plane `u`s of one
 /// row, `dy` below the disc centre), keeping each sample's nearest in
-/// `key`/`id`/`slot` (slices from the same first column). Testing samples
-/// outside the disc is harmless: the exact test decides.
+/// `key`/`slot` (slices from the same first column; the ids of a tie come
+/// from `prims`). Testing samples outside the disc is harmless: the exact
+/// test decides.
 #[inline(always)]
 fn depth_test(
     d: Disc,
@@ -101,11 +118,11 @@ fn depth_test(
     quads: usize,
     xs: &[f32],
     key: &mut [f32],
-    id: &mut [u32],
     slot: &mut [u32],
+    prims: &[Prim],
 ) {
     let n = 4 * quads;
-    let (xs, key, id, slot) = (&xs[..n], &mut key[..n], &mut id[..n], &mut slot[..n]);
+    let (xs, key, slot) = (&xs[..n], &mut key[..n], &mut slot[..n]);
     #[cfg(target_arch = "x86_64")]
     // SAFETY: SSE2 is part of x86_64; every access is an unaligned 4-lane
     // load or store within the first `n` elements of a slice of length `n`.
@@ -117,10 +134,6 @@ fn depth_test(
         let r2 = _mm_set1_ps(d.r2);
         let neg = _mm_set1_ps(-0.0);
         let inf = _mm_set1_ps(f32::INFINITY);
-        // Unsigned `pid < id` as a signed compare with both sign bits flipped.
-        let flip = _mm_set1_epi32(i32::MIN);
-        let pid = _mm_set1_epi32(d.pid as i32);
-        let pid_flipped = _mm_xor_si128(pid, flip);
         let me = _mm_set1_epi32(d.me as i32);
         for q in 0..quads {
             let o = 4 * q;
@@ -131,18 +144,17 @@ fn depth_test(
             let inside = _mm_cmplt_ps(d2, r2);
             let z = _mm_or_ps(_mm_and_ps(inside, z), _mm_andnot_ps(inside, inf));
             let kp = key.as_mut_ptr().add(o);
-            let ip = id.as_mut_ptr().add(o) as *mut __m128i;
             let sp = slot.as_mut_ptr().add(o) as *mut __m128i;
-            let (k, i, sl) = (_mm_loadu_ps(kp), _mm_loadu_si128(ip), _mm_loadu_si128(sp));
-            let lower_id = _mm_cmplt_epi32(pid_flipped, _mm_xor_si128(i, flip));
-            let tie = _mm_and_si128(_mm_castps_si128(_mm_cmpeq_ps(z, k)), lower_id);
-            let wins = _mm_or_si128(_mm_castps_si128(_mm_cmplt_ps(z, k)), tie);
-            let wf = _mm_castsi128_ps(wins);
+            let (k, sl) = (_mm_loadu_ps(kp), _mm_loadu_si128(sp));
+            let mut wf = _mm_cmplt_ps(z, k);
+            let tie = _mm_movemask_ps(_mm_and_ps(_mm_cmpeq_ps(z, k), inside)) as u32;
+            if tie != 0 {
+                let won = lower_id_lanes(tie, d.pid, &slot[o..o + 4], prims);
+                let lanes = [0, 1, 2, 3].map(|l| -((won >> l & 1) as i32));
+                wf = _mm_or_ps(wf, _mm_castsi128_ps(_mm_loadu_si128(lanes.as_ptr().cast())));
+            }
+            let wins = _mm_castps_si128(wf);
             _mm_storeu_ps(kp, _mm_or_ps(_mm_and_ps(wf, z), _mm_andnot_ps(wf, k)));
-            _mm_storeu_si128(
-                ip,
-                _mm_or_si128(_mm_and_si128(wins, pid), _mm_andnot_si128(wins, i)),
-            );
             _mm_storeu_si128(
                 sp,
                 _mm_or_si128(_mm_and_si128(wins, me), _mm_andnot_si128(wins, sl)),
@@ -150,21 +162,20 @@ fn depth_test(
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    for (((k, i), sl), &x) in key.iter_mut().zip(id).zip(slot).zip(xs) {
+    for ((k, sl), &x) in key.iter_mut().zip(slot).zip(xs) {
         let dx = x - d.at[0];
         let d2 = dx * dx + dy * dy;
         let z = -(d.at[2] + (d.r2 - d2).sqrt());
         // The select drops the NaN of a sample outside the disc.
         let z = if d2 < d.r2 { z } else { f32::INFINITY };
-        let wins = (z < *k) | ((z == *k) & (d.pid < *i));
+        let wins = z < *k || z == *k && d2 < d.r2 && d.pid < prims[*sl as usize].id;
         *k = if wins { z } else { *k };
-        *i = if wins { d.pid } else { *i };
         *sl = if wins { d.me } else { *sl };
     }
 }
 
 /// [`depth_test`] on 8 samples at once with AVX2: the same operations lane
-/// for lane (no fused multiply-add), so the same keys, ids and slots.
+/// for lane (no fused multiply-add), so the same keys and slots.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -173,19 +184,17 @@ unsafe fn depth_test8(
     dy: f32,
     xs: &[f32],
     key: &mut [f32],
-    id: &mut [u32],
     slot: &mut [u32],
+    prims: &[Prim],
 ) {
     use std::arch::x86_64::*;
-    assert!(xs.len() >= 8 && key.len() >= 8 && id.len() >= 8 && slot.len() >= 8);
+    assert!(xs.len() >= 8 && key.len() >= 8 && slot.len() >= 8);
     let ax = _mm256_set1_ps(d.at[0]);
     let az = _mm256_set1_ps(d.at[2]);
     let dy2 = _mm256_set1_ps(dy * dy);
     let r2 = _mm256_set1_ps(d.r2);
     let neg = _mm256_set1_ps(-0.0);
     let inf = _mm256_set1_ps(f32::INFINITY);
-    let flip = _mm256_set1_epi32(i32::MIN);
-    let pid = _mm256_set1_epi32(d.pid as i32);
     let me = _mm256_set1_epi32(d.me as i32);
     // SAFETY (loads and stores): 8 lanes within slices checked above.
     let dx = _mm256_sub_ps(_mm256_loadu_ps(xs.as_ptr()), ax);
@@ -197,31 +206,25 @@ unsafe fn depth_test8(
     let inside = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, r2);
     let z = _mm256_blendv_ps(inf, z, inside);
     let kp = key.as_mut_ptr();
-    let ip = id.as_mut_ptr() as *mut __m256i;
     let sp = slot.as_mut_ptr() as *mut __m256i;
-    let (k, i, sl) = (
-        _mm256_loadu_ps(kp),
-        _mm256_loadu_si256(ip),
-        _mm256_loadu_si256(sp),
-    );
-    // Unsigned `pid < id` as a signed compare with both sign bits flipped.
-    let lower_id = _mm256_cmpgt_epi32(_mm256_xor_si256(i, flip), _mm256_xor_si256(pid, flip));
-    let tie = _mm256_and_si256(
-        _mm256_castps_si256(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, k)),
-        lower_id,
-    );
-    let wins = _mm256_or_si256(_mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(z, k)), tie);
-    let wf = _mm256_castsi256_ps(wins);
+    let (k, sl) = (_mm256_loadu_ps(kp), _mm256_loadu_si256(sp));
+    let mut wf = _mm256_cmp_ps::<_CMP_LT_OQ>(z, k);
+    let tie = _mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, k), inside)) as u32;
+    if tie != 0 {
+        let won = lower_id_lanes(tie, d.pid, &slot[..8], prims);
+        let lanes: [i32; 8] = std::array::from_fn(|l| -((won >> l & 1) as i32));
+        wf = _mm256_or_ps(
+            wf,
+            _mm256_castsi256_ps(_mm256_loadu_si256(lanes.as_ptr().cast())),
+        );
+    }
+    let wins = _mm256_castps_si256(wf);
     // And/or selects rather than blends: LLVM turns a blend-then-store of
     // the loaded value into a masked store, which cannot forward to the
     // next disc's load of the same window.
     _mm256_storeu_ps(
         kp,
         _mm256_or_ps(_mm256_and_ps(wf, z), _mm256_andnot_ps(wf, k)),
-    );
-    _mm256_storeu_si256(
-        ip,
-        _mm256_or_si256(_mm256_and_si256(wins, pid), _mm256_andnot_si256(wins, i)),
     );
     _mm256_storeu_si256(
         sp,
@@ -272,11 +275,10 @@ impl<T: Copy + Default> std::ops::DerefMut for Aligned<T> {
 /// Per-task buffers of [`OrthoView::rasterise`].
 #[derive(Default)]
 struct Scratch {
-    /// Nearest key of each sample (`INFINITY`: none yet), its particle id
-    /// (for the tie rule) and its slot in `prims` (so that making samples
-    /// needs no id-to-slot gather).
+    /// Nearest key of each sample (`INFINITY`: none yet) and its winner's
+    /// slot in `prims` (meaningless while the key is infinite). 8 bytes a
+    /// sample keep a band in L2; the tie rule's ids come from `prims`.
     key: Aligned<f32>,
-    id: Aligned<u32>,
     slot: Aligned<u32>,
     /// Largest key of each tile of the band (see [`tile_far`]), row-major.
     far: Vec<f32>,
@@ -487,7 +489,7 @@ impl<'a> OrthoView<'a> {
         (cols.0 <= cols.1 && rows.0 <= rows.1).then_some((rows, cols))
     }
 
-    /// Nearest key and its particle id of every sample of band-local rows
+    /// Nearest key and its winner's slot of every sample of band-local rows
     /// `r0..r1` (row-major in `scratch`, cleared here). Where the CPU has
     /// AVX2 the same code runs with 8-lane small-disc tests: the same
     /// IEEE operations per lane, so the same bits.
@@ -518,7 +520,8 @@ impl<'a> OrthoView<'a> {
     ) {
         let (cols, stride) = (self.cols, self.stride());
         scratch.clear(r1 - r0, stride, self.cols);
-        let Scratch { key, id, slot, far } = scratch;
+        let Scratch { key, slot, far } = scratch;
+        let prims = &self.scene.prims[..];
         let rows = r1 - r0;
         let tcols = stride / LANES;
         far.clear();
@@ -592,18 +595,14 @@ impl<'a> OrthoView<'a> {
                             let c = w0 + w * LANES;
                             let o = (row - r0) * stride + c;
                             let xs = &self.xs[c..c + LANES];
-                            let (kk, ii, ss) = (
-                                &mut key[o..o + LANES],
-                                &mut id[o..o + LANES],
-                                &mut slot[o..o + LANES],
-                            );
+                            let (kk, ss) = (&mut key[o..o + LANES], &mut slot[o..o + LANES]);
                             #[cfg(target_arch = "x86_64")]
                             if AVX2 {
                                 // SAFETY: only instantiated from `rasterise_avx2`.
-                                unsafe { depth_test8(d, dy, xs, kk, ii, ss) };
+                                unsafe { depth_test8(d, dy, xs, kk, ss, prims) };
                                 continue;
                             }
-                            depth_test(d, dy, LANES / 4, xs, kk, ii, ss);
+                            depth_test(d, dy, LANES / 4, xs, kk, ss, prims);
                         }
                     }
                     continue;
@@ -632,8 +631,8 @@ impl<'a> OrthoView<'a> {
                         (c1 - c0) / 4 + 1,
                         &self.xs[c0..],
                         &mut key[o..],
-                        &mut id[o..],
                         &mut slot[o..],
+                        prims,
                     );
                 }
             }
@@ -799,7 +798,6 @@ impl Scratch {
     /// which no disc beats and every far key ignores.
     fn clear(&mut self, rows: usize, stride: usize, cols: usize) {
         let n = rows * stride;
-        self.id.fill(n, u32::MAX);
         self.slot.fill(n, u32::MAX);
         self.key.fill(n, f32::INFINITY);
         for row in self.key.chunks_exact_mut(stride) {
@@ -832,22 +830,22 @@ mod tests {
     }
 
     /// Random discs over a row of samples whose keys are partly those discs'
-    /// own keys (exact ties), with ids on both sides of the disc's (and above
-    /// `i32::MAX`, for the unsigned compare): the kernel keeps the same key
-    /// bits and ids as the scalar rule, and the slot of every sample it took.
+    /// own keys (exact ties), with winners' ids on both sides of the disc's
+    /// (and above `i32::MAX`, for the unsigned compare): the kernels keep the
+    /// same key bits as the scalar rule, and their slots name the same ids.
     #[test]
     fn depth_test_kernel_is_the_scalar_rule() {
         let mut rng = SplitMix64::new(5);
         let n = 4 * 3;
         let xs: Vec<f32> = (0..n).map(|c| c as f32 * 0.25 - 1.5).collect();
-        let mut changed = 0;
+        let (mut changed, mut ties) = (0, 0);
         let mut avx2_checked = false;
         for round in 0..2000 {
             let d = Disc {
                 at: [rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5],
                 r2: rng.next_f32() * 2.0,
                 pid: rng.next_u64() as u32 >> (round % 2),
-                me: round,
+                me: (n + round) as u32,
             };
             let dy = rng.next_f32() - 0.5;
             let key: Vec<f32> = (0..n)
@@ -869,45 +867,51 @@ mod tests {
                         .wrapping_sub(1)
                 })
                 .collect();
-            let slot = vec![u32::MAX; n];
+            // Sample `c`'s winner is in slot `c`, with id `id[c]`.
+            let prims: Vec<Prim> = id
+                .iter()
+                .map(|&id| Prim {
+                    c: [0.0; 3],
+                    r: 0.0,
+                    id,
+                })
+                .collect();
+            let slot: Vec<u32> = (0..n as u32).collect();
             let (mut want_key, mut want_id) = (key.clone(), id.clone());
             depth_test_scalar(d, dy, &xs, &mut want_key, &mut want_id);
-            let before = key.clone();
             // The 4-lane kernel on all samples; where the CPU has AVX2, the
             // 8-lane one on the first 8 and the 4-lane one on the rest.
             let mut results = Vec::new();
-            let (mut k4, mut i4, mut s4) = (key.clone(), id.clone(), slot.clone());
-            depth_test(d, dy, n / 4, &xs, &mut k4, &mut i4, &mut s4);
-            results.push(("sse", k4, i4, s4));
+            let (mut k4, mut s4) = (key.clone(), slot.clone());
+            depth_test(d, dy, n / 4, &xs, &mut k4, &mut s4, &prims);
+            results.push(("sse", k4, s4));
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
-                let (mut k8, mut i8, mut s8) = (key.clone(), id.clone(), slot.clone());
+                let (mut k8, mut s8) = (key.clone(), slot.clone());
                 // SAFETY: the CPU has AVX2.
-                unsafe { depth_test8(d, dy, &xs, &mut k8, &mut i8, &mut s8) };
-                depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut i8[8..], &mut s8[8..]);
-                results.push(("avx2", k8, i8, s8));
+                unsafe { depth_test8(d, dy, &xs, &mut k8, &mut s8, &prims) };
+                depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut s8[8..], &prims);
+                results.push(("avx2", k8, s8));
                 avx2_checked = true;
             }
-            for (name, key, id, slot) in results {
+            for (name, got_key, got_slot) in results {
                 for c in 0..n {
-                    assert_eq!(
-                        key[c].to_bits(),
-                        want_key[c].to_bits(),
-                        "{name} round {round} col {c}"
-                    );
-                    if key[c] != f32::INFINITY {
-                        assert_eq!(id[c], want_id[c], "{name} round {round} col {c}");
+                    let at = format!("{name} round {round} col {c}");
+                    assert_eq!(got_key[c].to_bits(), want_key[c].to_bits(), "{at}");
+                    let took = got_slot[c] == d.me;
+                    assert!(took || got_slot[c] == c as u32, "{at}: foreign slot");
+                    if got_key[c] != f32::INFINITY {
+                        let got_id = if took { d.pid } else { id[c] };
+                        assert_eq!(got_id, want_id[c], "{at}");
                     }
-                    if key[c] != before[c] {
-                        assert_eq!(slot[c], d.me, "{name} round {round} col {c}");
-                        changed += 1;
-                    }
+                    changed += took as usize;
+                    ties += (took && got_key[c] == key[c]) as usize;
                 }
             }
         }
         assert!(
-            changed > 1000,
-            "too few samples taken to mean anything: {changed}"
+            changed > 1000 && ties > 100,
+            "too few samples taken to mean anything: {changed}, ties {ties}"
         );
         // Say so when this CPU could not check the AVX2 kernel.
         if !avx2_checked {
@@ -917,7 +921,7 @@ mod tests {
 
     /// Occlusion culling and the AVX2 kernel change nothing: on a dense
     /// slab (where culling skips most spheres) and a sparse gas, at several
-    /// views and sample counts, every band's keys, ids and slots equal those
+    /// views and sample counts, every band's keys and slots equal those
     /// of the portable kernel without culling, bit for bit.
     #[test]
     fn culling_and_avx2_change_no_sample() {
@@ -953,9 +957,8 @@ mod tests {
                             .map(|k| k.to_bits())
                             .eq(b.key.iter().map(|k| k.to_bits()))
                             && (0..a.key.len()).all(|i| {
-                                // An empty sample's id and slot are never read.
-                                a.key[i] == f32::INFINITY
-                                    || (a.id[i], a.slot[i]) == (b.id[i], b.slot[i])
+                                // An empty sample's slot is never read.
+                                a.key[i] == f32::INFINITY || a.slot[i] == b.slot[i]
                             })
                     };
                     assert!(
