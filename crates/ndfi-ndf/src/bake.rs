@@ -150,33 +150,59 @@ pub fn view_camera(frame: BoundingSphere, omega: Vec3, res: u32) -> Camera {
     Camera::ortho(frame, ViewBasis::from_direction(omega, UP), res, res)
 }
 
-/// Level 0 of one view into `level0` (`[W, W, B, B]` row-major,
-/// `NDF[p][b] = count/S²`); returns the number of hits.
+/// Every level of one view into `levels` (finest first, level `l` being
+/// `[W_l, W_l, B, B]` row-major; `NDF[p][b] = count/S²` at level 0, each
+/// coarser level [`downsample_ndf`] of the one before); returns the number
+/// of hits.
 ///
 /// The view is prepared once ([`Scene::sampler`]), then sampled in parallel
 /// over the sampler's bands of rows; each pixel's bins are integer counts
-/// divided once, so the result is bit-identical for any thread count. Every
-/// element is written exactly once, so `level0` may hold an earlier view.
+/// divided once, so the result is bit-identical for any thread count. A
+/// band's level-1 rows are made as soon as its level-0 rows are, while they
+/// are still in cache. Every element is written exactly once, so `levels`
+/// may hold an earlier view.
 ///
 /// # Panics
-/// If `level0` is not `W²·B²` long.
+/// If `levels` are not the sizes [`level_resolutions`] gives for W.
 pub fn bake_view(
     scene: &Scene,
     cam: &Camera,
     spp: u32,
     bins: &NormalBins,
-    level0: &mut [f32],
+    levels: &mut [Vec<f32>],
 ) -> u64 {
     let w = cam.width() as usize;
     let b2 = bins.len();
-    assert_eq!(level0.len(), w * w * b2, "level-0 slice length");
+    let sizes = level_resolutions(w as u32);
+    assert!(
+        levels.len() == sizes.len()
+            && levels
+                .iter()
+                .zip(&sizes)
+                .all(|(l, &s)| l.len() == (s as usize).pow(2) * b2),
+        "level slice lengths"
+    );
     let sampler = scene.sampler(cam, spp);
-    let band = sampler.band_pixels() as usize;
+    // Whole pairs of rows, so that every band makes its own level-1 rows.
+    let band = (sampler.band_pixels() as usize).next_multiple_of(2);
     let s2 = (spp * spp) as f32;
-    level0
+    let (level0, coarser) = levels.split_first_mut().expect("level 0");
+    // Level-1 rows of each band (none past the last whole pair, nor at W 1).
+    let w1 = w / 2;
+    let mut rest = coarser.first_mut().map_or(&mut [][..], |l| &mut l[..]);
+    let level1: Vec<&mut [f32]> = (0..w.div_ceil(band))
+        .map(|_| {
+            let rows = (band / 2).min(rest.len() / (w1 * b2).max(1));
+            let (mine, more) = std::mem::take(&mut rest).split_at_mut(rows * w1 * b2);
+            rest = more;
+            mine
+        })
+        .collect();
+    let hits = level0
         .par_chunks_mut(band * w * b2)
+        .zip(level1)
         .enumerate()
-        .map(|(band_index, chunk)| {
+        .map(|(band_index, (chunk, level1))| {
             let y0 = (band_index * band) as u32;
             let pixels = chunk.len() / b2;
             let y1 = y0 + (pixels / w) as u32;
@@ -204,9 +230,22 @@ pub fn bake_view(
             });
             // A skipped pixel would keep an earlier view's values.
             assert_eq!(seen, pixels, "the sampler hands every pixel once");
+            let row = w * b2;
+            for (out, pair) in level1
+                .chunks_exact_mut(w1 * b2)
+                .zip(chunk.chunks_exact(2 * row))
+            {
+                let (top, bottom) = pair.split_at(row);
+                downsample_row(top, bottom, b2, out);
+            }
             hits
         })
-        .sum()
+        .sum();
+    for l in 2..levels.len() {
+        let (fine, coarse) = levels.split_at_mut(l);
+        downsample_ndf_into(&fine[l - 1], sizes[l - 1] as usize, b2, &mut coarse[0]);
+    }
+    hits
 }
 
 /// One mip step of a `[w, w, B², …]` slice: pixel `(x, y)` of the result is
@@ -236,19 +275,25 @@ pub fn downsample_ndf_into(src: &[f32], w: usize, b2: usize, dst: &mut [f32]) {
         .zip(src.par_chunks_exact(2 * row))
         .for_each(|(out, pair)| {
             let (top, bottom) = pair.split_at(row);
-            // `chunks_exact(2·B²)` leaves out an odd side's last column.
-            for ((o, t), b) in out
-                .chunks_exact_mut(b2)
-                .zip(top.chunks_exact(2 * b2))
-                .zip(bottom.chunks_exact(2 * b2))
-            {
-                let (a, bb) = t.split_at(b2);
-                let (c, d) = b.split_at(b2);
-                for ((((o, a), bb), c), d) in o.iter_mut().zip(a).zip(bb).zip(c).zip(d) {
-                    *o = ((a + bb) + (c + d)) * 0.25;
-                }
-            }
+            downsample_row(top, bottom, b2, out);
         });
+}
+
+/// One row of [`downsample_ndf`]: `out` (`⌊w/2⌋·B²`) from the rows `top`
+/// and `bottom` (`w·B²` each) above it.
+fn downsample_row(top: &[f32], bottom: &[f32], b2: usize, out: &mut [f32]) {
+    // `chunks_exact(2·B²)` leaves out an odd side's last column.
+    for ((o, t), b) in out
+        .chunks_exact_mut(b2)
+        .zip(top.chunks_exact(2 * b2))
+        .zip(bottom.chunks_exact(2 * b2))
+    {
+        let (a, bb) = t.split_at(b2);
+        let (c, d) = b.split_at(b2);
+        for ((((o, a), bb), c), d) in o.iter_mut().zip(a).zip(bb).zip(c).zip(d) {
+            *o = ((a + bb) + (c + d)) * 0.25;
+        }
+    }
 }
 
 /// One view's f32 slice of every level, finest first, allocated once and
@@ -258,16 +303,6 @@ fn level_buffers(res: u32, b2: usize) -> Vec<Vec<f32>> {
         .iter()
         .map(|&w| vec![0.0f32; (w as usize).pow(2) * b2])
         .collect()
-}
-
-/// Levels `1..` of `levels` from level 0 (the mip chain of one view).
-pub fn mip_chain(levels: &mut [Vec<f32>], res: u32, b2: usize) {
-    let sizes = level_resolutions(res);
-    assert_eq!(levels.len(), sizes.len(), "one buffer per level");
-    for l in 1..levels.len() {
-        let (fine, coarse) = levels.split_at_mut(l);
-        downsample_ndf_into(&fine[l - 1], sizes[l - 1] as usize, b2, &mut coarse[0]);
-    }
 }
 
 fn view_map_formula(hemisphere: bool) -> &'static str {
@@ -429,8 +464,7 @@ pub fn bake_views(
                 }
                 let mut levels = free.pop().expect("a free set");
                 let cam = view_camera(frame, omega, params.res);
-                hits += bake_view(scene, &cam, params.spp, &bins, &mut levels[0]);
-                mip_chain(&mut levels, params.res, b2);
+                hits += bake_view(scene, &cam, params.spp, &bins, &mut levels);
                 if filled.send((k, levels)).is_err() {
                     // Gone after an error: collect it.
                     loop {

@@ -99,38 +99,56 @@ fn coverage_is_a_fraction_and_empty_pixels_stay_empty() {
 
 #[test]
 fn mip_levels_are_exact_two_by_two_means() {
-    // 12 → 6 → 3 → 1: the last step drops a row and a column.
-    let imp = bake_open(
-        &random_spheres(200, 5),
-        &params(12, 2, 4, 2, NormalMapping::EqualArea),
-        "mips.ndf",
-    );
-    let res: Vec<u32> = imp.info().levels.iter().map(|l| l.res).collect();
-    assert_eq!(res, vec![12, 6, 3, 1]);
-    let mut nonzero = false;
-    for view in 0..4 {
-        for l in 0..res.len() - 1 {
-            let fine = imp.view_slice(l, view).unwrap();
-            let coarse = imp.view_slice(l + 1, view).unwrap();
-            let w = res[l] as usize;
-            let w2 = res[l + 1] as usize;
-            for y in 0..w2 {
-                for x in 0..w2 {
-                    for b in 0..16 {
-                        let at = |xx: usize, yy: usize| fine[(yy * w + xx) * 16 + b];
-                        let expect = ((at(2 * x, 2 * y) + at(2 * x + 1, 2 * y))
-                            + (at(2 * x, 2 * y + 1) + at(2 * x + 1, 2 * y + 1)))
-                            * 0.25;
-                        let got = coarse[(y * w2 + x) * 16 + b];
-                        assert_eq!(got.to_bits(), expect.to_bits(), "view {view} level {l}");
-                        nonzero |= got > 0.0;
+    // 12 → 6 → 3 → 1: the last step drops a row and a column. At 257 with 4
+    // samples a side the view is sampled in bands of 14 rows, each making its
+    // own level-1 rows, and the last band has an odd 5 rows.
+    for (res, views, levels) in [
+        (12, 2, vec![12, 6, 3, 1]),
+        (257, 1, vec![257, 128, 64, 32, 16, 8, 4, 2, 1]),
+    ] {
+        let imp = bake_open(
+            &random_spheres(200, 5),
+            &params(
+                res,
+                views,
+                4,
+                if res == 12 { 2 } else { 4 },
+                NormalMapping::EqualArea,
+            ),
+            "mips.ndf",
+        );
+        let res: Vec<u32> = imp.info().levels.iter().map(|l| l.res).collect();
+        assert_eq!(res, levels);
+        let mut nonzero = false;
+        for view in 0..(views * views) as usize {
+            for l in 0..res.len() - 1 {
+                let fine = imp.view_slice(l, view).unwrap();
+                let coarse = imp.view_slice(l + 1, view).unwrap();
+                let w = res[l] as usize;
+                let w2 = res[l + 1] as usize;
+                for y in 0..w2 {
+                    for x in 0..w2 {
+                        for b in 0..16 {
+                            let at = |xx: usize, yy: usize| fine[(yy * w + xx) * 16 + b];
+                            let expect = ((at(2 * x, 2 * y) + at(2 * x + 1, 2 * y))
+                                + (at(2 * x, 2 * y + 1) + at(2 * x + 1, 2 * y + 1)))
+                                * 0.25;
+                            let got = coarse[(y * w2 + x) * 16 + b];
+                            assert_eq!(
+                                got.to_bits(),
+                                expect.to_bits(),
+                                "W {} view {view} level {l}",
+                                res[0]
+                            );
+                            nonzero |= got > 0.0;
+                        }
                     }
                 }
+                assert_eq!(downsample_ndf(&fine, w, 16), coarse.to_vec());
             }
-            assert_eq!(downsample_ndf(&fine, w, 16), coarse.to_vec());
         }
+        assert!(nonzero, "W {}: all levels empty", res[0]);
     }
-    assert!(nonzero);
 }
 
 #[test]

@@ -252,6 +252,12 @@ impl<T: Copy + Default> Aligned<T> {
         self.lanes.clear();
         self.lanes.resize(n.div_ceil(8), Lane8([fill; 8]));
     }
+
+    /// At least `n` values (rounded up to whole lanes), those already there kept.
+    fn grow(&mut self, n: usize) {
+        self.lanes
+            .resize(self.lanes.len().max(n.div_ceil(8)), Lane8::default());
+    }
 }
 
 impl<T: Copy + Default> std::ops::Deref for Aligned<T> {
@@ -353,7 +359,9 @@ impl<'a> OrthoView<'a> {
         };
         let (inv_dx, inv_dy) = (1.0 / step(&xs), 1.0 / step(&ys));
         let cols = xs.len();
-        let band_rows = su * (BAND_SAMPLES / cols.max(1) / su).max(1);
+        // Whole pairs of pixel rows: the bake makes each band's next mip
+        // level from it.
+        let band_rows = 2 * su * (BAND_SAMPLES / cols.max(1) / (2 * su)).max(1);
         let mut xs = xs;
         xs.resize((cols + LANES).next_multiple_of(LANES), f32::INFINITY);
         let f32v = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
@@ -795,10 +803,11 @@ impl<'a> OrthoView<'a> {
 impl Scratch {
     /// An empty z-buffer of `rows × stride` samples, of which the first
     /// `cols` a row are the view's: the padding ones get `-INFINITY` keys,
-    /// which no disc beats and every far key ignores.
+    /// which no disc beats and every far key ignores. Slots are left as
+    /// they are: an empty sample's is never read.
     fn clear(&mut self, rows: usize, stride: usize, cols: usize) {
         let n = rows * stride;
-        self.slot.fill(n, u32::MAX);
+        self.slot.grow(n);
         self.key.fill(n, f32::INFINITY);
         for row in self.key.chunks_exact_mut(stride) {
             row[cols..].fill(f32::NEG_INFINITY);
