@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
-use ndfi_raycast::{Camera, Scene, ViewBasis};
+use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
 use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
@@ -171,7 +171,13 @@ pub fn bake_view(
     bins: &NormalBins,
     levels: &mut [Vec<f32>],
 ) -> u64 {
-    let w = cam.width() as usize;
+    bake_sampled(&scene.sampler(cam, spp), bins, levels)
+}
+
+/// [`bake_view`] of a view already prepared, so that the next view's
+/// preparation (partly serial) can overlap this one's sampling.
+fn bake_sampled(sampler: &Sampler, bins: &NormalBins, levels: &mut [Vec<f32>]) -> u64 {
+    let (w, spp) = (sampler.camera().width() as usize, sampler.spp());
     let b2 = bins.len();
     let sizes = level_resolutions(w as u32);
     assert!(
@@ -182,7 +188,6 @@ pub fn bake_view(
                 .all(|(l, &s)| l.len() == (s as usize).pow(2) * b2),
         "level slice lengths"
     );
-    let sampler = scene.sampler(cam, spp);
     // Whole pairs of rows, so that every band makes its own level-1 rows.
     let band = (sampler.band_pixels() as usize).next_multiple_of(2);
     let s2 = (spp * spp) as f32;
@@ -454,7 +459,11 @@ pub fn bake_views(
         let mut run = || -> Result<()> {
             let mut free = Vec::with_capacity(BUFFER_SETS);
             let mut done = 0;
-            for (k, &omega) in directions.iter().enumerate() {
+            let prepare = |k: usize| {
+                scene.sampler(&view_camera(frame, directions[k], params.res), params.spp)
+            };
+            let mut next = (total > 0).then(|| prepare(0));
+            for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
                         free.push(level_buffers(params.res, b2));
@@ -463,8 +472,12 @@ pub fn bake_views(
                     }
                 }
                 let mut levels = free.pop().expect("a free set");
-                let cam = view_camera(frame, omega, params.res);
-                hits += bake_view(scene, &cam, params.spp, &bins, &mut levels);
+                let sampler = next.take().expect("prepared");
+                let (h, prepared) = rayon::join(
+                    || bake_sampled(&sampler, &bins, &mut levels),
+                    || (k + 1 < total).then(|| prepare(k + 1)),
+                );
+                (hits, next) = (hits + h, prepared);
                 if filled.send((k, levels)).is_err() {
                     // Gone after an error: collect it.
                     loop {

@@ -309,6 +309,16 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// The camera this view was prepared for.
+    pub fn camera(&self) -> &Camera {
+        &self.cam
+    }
+
+    /// Samples per pixel side.
+    pub fn spp(&self) -> u32 {
+        self.s
+    }
+
     /// Rows per block for callers splitting the view across threads: a
     /// block of a whole multiple of it rasterises no band twice.
     pub fn band_pixels(&self) -> u32 {
