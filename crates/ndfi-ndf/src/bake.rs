@@ -171,12 +171,55 @@ pub fn bake_view(
     bins: &NormalBins,
     levels: &mut [Vec<f32>],
 ) -> u64 {
-    bake_sampled(&scene.sampler(cam, spp), bins, levels)
+    let w = cam.width() as usize;
+    let mut unknown = [vec![false; w * w], vec![false; (w / 2).pow(2)]];
+    bake_sampled(&scene.sampler(cam, spp), bins, levels, &mut unknown)
+}
+
+/// One view's slice of every level, reused view after view, and which
+/// pixels of levels 0 and 1 are known to hold zeros: an empty pixel that
+/// was empty in the set's last view too is not written again. Rewriting the
+/// zeros of a sparse view's empty pixels was a sixth of the bake.
+struct ViewSlices {
+    levels: Vec<Vec<f32>>,
+    zero: [Vec<bool>; 2],
+}
+
+impl ViewSlices {
+    /// All zeros.
+    fn new(res: u32, b2: usize) -> Self {
+        let levels: Vec<Vec<f32>> = level_resolutions(res)
+            .iter()
+            .map(|&w| vec![0.0f32; (w as usize).pow(2) * b2])
+            .collect();
+        let w = res as usize;
+        let zero = [vec![true; w * w], vec![true; (w / 2).pow(2)]];
+        ViewSlices { levels, zero }
+    }
+}
+
+/// `v` (rows of `row` elements) cut into `parts` runs of `rows` rows, the
+/// last ones shorter or empty where `v` runs out.
+fn row_runs<T>(mut v: &mut [T], parts: usize, rows: usize, row: usize) -> Vec<&mut [T]> {
+    (0..parts)
+        .map(|_| {
+            let n = (rows * row).min(v.len() / row.max(1) * row);
+            let (mine, rest) = std::mem::take(&mut v).split_at_mut(n);
+            v = rest;
+            mine
+        })
+        .collect()
 }
 
 /// [`bake_view`] of a view already prepared, so that the next view's
-/// preparation (partly serial) can overlap this one's sampling.
-fn bake_sampled(sampler: &Sampler, bins: &NormalBins, levels: &mut [Vec<f32>]) -> u64 {
+/// preparation (partly serial) can overlap this one's sampling. `zero`:
+/// pixels of levels 0 and 1 known to be all zeros (kept up to date).
+fn bake_sampled(
+    sampler: &Sampler,
+    bins: &NormalBins,
+    levels: &mut [Vec<f32>],
+    zero: &mut [Vec<bool>; 2],
+) -> u64 {
     let (w, spp) = (sampler.camera().width() as usize, sampler.spp());
     let b2 = bins.len();
     let sizes = level_resolutions(w as u32);
@@ -191,23 +234,25 @@ fn bake_sampled(sampler: &Sampler, bins: &NormalBins, levels: &mut [Vec<f32>]) -
     // Whole pairs of rows, so that every band makes its own level-1 rows.
     let band = (sampler.band_pixels() as usize).next_multiple_of(2);
     let s2 = (spp * spp) as f32;
+    assert!(zero[0].len() == w * w && zero[1].len() == (w / 2).pow(2));
     let (level0, coarser) = levels.split_first_mut().expect("level 0");
     // Level-1 rows of each band (none past the last whole pair, nor at W 1).
-    let w1 = w / 2;
-    let mut rest = coarser.first_mut().map_or(&mut [][..], |l| &mut l[..]);
-    let level1: Vec<&mut [f32]> = (0..w.div_ceil(band))
-        .map(|_| {
-            let rows = (band / 2).min(rest.len() / (w1 * b2).max(1));
-            let (mine, more) = std::mem::take(&mut rest).split_at_mut(rows * w1 * b2);
-            rest = more;
-            mine
-        })
-        .collect();
+    let (w1, bands) = (w / 2, w.div_ceil(band));
+    let level1 = row_runs(
+        coarser.first_mut().map_or(&mut [][..], |l| &mut l[..]),
+        bands,
+        band / 2,
+        w1 * b2,
+    );
+    let [zero0, zero1] = zero;
+    let zero1 = row_runs(zero1, bands, band / 2, w1);
     let hits = level0
         .par_chunks_mut(band * w * b2)
+        .zip(zero0.par_chunks_mut(band * w))
         .zip(level1)
+        .zip(zero1)
         .enumerate()
-        .map(|(band_index, (chunk, level1))| {
+        .map(|(band_index, (((chunk, zero0), level1), zero1))| {
             let y0 = (band_index * band) as u32;
             let pixels = chunk.len() / b2;
             let y1 = y0 + (pixels / w) as u32;
@@ -215,13 +260,19 @@ fn bake_sampled(sampler: &Sampler, bins: &NormalBins, levels: &mut [Vec<f32>]) -
             let mut sample_bins = vec![0u32; (spp * spp) as usize];
             let (mut hits, mut seen) = (0u64, 0usize);
             sampler.view_normals(y0..y1, &mut |x, y, samples| {
-                let at = ((y - y0) as usize * w + x as usize) * b2;
+                let p = (y - y0) as usize * w + x as usize;
+                let at = p * b2;
                 seen += 1;
                 if samples.is_empty() {
-                    // Most pixels of a sparse view: no bins to count.
-                    chunk[at..at + b2].fill(0.0);
+                    // Most pixels of a sparse view: no bins to count, and
+                    // mostly zeros already.
+                    if !zero0[p] {
+                        chunk[at..at + b2].fill(0.0);
+                        zero0[p] = true;
+                    }
                     return;
                 }
+                zero0[p] = false;
                 let sample_bins = &mut sample_bins[..samples.len()];
                 bins.bin_planes(samples, sample_bins);
                 counts.fill(0);
@@ -235,13 +286,20 @@ fn bake_sampled(sampler: &Sampler, bins: &NormalBins, levels: &mut [Vec<f32>]) -
             });
             // A skipped pixel would keep an earlier view's values.
             assert_eq!(seen, pixels, "the sampler hands every pixel once");
-            let row = w * b2;
-            for (out, pair) in level1
-                .chunks_exact_mut(w1 * b2)
-                .zip(chunk.chunks_exact(2 * row))
-            {
-                let (top, bottom) = pair.split_at(row);
-                downsample_row(top, bottom, b2, out);
+            // Level 1: a pixel over four empty ones is zero (and mostly was).
+            for q in 0..zero1.len() {
+                let p = q / w1 * 2 * w + q % w1 * 2;
+                let out = &mut level1[q * b2..(q + 1) * b2];
+                if zero0[p] & zero0[p + 1] & zero0[p + w] & zero0[p + w + 1] {
+                    if !zero1[q] {
+                        out.fill(0.0);
+                        zero1[q] = true;
+                    }
+                    continue;
+                }
+                let px = |p: usize| &chunk[p * b2..(p + 1) * b2];
+                mean4(px(p), px(p + 1), px(p + w), px(p + w + 1), out);
+                zero1[q] = false;
             }
             hits
         })
@@ -295,19 +353,16 @@ fn downsample_row(top: &[f32], bottom: &[f32], b2: usize, out: &mut [f32]) {
     {
         let (a, bb) = t.split_at(b2);
         let (c, d) = b.split_at(b2);
-        for ((((o, a), bb), c), d) in o.iter_mut().zip(a).zip(bb).zip(c).zip(d) {
-            *o = ((a + bb) + (c + d)) * 0.25;
-        }
+        mean4(a, bb, c, d, o);
     }
 }
 
-/// One view's f32 slice of every level, finest first, allocated once and
-/// reused for every view.
-fn level_buffers(res: u32, b2: usize) -> Vec<Vec<f32>> {
-    level_resolutions(res)
-        .iter()
-        .map(|&w| vec![0.0f32; (w as usize).pow(2) * b2])
-        .collect()
+/// One pixel of [`downsample_ndf`] from its four (`a b` above `c d`).
+#[inline]
+fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
+    for ((((o, a), b), c), d) in out.iter_mut().zip(a).zip(b).zip(c).zip(d) {
+        *o = ((a + b) + (c + d)) * 0.25;
+    }
 }
 
 fn view_map_formula(hemisphere: bool) -> &'static str {
@@ -428,14 +483,14 @@ pub fn bake_views(
     let total = directions.len();
     let frame = scene.frame();
     let b2 = bins.len();
-    type Levels = Vec<Vec<f32>>;
+    type Levels = ViewSlices;
     std::thread::scope(|scope| {
         // Filled views go to the consumer; consumed ones come back with its verdict.
         let (filled, to_consume) = mpsc::sync_channel::<(usize, Levels)>(1);
         let (consumed, back) = mpsc::channel::<(Levels, Result<()>)>();
         let consumer = scope.spawn(move || {
             for (k, levels) in to_consume {
-                let slices: Vec<&[f32]> = levels.iter().map(Vec::as_slice).collect();
+                let slices: Vec<&[f32]> = levels.levels.iter().map(Vec::as_slice).collect();
                 let result = consume(k, &slices);
                 drop(slices);
                 let failed = result.is_err();
@@ -466,19 +521,20 @@ pub fn bake_views(
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
-                        free.push(level_buffers(params.res, b2));
+                        free.push(ViewSlices::new(params.res, b2));
                     } else {
                         take_back(&mut free, &mut done)?;
                     }
                 }
-                let mut levels = free.pop().expect("a free set");
+                let mut set = free.pop().expect("a free set");
                 let sampler = next.take().expect("prepared");
+                let ViewSlices { levels, zero } = &mut set;
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&sampler, &bins, &mut levels),
+                    || bake_sampled(&sampler, &bins, levels, zero),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
-                if filled.send((k, levels)).is_err() {
+                if filled.send((k, set)).is_err() {
                     // Gone after an error: collect it.
                     loop {
                         take_back(&mut free, &mut done)?;

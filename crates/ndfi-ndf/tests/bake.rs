@@ -4,8 +4,11 @@
 mod common;
 
 use common::{bake_open, random_spheres, scratch, unit_sphere};
-use ndfi_math::{NormalBins, NormalMapping};
-use ndfi_ndf::{bake, bake_views, downsample_ndf, BakeParams, Imposter, NdfError};
+use ndfi_math::{NormalBins, NormalMapping, ViewGrid};
+use ndfi_ndf::{
+    bake, bake_view, bake_views, downsample_ndf, level_resolutions, view_camera, BakeParams,
+    Imposter, NdfError,
+};
 use ndfi_raycast::Scene;
 
 fn params(res: u32, views: u32, bins: u32, spp: u32, mapping: NormalMapping) -> BakeParams {
@@ -228,6 +231,55 @@ fn bake_views_hands_a_consumer_exactly_what_the_file_holds() {
         }
     }
     assert!(seen[0].1[0].iter().any(|v| *v > 0.0));
+}
+
+/// View slices are reused from view to view, and pixels known to be zero
+/// from a slice's last view are not written again: every view must still
+/// equal a bake of that view alone into fresh slices (filled with NaN, so
+/// that an unwritten element shows), bit for bit, at every level.
+#[test]
+fn reused_view_slices_hold_each_views_own_values() {
+    let set = random_spheres(60, 11);
+    let p = params(14, 3, 4, 2, NormalMapping::EqualArea);
+    let scene = Scene::with_frame(&set, set.bounding_sphere());
+    let mut seen: Vec<Vec<Vec<f32>>> = Vec::new();
+    let mut keep = |_: usize, levels: &[&[f32]]| {
+        seen.push(levels.iter().map(|l| l.to_vec()).collect());
+        Ok(())
+    };
+    bake_views(&scene, &p, &mut keep, &|_, _| {}).unwrap();
+    let bins = NormalBins::new(p.mapping, p.bins);
+    let directions = ViewGrid::new(p.views, p.hemisphere).directions();
+    assert_eq!(seen.len(), directions.len());
+    let mut empty_then_covered = 0;
+    for (k, omega) in directions.iter().enumerate() {
+        let cam = view_camera(scene.frame(), *omega, p.res);
+        let mut fresh: Vec<Vec<f32>> = level_resolutions(p.res)
+            .iter()
+            .map(|&w| vec![f32::NAN; (w * w) as usize * bins.len()])
+            .collect();
+        bake_view(&scene, &cam, p.spp, &bins, &mut fresh);
+        for (l, (got, want)) in seen[k].iter().zip(&fresh).enumerate() {
+            let same = got
+                .iter()
+                .zip(want)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "view {k} level {l}");
+        }
+        // The case that matters: a pixel empty here but not two views ago
+        // (the last view of the same slices).
+        if k >= 2 {
+            let b2 = bins.len();
+            let covered = |v: &[f32], px: usize| v[px * b2..(px + 1) * b2].iter().any(|&x| x > 0.0);
+            empty_then_covered += (0..(p.res * p.res) as usize)
+                .filter(|&px| covered(&seen[k - 2][0], px) && !covered(&seen[k][0], px))
+                .count();
+        }
+    }
+    assert!(
+        empty_then_covered > 10,
+        "too few pixels to test reuse: {empty_then_covered}"
+    );
 }
 
 #[test]
