@@ -174,21 +174,26 @@ fn depth_test(
     }
 }
 
-/// [`depth_test`] on 8 samples at once with AVX2: the same operations lane
-/// for lane (no fused multiply-add), so the same keys and slots.
+/// [`depth_test`] on the 8 samples at `xs`, `key` and `slot` at once with
+/// AVX2: the same operations lane for lane (no fused multiply-add), so the
+/// same keys and slots. Pointers, not slices: the rasteriser checks a
+/// disc's whole span once instead of every window.
+///
+/// # Safety
+/// The CPU has AVX2; 8 values are readable at `xs` and writable at `key`
+/// and `slot`, which no other reference covers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn depth_test8(
     d: Disc,
     dy: f32,
-    xs: &[f32],
-    key: &mut [f32],
-    slot: &mut [u32],
+    xs: *const f32,
+    key: *mut f32,
+    slot: *mut u32,
     prims: &[Prim],
 ) {
     use std::arch::x86_64::*;
-    assert!(xs.len() >= 8 && key.len() >= 8 && slot.len() >= 8);
     let ax = _mm256_set1_ps(d.at[0]);
     let az = _mm256_set1_ps(d.at[2]);
     let dy2 = _mm256_set1_ps(dy * dy);
@@ -196,8 +201,8 @@ unsafe fn depth_test8(
     let neg = _mm256_set1_ps(-0.0);
     let inf = _mm256_set1_ps(f32::INFINITY);
     let me = _mm256_set1_epi32(d.me as i32);
-    // SAFETY (loads and stores): 8 lanes within slices checked above.
-    let dx = _mm256_sub_ps(_mm256_loadu_ps(xs.as_ptr()), ax);
+    // SAFETY (loads and stores): 8 lanes, as the caller promises.
+    let dx = _mm256_sub_ps(_mm256_loadu_ps(xs), ax);
     let d2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), dy2);
     let z = _mm256_xor_ps(
         _mm256_add_ps(az, _mm256_sqrt_ps(_mm256_sub_ps(r2, d2))),
@@ -205,13 +210,12 @@ unsafe fn depth_test8(
     );
     let inside = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, r2);
     let z = _mm256_blendv_ps(inf, z, inside);
-    let kp = key.as_mut_ptr();
-    let sp = slot.as_mut_ptr() as *mut __m256i;
+    let (kp, sp) = (key, slot as *mut __m256i);
     let (k, sl) = (_mm256_loadu_ps(kp), _mm256_loadu_si256(sp));
     let mut wf = _mm256_cmp_ps::<_CMP_LT_OQ>(z, k);
     let tie = _mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, k), inside)) as u32;
     if tie != 0 {
-        let won = lower_id_lanes(tie, d.pid, &slot[..8], prims);
+        let won = lower_id_lanes(tie, d.pid, std::slice::from_raw_parts(slot, 8), prims);
         let lanes: [i32; 8] = std::array::from_fn(|l| -((won >> l & 1) as i32));
         wf = _mm256_or_ps(
             wf,
@@ -594,6 +598,11 @@ impl<'a> OrthoView<'a> {
                     // the disc get infinite `z`).
                     let w0 = cs.0 & !(LANES - 1);
                     let windows = if cs.1 - w0 < LANES { 1 } else { 2 };
+                    // The whole span at once, not window by window.
+                    let end = (z - r0) * stride + w0 + windows * LANES;
+                    assert!(
+                        end <= key.len().min(slot.len()) && w0 + windows * LANES <= self.xs.len()
+                    );
                     for row in a..=z {
                         let dy = self.ys[row] - at[1];
                         if dy * dy >= d.r2 {
@@ -602,14 +611,26 @@ impl<'a> OrthoView<'a> {
                         for w in 0..windows {
                             let c = w0 + w * LANES;
                             let o = (row - r0) * stride + c;
-                            let xs = &self.xs[c..c + LANES];
-                            let (kk, ss) = (&mut key[o..o + LANES], &mut slot[o..o + LANES]);
                             #[cfg(target_arch = "x86_64")]
                             if AVX2 {
-                                // SAFETY: only instantiated from `rasterise_avx2`.
-                                unsafe { depth_test8(d, dy, xs, kk, ss, prims) };
+                                // SAFETY: only instantiated from `rasterise_avx2`;
+                                // `o + 8 ≤ end` and `c + 8` are within the
+                                // slices (checked above), and nothing else
+                                // borrows them.
+                                unsafe {
+                                    depth_test8(
+                                        d,
+                                        dy,
+                                        self.xs.as_ptr().add(c),
+                                        key.as_mut_ptr().add(o),
+                                        slot.as_mut_ptr().add(o),
+                                        prims,
+                                    )
+                                };
                                 continue;
                             }
+                            let xs = &self.xs[c..c + LANES];
+                            let (kk, ss) = (&mut key[o..o + LANES], &mut slot[o..o + LANES]);
                             depth_test(d, dy, LANES / 4, xs, kk, ss, prims);
                         }
                     }
@@ -897,8 +918,11 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 let (mut k8, mut s8) = (key.clone(), slot.clone());
-                // SAFETY: the CPU has AVX2.
-                unsafe { depth_test8(d, dy, &xs, &mut k8, &mut s8, &prims) };
+                assert!(xs.len() >= 8 && k8.len() >= 8 && s8.len() >= 8);
+                // SAFETY: the CPU has AVX2; 8 values at each (checked).
+                unsafe {
+                    depth_test8(d, dy, xs.as_ptr(), k8.as_mut_ptr(), s8.as_mut_ptr(), &prims)
+                };
                 depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut s8[8..], &prims);
                 results.push(("avx2", k8, s8));
                 avx2_checked = true;
