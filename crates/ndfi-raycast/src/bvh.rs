@@ -121,12 +121,15 @@ fn build_rec(prims: &mut [Prim], first: usize, nodes: &mut [Node]) {
         };
         return;
     }
-    // Longest axis of the centroid bounds.
+    // Longest axis of the centroid bounds. Plain compares (one `minss` /
+    // `maxss` each; centres are never NaN) rather than `f32::min`'s NaN
+    // handling: this pass over every level's spheres is a third of the build.
     let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for s in prims.iter() {
         for k in 0..3 {
-            lo[k] = lo[k].min(s.c[k]);
-            hi[k] = hi[k].max(s.c[k]);
+            let c = s.c[k];
+            lo[k] = if c < lo[k] { c } else { lo[k] };
+            hi[k] = if c > hi[k] { c } else { hi[k] };
         }
     }
     let ext = [0, 1, 2].map(|k| hi[k] - lo[k]);
@@ -139,8 +142,11 @@ fn build_rec(prims: &mut [Prim], first: usize, nodes: &mut [Node]) {
     };
     let l = left_size(n);
     // Ties broken by particle id: the tree depends on the set only.
-    prims.select_nth_unstable_by(l, |a, b| {
-        a.c[axis].total_cmp(&b.c[axis]).then(a.id.cmp(&b.id))
+    // One integer key per compare: `total_cmp`'s order above the id.
+    prims.select_nth_unstable_by_key(l, |p| {
+        let b = p.c[axis].to_bits() as i32;
+        let total = (b ^ (((b >> 31) as u32) >> 1) as i32) as u32 ^ 0x8000_0000;
+        (total as u64) << 32 | p.id as u64
     });
 
     let (root, rest) = nodes.split_first_mut().expect("node slot");
