@@ -485,22 +485,6 @@ impl<'a> OrthoView<'a> {
         [dot(p.c, r), dot(p.c, u), dot(p.c, w)]
     }
 
-    /// Sample rows (of this view's rows) and columns the disc of `p` may
-    /// touch, with one sample of slack.
-    #[inline(always)]
-    fn span(&self, p: &Prim, at: V3) -> Option<((usize, usize), (usize, usize))> {
-        let (x0, y0) = (self.xs[0], self.ys[0]);
-        let cols = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, self.cols)?;
-        let rows = grid_span(
-            y0 - (at[1] + p.r),
-            y0 - (at[1] - p.r),
-            0.0,
-            self.inv_dy,
-            self.ys.len(),
-        )?;
-        (cols.0 <= cols.1 && rows.0 <= rows.1).then_some((rows, cols))
-    }
-
     /// Nearest key and its winner's slot of every sample of band-local rows
     /// `r0..r1` (row-major in `scratch`, cleared here). Where the CPU has
     /// AVX2 the same code runs with 8-lane small-disc tests: the same
@@ -540,11 +524,20 @@ impl<'a> OrthoView<'a> {
         far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
         // Behind every sample of the tiles of columns `c0..=c1` and
         // band-local rows `ra..=rz`: cannot win any of them (an equal key
-        // still may, on the id).
+        // still may, on the id). Spans of at most 2 × 2 tiles (most
+        // spheres) take four loads and no data-dependent branch.
         let hidden =
             |far: &[f32], near: f32, (c0, c1): (usize, usize), (ra, rz): (usize, usize)| {
-                for tr in ra / TILE_ROWS..rz / TILE_ROWS + 1 {
-                    for &f in &far[tr * tcols + c0 / LANES..tr * tcols + c1 / LANES + 1] {
+                let (ta, tz, tc0, tc1) = (ra / TILE_ROWS, rz / TILE_ROWS, c0 / LANES, c1 / LANES);
+                if tz - ta <= 1 && tc1 - tc0 <= 1 {
+                    let (a, z) = (ta * tcols, tz * tcols);
+                    let m = far[a + tc0]
+                        .max(far[a + tc1])
+                        .max(far[z + tc0].max(far[z + tc1]));
+                    return near > m;
+                }
+                for tr in ta..tz + 1 {
+                    for &f in &far[tr * tcols + tc0..tr * tcols + tc1 + 1] {
                         if near <= f {
                             return false;
                         }
@@ -552,7 +545,7 @@ impl<'a> OrthoView<'a> {
                 }
                 true
             };
-        let x0 = self.xs[0];
+        let (x0, y0, nrows) = (self.xs[0], self.ys[0], self.ys.len());
         let band_list =
             &self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize];
         for &ci in band_list {
@@ -576,9 +569,23 @@ impl<'a> OrthoView<'a> {
             for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
                 let me = (first + me) as u32;
                 let at = self.project(p);
-                let Some(((a, z), cs)) = self.span(p, at) else {
+                // Sample columns and rows (of this view's) the disc may
+                // touch, with one sample of slack.
+                let Some(cs) = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, cols) else {
                     continue;
                 };
+                let Some((a, z)) = grid_span(
+                    y0 - (at[1] + p.r),
+                    y0 - (at[1] - p.r),
+                    0.0,
+                    self.inv_dy,
+                    nrows,
+                ) else {
+                    continue;
+                };
+                if cs.0 > cs.1 || a > z {
+                    continue;
+                }
                 let (a, z) = (a.max(r0), z.min(r1 - 1));
                 if a > z || CULL && hidden(far, -(at[2] + p.r) - self.margin, cs, (a - r0, z - r0))
                 {
