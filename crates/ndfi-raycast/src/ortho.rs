@@ -782,6 +782,7 @@ impl<'a> OrthoView<'a> {
         let stride = self.stride();
         let mut samples = Vec::with_capacity(s * s);
         let mut scratch = Scratch::default();
+        let mut col_hit: Vec<u8> = Vec::new();
         let local = |y: u32| (y - self.rows.start) as usize * s;
         let (mut r0, end) = (local(rows.start), local(rows.end));
         while r0 < end {
@@ -793,17 +794,23 @@ impl<'a> OrthoView<'a> {
                 self.rasterise(band, r0, r1, &mut scratch);
             }
             for py in (r0..r1).step_by(s) {
+                let y = self.rows.start + (py / s) as u32;
+                if misses_silent {
+                    // Most pixels of a sparse view are empty: which sample
+                    // columns of this pixel row hold a hit, in one
+                    // vectorisable pass, instead of `make` per sample.
+                    col_hit.clear();
+                    col_hit.resize(self.cols, 0);
+                    for row in py..py + s {
+                        let at = (row - r0) * stride;
+                        for (h, &k) in col_hit.iter_mut().zip(&scratch.key[at..at + self.cols]) {
+                            *h |= (k != f32::INFINITY) as u8;
+                        }
+                    }
+                }
                 for x in 0..w {
                     samples.clear();
-                    let y = self.rows.start + (py / s) as u32;
-                    // Most pixels of a sparse view are empty: one pass over
-                    // their keys instead of `make` per sample.
-                    if misses_silent
-                        && (py..py + s).all(|row| {
-                            let at = (row - r0) * stride + x * s;
-                            scratch.key[at..at + s].iter().all(|&k| k == f32::INFINITY)
-                        })
-                    {
+                    if misses_silent && col_hit[x * s..(x + 1) * s].iter().all(|&h| h == 0) {
                         sink(x as u32, y, &samples);
                         continue;
                     }
