@@ -332,7 +332,26 @@ impl NormalBins {
         self.bin_planes_guarded(normals, out, GUARD_PER_BIN * self.bins as f32)
     }
 
+    /// Where the CPU has AVX2, the same code with 8-wide vectors: the same
+    /// IEEE operations lane for lane (no fused multiply-add), so the same
+    /// bins.
     fn bin_planes_guarded(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.bin_planes_avx2(normals, out, guard) };
+        }
+        self.bin_planes_with(normals, out, guard)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn bin_planes_avx2(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
+        self.bin_planes_with(normals, out, guard)
+    }
+
+    #[inline(always)]
+    fn bin_planes_with(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
         assert_eq!(normals.len(), out.len(), "one bin per normal");
         let exact = |&[x, y]: &[f32; 2]| self.mapping.bin(x as f64, y as f64, self.bins);
         if self.mapping == NormalMapping::Disc {
