@@ -80,6 +80,40 @@ fn tile_far(key: &[f32], stride: usize, rows: usize, tr: usize, tc: usize) -> f3
     m.into_iter().fold(f32::NEG_INFINITY, f32::max)
 }
 
+/// Whether a key `near` lies behind every sample of the occlusion tiles
+/// (row-major far keys, `tcols` a row) over columns `c0..=c1` and band-local
+/// rows `ra..=rz`, so that it cannot win any of them (an equal key still
+/// may, on the id). Spans of at most 2 × 2 tiles (most spheres) take four
+/// loads and no data-dependent branch; far keys are never NaN, so plain
+/// compares serve as `max`.
+#[inline(always)]
+fn hidden(
+    far: &[f32],
+    tcols: usize,
+    near: f32,
+    (c0, c1): (usize, usize),
+    (ra, rz): (usize, usize),
+) -> bool {
+    let max = |a: f32, b: f32| if a > b { a } else { b };
+    let (ta, tz, tc0, tc1) = (ra / TILE_ROWS, rz / TILE_ROWS, c0 / LANES, c1 / LANES);
+    if tz - ta <= 1 && tc1 - tc0 <= 1 {
+        let (a, z) = (ta * tcols, tz * tcols);
+        let m = max(
+            max(far[a + tc0], far[a + tc1]),
+            max(far[z + tc0], far[z + tc1]),
+        );
+        return near > m;
+    }
+    for tr in ta..tz + 1 {
+        for &f in &far[tr * tcols + tc0..tr * tcols + tc1 + 1] {
+            if near <= f {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// One sphere as the depth test sees it: view-space centre, squared radius,
 /// particle id (for ties) and slot in `prims`.
 #[derive(Clone, Copy)]
@@ -522,29 +556,7 @@ impl<'a> OrthoView<'a> {
         let tcols = stride / LANES;
         far.clear();
         far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
-        // Behind every sample of the tiles of columns `c0..=c1` and
-        // band-local rows `ra..=rz`: cannot win any of them (an equal key
-        // still may, on the id). Spans of at most 2 × 2 tiles (most
-        // spheres) take four loads and no data-dependent branch.
-        let hidden =
-            |far: &[f32], near: f32, (c0, c1): (usize, usize), (ra, rz): (usize, usize)| {
-                let (ta, tz, tc0, tc1) = (ra / TILE_ROWS, rz / TILE_ROWS, c0 / LANES, c1 / LANES);
-                if tz - ta <= 1 && tc1 - tc0 <= 1 {
-                    let (a, z) = (ta * tcols, tz * tcols);
-                    let m = far[a + tc0]
-                        .max(far[a + tc1])
-                        .max(far[z + tc0].max(far[z + tc1]));
-                    return near > m;
-                }
-                for tr in ta..tz + 1 {
-                    for &f in &far[tr * tcols + tc0..tr * tcols + tc1 + 1] {
-                        if near <= f {
-                            return false;
-                        }
-                    }
-                }
-                true
-            };
+        let hidden = |far: &[f32], near, cols, rows| hidden(far, tcols, near, cols, rows);
         let (x0, y0, nrows) = (self.xs[0], self.ys[0], self.ys.len());
         let band_list =
             &self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize];
