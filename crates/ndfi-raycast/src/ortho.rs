@@ -114,6 +114,19 @@ fn hidden(
     true
 }
 
+/// How many pixels ahead the sampler prefetches the winners' spheres.
+const PREFETCH_PIXELS: usize = 3;
+
+/// Asks for the cache line at `at` (reads nothing, cannot fault).
+#[inline(always)]
+fn prefetch<T>(at: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is only a hint; any address is allowed.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at.cast())
+    };
+}
+
 /// One sphere as the depth test sees it: view-space centre, squared radius,
 /// particle id (for ties) and slot in `prims`.
 #[derive(Clone, Copy)]
@@ -820,8 +833,17 @@ impl<'a> OrthoView<'a> {
                         }
                     }
                 }
+                let first_row = (py - r0) * stride;
                 for x in 0..w {
                     samples.clear();
+                    // Winners are scattered over the sphere array: ask for
+                    // those of a pixel a little ahead (a slot of an empty
+                    // sample is stale but in range, and a prefetch is
+                    // harmless anyway).
+                    let ahead = first_row + (x + PREFETCH_PIXELS) * s;
+                    for &sl in scratch.slot.get(ahead..ahead + s).unwrap_or_default() {
+                        prefetch(self.scene.prims.as_ptr().wrapping_add(sl as usize));
+                    }
                     if misses_silent && col_hit[x * s..(x + 1) * s].iter().all(|&h| h == 0) {
                         sink(x as u32, y, &samples);
                         continue;
