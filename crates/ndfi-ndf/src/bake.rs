@@ -105,10 +105,11 @@ impl BakeParams {
     }
 
     /// Peak bytes the bake holds besides the scene: two views' f32 slices of
-    /// every level (one sampled while the other is written, [`bake_views`]),
-    /// `2·Σ_l W_l²·B²·4 ≈ (8/3)·W²·B²·4`, plus a 1 MiB conversion buffer for
-    /// F16 (F32 is written from the slices themselves). At the defaults
-    /// (W 256, B 8) that is about 43 MiB.
+    /// every level (one sampled while the other is written, [`bake_views`])
+    /// with their maps of known-zero pixels at levels 0 and 1 (a byte a
+    /// pixel), `2·(Σ_l W_l²·B²·4 + W² + ⌊W/2⌋²) ≈ 2·((4/3)·W²·B²·4 + 1.25·W²)`,
+    /// plus a 1 MiB conversion buffer for F16 (F32 is written from the slices
+    /// themselves). At the defaults (W 256, B 8) that is about 43 MiB.
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
         let buffer = if writes_in_place(self.dtype) {
@@ -116,9 +117,11 @@ impl BakeParams {
         } else {
             WRITE_BUFFER_BYTES as u64
         };
+        let w = self.res as u64;
+        let zero_maps = (w * w).saturating_add((w / 2) * (w / 2));
         (0..layout.level_res.len())
             .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
-            .fold(0, u64::saturating_add)
+            .fold(zero_maps, u64::saturating_add)
             .saturating_mul(BUFFER_SETS as u64)
             .saturating_add(buffer)
     }

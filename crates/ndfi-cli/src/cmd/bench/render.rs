@@ -267,8 +267,9 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
     }
     s.note(
         "peak memory = scene (spheres + tree, linear in N) + two views' slices of every level \
-         (one sampled while the other is written), 2·Σ_l W_l²·B²·4 B ≈ (8/3)·W²·B²·4 B \
-         (+ 1 MiB conversion buffer for f16); independent of V and S",
+         (one sampled while the other is written) with their known-zero maps, \
+         2·(Σ_l W_l²·B²·4 + 1.25·W²) B ≈ (8/3)·W²·B²·4 B (+ 1 MiB conversion buffer for f16) \
+         + a 512 KiB z-buffer band per thread; independent of V and S",
     );
     Ok(s)
 }
