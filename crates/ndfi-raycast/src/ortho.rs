@@ -635,11 +635,18 @@ impl<'a> OrthoView<'a> {
                     assert!(
                         end <= key.len().min(slot.len()) && w0 + windows * LANES <= self.xs.len()
                     );
-                    for row in a..=z {
+                    // The span's first and last rows (its slack) are often
+                    // wholly outside the disc: dropped by selects, not by a
+                    // branch per row, which was mispredicted. A row with
+                    // `dy² ≥ r²` has no sample inside (`dx² + dy² ≥ dy²` in
+                    // f32 too), so skipping it changes nothing.
+                    let outside = |row: usize| {
                         let dy = self.ys[row] - at[1];
-                        if dy * dy >= d.r2 {
-                            continue;
-                        }
+                        dy * dy >= d.r2
+                    };
+                    let (a, z) = (a + outside(a) as usize, z as isize - outside(z) as isize);
+                    for row in a..(z + 1).max(a as isize) as usize {
+                        let dy = self.ys[row] - at[1];
                         for w in 0..windows {
                             let c = w0 + w * LANES;
                             let o = (row - r0) * stride + c;
