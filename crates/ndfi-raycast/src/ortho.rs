@@ -525,13 +525,6 @@ impl<'a> OrthoView<'a> {
         (self.band_rows / self.s) as u32
     }
 
-    /// `(u, v, ω-depth)` of a sphere centre.
-    #[inline(always)]
-    fn project(&self, p: &Prim) -> V3 {
-        let [r, u, w] = self.basis;
-        [dot(p.c, r), dot(p.c, u), dot(p.c, w)]
-    }
-
     /// Nearest key and its winner's slot of every sample of band-local rows
     /// `r0..r1` (row-major in `scratch`, cleared here). Where the CPU has
     /// AVX2 the same code runs with 8-lane small-disc tests: the same
@@ -593,26 +586,28 @@ impl<'a> OrthoView<'a> {
             let first = cl.first as usize;
             for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
                 let me = (first + me) as u32;
-                let at = self.project(p);
-                // Sample columns and rows (of this view's) the disc may
-                // touch, with one sample of slack.
+                // Sample rows (of this view's) and columns the disc may
+                // touch, with one sample of slack. Rows first: in a cluster
+                // that straddles bands, many spheres miss this one, and the
+                // other two coordinates are not needed for them.
+                let [bu, bv, bw] = self.basis;
+                let v = dot(p.c, bv);
+                let Some((a, z)) =
+                    grid_span(y0 - (v + p.r), y0 - (v - p.r), 0.0, self.inv_dy, nrows)
+                else {
+                    continue;
+                };
+                let (a, z) = (a.max(r0), z.min(r1 - 1));
+                if a > z {
+                    continue;
+                }
+                // `(u, v, ω-depth)` of the centre.
+                let at = [dot(p.c, bu), v, dot(p.c, bw)];
                 let Some(cs) = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, cols) else {
                     continue;
                 };
-                let Some((a, z)) = grid_span(
-                    y0 - (at[1] + p.r),
-                    y0 - (at[1] - p.r),
-                    0.0,
-                    self.inv_dy,
-                    nrows,
-                ) else {
-                    continue;
-                };
-                if cs.0 > cs.1 || a > z {
-                    continue;
-                }
-                let (a, z) = (a.max(r0), z.min(r1 - 1));
-                if a > z || CULL && hidden(far, -(at[2] + p.r) - self.margin, cs, (a - r0, z - r0))
+                if cs.0 > cs.1
+                    || CULL && hidden(far, -(at[2] + p.r) - self.margin, cs, (a - r0, z - r0))
                 {
                     continue;
                 }
