@@ -3,11 +3,11 @@
 //! projected once and bucketed by the bands of sample rows they may touch.
 //! A band then takes its clusters nearest-first and rasterises their spheres'
 //! exact discs over its sample rows into a z-buffer of depth keys with the
-//! winner's slot: the least key is the nearest surface point, equal keys
-//! going to the lower particle id (looked up in the rare case of a tie),
-//! whatever order the spheres arrive in. The depth test runs on aligned 8-sample windows (AVX2 where
-//! the CPU has it, else two SSE2 quads; the same bits either way). A
-//! cluster or sphere whose nearest possible key lies behind every sample of
+//! winner's slot (8 bytes a sample): the least key is the nearest surface
+//! point, equal keys going to the lower particle id (looked up in the rare
+//! case of a tie), whatever order the spheres arrive in. The depth test runs
+//! on aligned 8-sample windows (AVX2 where the CPU has it, else two SSE2
+//! quads; the same bits either way). A cluster or sphere whose nearest possible key lies behind every sample of
 //! the occlusion tiles (8 columns × 4 rows) it spans is skipped, which is
 //! what makes dense scenes cheap. Hits are made from each sample's winner
 //! with DESIGN §3's normal.
@@ -562,7 +562,6 @@ impl<'a> OrthoView<'a> {
         let tcols = stride / LANES;
         far.clear();
         far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
-        let hidden = |far: &[f32], near, cols, rows| hidden(far, tcols, near, cols, rows);
         let (x0, y0, nrows) = (self.xs[0], self.ys[0], self.ys.len());
         let band_list =
             &self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize];
@@ -576,7 +575,15 @@ impl<'a> OrthoView<'a> {
                 continue;
             }
             let fcols = (f.cols.0 as usize, f.cols.1 as usize);
-            if CULL && hidden(far, near, fcols, (fa.max(r0) - r0, fz.min(r1 - 1) - r0)) {
+            if CULL
+                && hidden(
+                    far,
+                    tcols,
+                    near,
+                    fcols,
+                    (fa.max(r0) - r0, fz.min(r1 - 1) - r0),
+                )
+            {
                 continue;
             }
             let cl = &self.scene.clusters[ci];
@@ -607,7 +614,14 @@ impl<'a> OrthoView<'a> {
                     continue;
                 };
                 if cs.0 > cs.1
-                    || CULL && hidden(far, -(at[2] + p.r) - self.margin, cs, (a - r0, z - r0))
+                    || CULL
+                        && hidden(
+                            far,
+                            tcols,
+                            -(at[2] + p.r) - self.margin,
+                            cs,
+                            (a - r0, z - r0),
+                        )
                 {
                     continue;
                 }
@@ -911,7 +925,7 @@ mod tests {
 
     /// Random discs over a row of samples whose keys are partly those discs'
     /// own keys (exact ties), with winners' ids on both sides of the disc's
-    /// (and above `i32::MAX`, for the unsigned compare): the kernels keep the
+    /// (some above `i32::MAX`): the kernels keep the
     /// same key bits as the scalar rule, and their slots name the same ids.
     #[test]
     fn depth_test_kernel_is_the_scalar_rule() {
