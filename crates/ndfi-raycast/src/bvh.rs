@@ -29,6 +29,18 @@ impl Node {
     }
 }
 
+/// Maps an f32 to a u32 whose order is `f32::total_cmp`'s (so `-0.0 < +0.0`:
+/// fold `-0.0` into `+0.0` first where equal values must compare equal).
+#[inline(always)]
+pub(crate) fn order_bits(x: f32) -> u32 {
+    let b = x.to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
 /// Number of spheres in the left child of a node over `n > LEAF` spheres.
 #[inline]
 fn left_size(n: usize) -> usize {
@@ -143,11 +155,7 @@ fn build_rec(prims: &mut [Prim], first: usize, nodes: &mut [Node]) {
     let l = left_size(n);
     // Ties broken by particle id: the tree depends on the set only.
     // One integer key per compare: `total_cmp`'s order above the id.
-    prims.select_nth_unstable_by_key(l, |p| {
-        let b = p.c[axis].to_bits() as i32;
-        let total = (b ^ (((b >> 31) as u32) >> 1) as i32) as u32 ^ 0x8000_0000;
-        (total as u64) << 32 | p.id as u64
-    });
+    prims.select_nth_unstable_by_key(l, |p| (order_bits(p.c[axis]) as u64) << 32 | p.id as u64);
 
     let (root, rest) = nodes.split_first_mut().expect("node slot");
     let (left_nodes, right_nodes) = rest.split_at_mut(node_count(l));

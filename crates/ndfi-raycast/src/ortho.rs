@@ -20,7 +20,7 @@ use std::ops::Range;
 use ndfi_math::Vec3;
 use rayon::prelude::*;
 
-use crate::bvh::{Cluster, Prim};
+use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
 use crate::sample::sample_offset;
 use crate::splat::grid_span;
@@ -45,18 +45,7 @@ fn dot(a: V3, b: V3) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// Maps an f32 (not NaN) to a u32 with the same order; `-0.0` must have been
-/// folded into `+0.0` so that equal keys compare equal.
-#[inline(always)]
-fn order_bits(key: f32) -> u32 {
-    let b = key.to_bits();
-    if b >> 31 == 1 {
-        !b
-    } else {
-        b | 0x8000_0000
-    }
-}
-
+/// The inverse of [`order_bits`].
 #[inline(always)]
 fn from_order_bits(o: u32) -> f32 {
     f32::from_bits(if o >> 31 == 1 { o & 0x7fff_ffff } else { !o })
@@ -505,6 +494,7 @@ impl<'a> OrthoView<'a> {
         )?;
         (cols.0 <= cols.1 && rows.0 <= rows.1).then_some((
             Footprint {
+                // `+ 0.0` folds `-0.0`, so that equal keys compare equal.
                 near: order_bits(near + 0.0),
                 cols: (cols.0 as u32, cols.1 as u32),
                 rows: (rows.0 as u32, rows.1 as u32),
