@@ -105,19 +105,13 @@ fn mip_levels_are_exact_two_by_two_means() {
     // 12 → 6 → 3 → 1: the last step drops a row and a column. At 257 with 4
     // samples a side the view is sampled in bands of 14 rows, each making its
     // own level-1 rows, and the last band has an odd 5 rows.
-    for (res, views, levels) in [
-        (12, 2, vec![12, 6, 3, 1]),
-        (257, 1, vec![257, 128, 64, 32, 16, 8, 4, 2, 1]),
+    for (res, views, spp, levels) in [
+        (12, 2, 2, vec![12, 6, 3, 1]),
+        (257, 1, 4, vec![257, 128, 64, 32, 16, 8, 4, 2, 1]),
     ] {
         let imp = bake_open(
             &random_spheres(200, 5),
-            &params(
-                res,
-                views,
-                4,
-                if res == 12 { 2 } else { 4 },
-                NormalMapping::EqualArea,
-            ),
+            &params(res, views, 4, spp, NormalMapping::EqualArea),
             "mips.ndf",
         );
         let res: Vec<u32> = imp.info().levels.iter().map(|l| l.res).collect();
