@@ -130,3 +130,75 @@ fn bad_options_are_refused_before_any_work() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("possible values"), "{}", stderr(&o));
 }
+
+/// A missing input or output directory: the file and the system's reason,
+/// said once (each crate's I/O error shows its inner message itself and so
+/// must not also hand it on as the error's source, or the chain repeats it).
+#[test]
+fn missing_files_give_the_reason_once() {
+    let reason = std::io::Error::from_raw_os_error(2).to_string();
+    let data = scratch("few.mmpld");
+    let o = ndfi(&["gen", "gas", "-o", data.to_str().unwrap(), "--n", "50"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let missing = scratch("no-such-dir");
+    let (d, m) = (data.to_str().unwrap(), missing.to_str().unwrap());
+    let out = |name: &str| missing.join(name).to_str().unwrap().to_owned();
+    let cases: [(Vec<String>, PathBuf); 6] = [
+        (
+            vec!["info".into(), out("in.mmpld")],
+            missing.join("in.mmpld"),
+        ),
+        (
+            vec![
+                "bake".into(),
+                d.into(),
+                "-o".into(),
+                out("x.ndf"),
+                "--res".into(),
+                "8".into(),
+            ],
+            missing.join("x.ndf.partial"),
+        ),
+        (
+            vec![
+                "render".into(),
+                d.into(),
+                "-o".into(),
+                out("x.png"),
+                "--res".into(),
+                "8".into(),
+            ],
+            missing.join("x.png"),
+        ),
+        (
+            vec!["export-pov".into(), d.into(), "-o".into(), out("x.pov")],
+            missing.join("x.pov"),
+        ),
+        (
+            vec!["shade".into(), out("x.ndf"), "-o".into(), out("y.png")],
+            missing.join("x.ndf"),
+        ),
+        (
+            vec!["compare".into(), out("a.png"), out("b.png")],
+            missing.join("a.png"),
+        ),
+    ];
+    for (args, file) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (o, at) = (ndfi(&args), file.display().to_string());
+        let e = stderr(&o);
+        assert!(
+            !o.status.success() && !e.contains("panicked"),
+            "{args:?}: {e}"
+        );
+        // (`bake` states its plan on the line before.)
+        let line = e
+            .lines()
+            .find(|l| l.starts_with("error: "))
+            .unwrap_or_default();
+        assert!(line.contains(&at), "{args:?}: file not named: {e}");
+        assert_eq!(e.matches(&reason).count(), 1, "{args:?}: {e}");
+        assert!(line.ends_with(&reason), "{args:?}: {e}");
+        assert!(!Path::new(m).exists(), "{args:?} made the directory");
+    }
+}

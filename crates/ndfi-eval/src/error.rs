@@ -9,10 +9,12 @@ use ndfi::volume::VolumeError;
 /// Why an evaluation could not run to the end.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
-    #[error("{path}: {source}")]
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error(transparent)]
     Synth(#[from] SynthError),
@@ -32,7 +34,7 @@ impl EvalError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         EvalError::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 }

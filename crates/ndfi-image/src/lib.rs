@@ -11,17 +11,19 @@ pub use ndfi_math::Image;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
-    #[error("{}: {source}", path.display())]
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("{}: {error}", path.display())]
     Codec {
         path: PathBuf,
-        #[source]
-        source: image::ImageError,
+        error: image::ImageError,
     },
-    #[error("{}: {source}", path.display())]
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{}: unsupported image type (use .png or .exr)", path.display())]
     UnsupportedExtension { path: PathBuf },
@@ -99,11 +101,11 @@ pub fn write_image(path: &Path, img: &Image, depth: BitDepth) -> Result<(), Imag
         .save_with_format(&tmp, format)
         .map_err(|source| ImageError::Codec {
             path: path.into(),
-            source,
+            error: source,
         })?;
     std::fs::rename(&tmp, path).map_err(|source| ImageError::Io {
         path: path.into(),
-        source,
+        error: source,
     })
 }
 
@@ -112,7 +114,7 @@ pub fn read_image(path: &Path) -> Result<Image, ImageError> {
     let ext = extension(path);
     let dynimg = image::open(path).map_err(|source| ImageError::Codec {
         path: path.into(),
-        source,
+        error: source,
     })?;
     let linear_file = ext == "exr" || ext == "hdr";
     let f = dynimg.to_rgba32f();

@@ -3,11 +3,12 @@ use std::path::PathBuf;
 /// Every failure names the file and, where it can, the byte offset at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum NdfError {
-    #[error("{}: {source}", path.display())]
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{}{}: {message}", path.display(), offset.map(|o| format!(" at byte offset {o}")).unwrap_or_default())]
     Format {
@@ -37,7 +38,7 @@ impl NdfError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         NdfError::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         }
     }
 }

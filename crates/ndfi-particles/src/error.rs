@@ -26,11 +26,12 @@ impl fmt::Display for Location {
 /// byte offset or line at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ParticleError {
-    #[error("{}: {source}", path.display())]
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{}{}{}: {message}", path.display(), if matches!(location, Location::File) { "" } else { " at " }, location)]
     Format {
@@ -57,7 +58,7 @@ impl ParticleError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         ParticleError::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
     /// The location of the fault, if the error has one.

@@ -68,8 +68,10 @@ pub enum PovError {
     /// The scene uses something POV-Ray 3.7's classic finish cannot reproduce.
     #[error("POV-Ray 3.7 export: {0}")]
     Unsupported(String),
-    #[error("writing POV-Ray scene {}: {source}", path.display())]
-    File { path: PathBuf, source: io::Error },
+    /// The inner error's message is part of this one's, so it is not also
+    /// its `source()`: an error chain would print it twice.
+    #[error("writing POV-Ray scene {}: {error}", path.display())]
+    File { path: PathBuf, error: io::Error },
     #[error(transparent)]
     Io(#[from] io::Error),
 }
@@ -383,7 +385,7 @@ pub fn write_scene_path(
     let tmp = path.with_file_name(tmp_name);
     let file_err = |source| PovError::File {
         path: path.to_path_buf(),
-        source,
+        error: source,
     };
     let result = (|| {
         let mut w = BufWriter::new(File::create(&tmp).map_err(file_err)?);
