@@ -202,3 +202,18 @@ fn missing_files_give_the_reason_once() {
         assert!(!Path::new(m).exists(), "{args:?} made the directory");
     }
 }
+
+/// A file without particles: every command that draws refuses it up front,
+/// naming the file, and writes nothing.
+#[test]
+fn empty_files_are_refused_naming_the_file() {
+    let xyz = scratch("empty.xyz");
+    std::fs::write(&xyz, "0\nno atoms\n").unwrap();
+    for (cmd, ext) in [("bake", "ndf"), ("render", "png"), ("export-pov", "pov")] {
+        let out = scratch(&format!("empty-out.{ext}"));
+        let o = ndfi(&[cmd, xyz.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        assert_clean_failure(&o, &xyz, "holds no particles");
+        assert_eq!(stderr(&o).lines().count(), 1, "{cmd}: {}", stderr(&o));
+        assert!(!out.exists(), "{cmd} left an output behind");
+    }
+}

@@ -54,7 +54,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let set = args.input.read(&args.data)?;
+    let set = args.input.read_nonempty(&args.data)?;
     let params = BakeParams {
         res: args.res,
         views: args.views,
