@@ -24,7 +24,7 @@ use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
 use crate::sample::sample_offset;
 use crate::splat::grid_span;
-use crate::trace::{Hit, Scene};
+use crate::trace::{Hit, Scene, CLUSTER};
 
 type V3 = [f32; 3];
 
@@ -330,6 +330,20 @@ struct Scratch {
     far: Vec<f32>,
 }
 
+/// A cluster's spheres projected for one band (see [`OrthoView::stage`]),
+/// one array per quantity.
+struct Staged {
+    /// `(u, v, ω-depth)` of each centre.
+    at: [[f32; CLUSTER]; 3],
+    r: [f32; CLUSTER],
+    /// First and last sample row (of the view's) and column the disc may touch.
+    rows: [[i32; CLUSTER]; 2],
+    cols: [[i32; CLUSTER]; 2],
+    /// Nearest possible key, less the rounding margin.
+    near: [f32; CLUSTER],
+    live: u64,
+}
+
 /// Where a cluster may appear in this view.
 #[derive(Clone, Copy)]
 struct Footprint {
@@ -552,9 +566,18 @@ impl<'a> OrthoView<'a> {
         let tcols = stride / LANES;
         far.clear();
         far.resize(rows.div_ceil(TILE_ROWS) * tcols, f32::INFINITY);
-        let (x0, y0, nrows) = (self.xs[0], self.ys[0], self.ys.len());
+        let x0 = self.xs[0];
         let band_list =
             &self.band_clusters[self.band_start[band] as usize..self.band_start[band + 1] as usize];
+        // Every lane a cluster uses is written before it is read.
+        let mut st = Staged {
+            at: [[0.0; CLUSTER]; 3],
+            r: [0.0; CLUSTER],
+            rows: [[0; CLUSTER]; 2],
+            cols: [[0; CLUSTER]; 2],
+            near: [0.0; CLUSTER],
+            live: 0,
+        };
         for &ci in band_list {
             let ci = ci as usize;
             let f = self.footprints[ci].expect("bucketed clusters are visible");
@@ -581,48 +604,27 @@ impl<'a> OrthoView<'a> {
             let (mut t0, mut t1) = (usize::MAX, 0);
             let (mut ta, mut tz) = (usize::MAX, 0);
             let first = cl.first as usize;
-            for (me, p) in self.scene.prims[first..cl.end as usize].iter().enumerate() {
-                let me = (first + me) as u32;
-                // Sample rows (of this view's) and columns the disc may
-                // touch, with one sample of slack. Rows first: in a cluster
-                // that straddles bands, many spheres miss this one, and the
-                // other two coordinates are not needed for them.
-                let [bu, bv, bw] = self.basis;
-                let v = dot(p.c, bv);
-                let Some((a, z)) =
-                    grid_span(y0 - (v + p.r), y0 - (v - p.r), 0.0, self.inv_dy, nrows)
-                else {
-                    continue;
-                };
-                let (a, z) = (a.max(r0), z.min(r1 - 1));
-                if a > z {
-                    continue;
-                }
-                // `(u, v, ω-depth)` of the centre.
-                let at = [dot(p.c, bu), v, dot(p.c, bw)];
-                let Some(cs) = grid_span(at[0] - p.r, at[0] + p.r, x0, self.inv_dx, cols) else {
-                    continue;
-                };
-                if cs.0 > cs.1
-                    || CULL
-                        && hidden(
-                            far,
-                            tcols,
-                            -(at[2] + p.r) - self.margin,
-                            cs,
-                            (a - r0, z - r0),
-                        )
-                {
+            let members = &prims[first..cl.end as usize];
+            self.stage(members, r0, r1, &mut st);
+            let mut live = st.live;
+            while live != 0 {
+                let j = live.trailing_zeros() as usize;
+                live &= live - 1;
+                let (a, z) = (st.rows[0][j] as usize, st.rows[1][j] as usize);
+                let cs = (st.cols[0][j] as usize, st.cols[1][j] as usize);
+                if CULL && hidden(far, tcols, st.near[j], cs, (a - r0, z - r0)) {
                     continue;
                 }
                 (t0, t1) = (t0.min(cs.0), t1.max(cs.1));
                 (ta, tz) = (ta.min(a - r0), tz.max(z - r0));
+                let r = st.r[j];
                 let d = Disc {
-                    at,
-                    r2: p.r * p.r,
-                    pid: p.id,
-                    me,
+                    at: [st.at[0][j], st.at[1][j], st.at[2][j]],
+                    r2: r * r,
+                    pid: members[j].id,
+                    me: (first + j) as u32,
                 };
+                let at = d.at;
                 if cs.1 - cs.0 < LANES {
                     // The common case of a dense view: one or two aligned
                     // 8-lane windows a row, no per-row chord (samples outside
@@ -712,6 +714,85 @@ impl<'a> OrthoView<'a> {
                     }
                 }
             }
+        }
+    }
+
+    /// The spheres of one cluster as the view's sample rows `r0..r1` see
+    /// them, projected [`LANES`] at a time in plain lane loops, which
+    /// vectorise (per sphere, scalar projection and span tests were most of
+    /// a sparse view's rasterisation): the same operations as `dot` and
+    /// [`grid_span`] lane for lane, so the same spans. Bit `j` of `live`:
+    /// sphere `j`'s spans are not empty.
+    #[inline(always)]
+    fn stage(&self, members: &[Prim], r0: usize, r1: usize, st: &mut Staged) {
+        st.live = 0;
+        let [bu, bv, bw] = self.basis;
+        let (x0, y0) = (self.xs[0], self.ys[0]);
+        let (ncols, nrows) = (self.cols as f32, self.ys.len() as f32);
+        // `grid_span`'s cell index, clamped into `[0, top]` (NaN: 0); `top`
+        // is a sample count, far below 2³¹.
+        let cell = |t: f32, top: f32| {
+            let t = if t > 0.0 { t } else { 0.0 };
+            let t = if t < top { t } else { top };
+            // SAFETY: `t` is in `[0, top]`.
+            unsafe { t.to_int_unchecked::<i32>() }
+        };
+        let (lo_row, hi_row) = (r0 as i32, (r1 - 1) as i32);
+        let (last_col, last_row) = (self.cols as i32 - 1, self.ys.len() as i32 - 1);
+        for (k, chunk) in members.chunks(LANES).enumerate() {
+            // Missing lanes are NaN: every test below fails for them.
+            let mut c = [[f32::NAN; LANES]; 4];
+            for (l, p) in chunk.iter().enumerate() {
+                (c[0][l], c[1][l], c[2][l], c[3][l]) = (p.c[0], p.c[1], p.c[2], p.r);
+            }
+            let [x, y, z, r] = c;
+            let o = k * LANES;
+            let (mut u, mut v, mut w, mut near) =
+                ([0.0f32; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            let (mut ra, mut za, mut c0, mut c1) =
+                ([0i32; LANES], [0; LANES], [0; LANES], [0; LANES]);
+            let mut ok = [false; LANES];
+            for l in 0..LANES {
+                u[l] = x[l] * bu[0] + y[l] * bu[1] + z[l] * bu[2];
+                v[l] = x[l] * bv[0] + y[l] * bv[1] + z[l] * bv[2];
+                w[l] = x[l] * bw[0] + y[l] * bw[1] + z[l] * bw[2];
+            }
+            for l in 0..LANES {
+                let (fa, fb) = (
+                    (y0 - (v[l] + r[l])) * self.inv_dy,
+                    (y0 - (v[l] - r[l])) * self.inv_dy,
+                );
+                let (ga, gb) = (
+                    (u[l] - r[l] - x0) * self.inv_dx,
+                    (u[l] + r[l] - x0) * self.inv_dx,
+                );
+                ra[l] = cell(fa, nrows).max(lo_row);
+                za[l] = (cell(fb, nrows) + 1).min(last_row).min(hi_row);
+                c0[l] = cell(ga, ncols);
+                c1[l] = (cell(gb, ncols) + 1).min(last_col);
+                ok[l] = (fb >= -1.0)
+                    & (fa <= nrows)
+                    & (gb >= -1.0)
+                    & (ga <= ncols)
+                    & (ra[l] <= za[l])
+                    & (c0[l] <= c1[l]);
+                near[l] = -(w[l] + r[l]) - self.margin;
+            }
+            let span = o..o + LANES;
+            st.at[0][span.clone()].copy_from_slice(&u);
+            st.at[1][span.clone()].copy_from_slice(&v);
+            st.at[2][span.clone()].copy_from_slice(&w);
+            st.r[span.clone()].copy_from_slice(&r);
+            st.rows[0][span.clone()].copy_from_slice(&ra);
+            st.rows[1][span.clone()].copy_from_slice(&za);
+            st.cols[0][span.clone()].copy_from_slice(&c0);
+            st.cols[1][span.clone()].copy_from_slice(&c1);
+            st.near[span.clone()].copy_from_slice(&near);
+            let bits = ok
+                .iter()
+                .enumerate()
+                .fold(0u64, |m, (l, &b)| m | (b as u64) << l);
+            st.live |= bits << o;
         }
     }
 

@@ -29,7 +29,7 @@ pub struct Hit {
 
 /// Most spheres in one [`Cluster`]: small enough that hidden ones cost
 /// little, large enough that culling them per band is cheap.
-const CLUSTER: usize = 64;
+pub(crate) const CLUSTER: usize = 64;
 
 /// Spheres relative to the frame centre, with their acceleration structure.
 /// Building is parallel; queries never fail.
