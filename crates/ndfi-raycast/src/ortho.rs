@@ -1,19 +1,22 @@
 //! Whole-view z-buffer splatter for orthographic cameras. Per view, the
 //! scene's clusters (small subtrees of the tree, see `bvh::clusters`) are
 //! projected once and bucketed by the bands of sample rows they may touch.
-//! A band then takes its clusters nearest-first and rasterises their spheres'
-//! exact discs over its sample rows into a z-buffer of depth keys with the
-//! winner's slot (8 bytes a sample): the least key is the nearest surface
-//! point, equal keys going to the lower particle id (looked up in the rare
-//! case of a tie), whatever order the spheres arrive in. The depth test runs
-//! on aligned 8-sample windows (AVX2 where the CPU has it, else two SSE2
-//! quads; the same bits either way). A cluster or sphere whose nearest possible key lies behind every sample of
-//! the occlusion tiles (8 columns × 4 rows) it spans is skipped, which is
-//! what makes dense scenes cheap. Hits are made from each sample's winner
-//! with DESIGN §3's normal.
+//! A band then takes its clusters nearest-first, projects each one's spheres
+//! eight at a time (spans and nearest keys, see `OrthoView::stage`) and
+//! rasterises their exact discs over its sample rows into a z-buffer of
+//! depth keys with the winner's slot (8 bytes a sample): the least key is
+//! the nearest surface point, equal keys going to the lower particle id
+//! (looked up in the rare case of a tie), whatever order the spheres arrive
+//! in. The depth test runs on aligned 8-sample windows (AVX2 where the CPU
+//! has it, else two SSE2 quads; the same bits either way). A cluster or
+//! sphere whose nearest possible key lies behind every sample of the
+//! occlusion tiles (8 columns × 4 rows) it spans is skipped, which is what
+//! makes dense scenes cheap. Hits are made from each sample's winner with
+//! DESIGN §3's normal.
 //!
 //! Memory per view: the sample coordinates, a few words per cluster and per
-//! (cluster, band) pair, and one band's z-buffer per running task.
+//! (cluster, band) pair, and one band's z-buffer (and one cluster's
+//! projections, about 2.3 KiB) per running task.
 
 use std::ops::Range;
 
