@@ -84,7 +84,12 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            match e.downcast_ref::<ndfi::ndf::NdfError>() {
+                Some(ndfi::ndf::NdfError::Interrupted) => {
+                    std::process::ExitCode::from(cmd::bake::INTERRUPTED_EXIT)
+                }
+                _ => std::process::ExitCode::FAILURE,
+            }
         }
     }
 }

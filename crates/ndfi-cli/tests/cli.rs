@@ -217,3 +217,43 @@ fn empty_files_are_refused_naming_the_file() {
         assert!(!out.exists(), "{cmd} left an output behind");
     }
 }
+
+/// Ctrl-C during a bake: the bake stops after the view in hand, removes its
+/// partial file and exits with the shell's 130; nothing that reads as an
+/// imposter, and no partial file, is left.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_a_bake_and_leaves_nothing() {
+    let data = scratch("sigint.mmpld");
+    let o = ndfi(&["gen", "gas", "-o", data.to_str().unwrap(), "--n", "20000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = scratch("sigint.ndf");
+    let partial = PathBuf::from(format!("{}.partial", out.display()));
+    let _ = std::fs::remove_file(&partial);
+    // 256 views of 1024² samples: many seconds, of which this waits for one.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ndfi"))
+        .args(["bake", data.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .args(["--res", "64", "--spp", "16", "--views", "16", "--bins", "2"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run ndfi");
+    let t = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(t.elapsed().as_secs() < 60, "the bake never started");
+        assert!(child.try_wait().unwrap().is_none(), "the bake ended early");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("sh")
+        .args(["-c", &format!("kill -INT {}", child.id())])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{e}");
+    assert!(e.contains("interrupted") && !e.contains("panicked"), "{e}");
+    assert!(
+        !out.exists() && !partial.exists(),
+        "left a file behind: {e}"
+    );
+}

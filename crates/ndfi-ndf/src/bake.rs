@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
 
@@ -569,6 +570,19 @@ pub fn bake(
     out: &Path,
     progress: &dyn Fn(usize, usize),
 ) -> Result<BakeSummary> {
+    bake_interruptible(set, params, out, progress, &AtomicBool::new(false))
+}
+
+/// [`bake`] that stops with [`NdfError::Interrupted`], removing the partial
+/// file, before it writes the next view once `stop` is set (from a signal
+/// handler, say): a long bake that is cancelled leaves nothing behind.
+pub fn bake_interruptible(
+    set: &ParticleSet,
+    params: &BakeParams,
+    out: &Path,
+    progress: &dyn Fn(usize, usize),
+    stop: &AtomicBool,
+) -> Result<BakeSummary> {
     params.validate()?;
     if set.is_empty() {
         return Err(NdfError::Params("the particle set is empty".into()));
@@ -580,6 +594,9 @@ pub fn bake(
     let meta = metadata(set, params, frame, &bins);
     let mut writer = ImposterWriter::create(out, meta, params.layout())?;
     let mut write = |k: usize, levels: &[&[f32]]| {
+        if stop.load(Ordering::Relaxed) {
+            return Err(NdfError::Interrupted);
+        }
         levels
             .iter()
             .enumerate()

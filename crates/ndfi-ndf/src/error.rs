@@ -21,6 +21,9 @@ pub enum NdfError {
     Incomplete { path: PathBuf, state: String },
     #[error("invalid bake parameters: {0}")]
     Params(String),
+    /// The caller asked the bake to stop (see [`crate::bake_interruptible`]).
+    #[error("interrupted: the unfinished file was removed")]
+    Interrupted,
 }
 
 impl NdfError {

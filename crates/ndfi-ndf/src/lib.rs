@@ -18,8 +18,8 @@ mod format;
 mod render;
 
 pub use bake::{
-    bake, bake_view, bake_views, downsample_ndf, downsample_ndf_into, view_camera, BakeParams,
-    BakeSummary, ViewConsumer, MAX_SLICE_BYTES, MAX_SPP, UP,
+    bake, bake_interruptible, bake_view, bake_views, downsample_ndf, downsample_ndf_into,
+    view_camera, BakeParams, BakeSummary, ViewConsumer, MAX_SLICE_BYTES, MAX_SPP, UP,
 };
 pub use effective::{
     effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,

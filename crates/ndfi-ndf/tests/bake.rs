@@ -199,6 +199,37 @@ fn invalid_parameters_are_refused_before_writing() {
     assert!(!out.exists() && !ndfi_ndf::partial_path(&out).exists());
 }
 
+/// A bake told to stop (as `ndfi bake` is on Ctrl-C) ends within a view or
+/// two with `Interrupted` and leaves neither the file nor its partial one;
+/// an earlier bake's file of the same name is left as it was.
+#[test]
+fn an_interrupted_bake_leaves_nothing_behind() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let set = random_spheres(300, 7);
+    let p = params(16, 4, 4, 2, NormalMapping::EqualArea);
+    let out = scratch("interrupted.ndf");
+    std::fs::write(&out, b"an earlier file").unwrap();
+    let (stop, seen) = (AtomicBool::new(false), AtomicUsize::new(0));
+    let e = ndfi_ndf::bake_interruptible(
+        &set,
+        &p,
+        &out,
+        &|done, _| {
+            seen.store(done, Ordering::Relaxed);
+            if done == 3 {
+                stop.store(true, Ordering::Relaxed);
+            }
+        },
+        &stop,
+    )
+    .unwrap_err();
+    assert!(matches!(e, ndfi_ndf::NdfError::Interrupted), "{e}");
+    let done = seen.load(Ordering::Relaxed);
+    assert!((3..6).contains(&done), "stopped after {done} of 16 views");
+    assert!(!ndfi_ndf::partial_path(&out).exists());
+    assert_eq!(std::fs::read(&out).unwrap(), b"an earlier file");
+}
+
 #[test]
 fn bake_views_hands_a_consumer_exactly_what_the_file_holds() {
     let set = random_spheres(200, 6);

@@ -1,8 +1,9 @@
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use ndfi::math::NormalMapping;
-use ndfi::ndf::{bake, BakeParams, Dtype};
+use ndfi::ndf::{bake_interruptible, BakeParams, Dtype};
 
 use crate::common::InputArgs;
 use crate::progress;
@@ -53,7 +54,36 @@ pub struct Args {
     pub input: InputArgs,
 }
 
+/// Set by the first Ctrl-C (SIGINT, SIGTERM or SIGHUP): the bake then stops
+/// before its next view and removes its partial file; a second one ends the
+/// process at once (the partial file, left then, reads as incomplete).
+fn interrupt_flag() -> &'static AtomicBool {
+    static STOP: AtomicBool = AtomicBool::new(false);
+    static HANDLER: std::sync::Once = std::sync::Once::new();
+    HANDLER.call_once(|| {
+        let installed = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::Relaxed) {
+                std::process::exit(INTERRUPTED_EXIT.into());
+            }
+            eprintln!("\ninterrupted: stopping after the current view");
+        });
+        // Without a handler the default applies (the process ends, and the
+        // partial file reads as incomplete): nothing is lost but tidiness.
+        if let Err(e) = installed {
+            eprintln!(
+                "warning: no Ctrl-C handler ({e}); an interrupted bake leaves its .partial file"
+            );
+        }
+    });
+    &STOP
+}
+
+/// The shell's convention for a process ended by SIGINT.
+pub const INTERRUPTED_EXIT: u8 = 130;
+
 pub fn run(args: Args) -> Result<()> {
+    // Installed before any work, so that an early Ctrl-C is caught too.
+    interrupt_flag();
     let set = args.input.read_nonempty(&args.data)?;
     let params = BakeParams {
         res: args.res,
@@ -88,9 +118,13 @@ pub fn run(args: Args) -> Result<()> {
     );
     let pb = progress::bar(views, "bake");
     pb.set_message("views");
-    let summary = bake(&set, &params, &args.output, &|done, _| {
-        pb.set_position(done as u64)
-    })
+    let summary = bake_interruptible(
+        &set,
+        &params,
+        &args.output,
+        &|done, _| pb.set_position(done as u64),
+        interrupt_flag(),
+    )
     .with_context(|| format!("baking {}", args.output.display()))?;
     pb.finish_and_clear();
     eprintln!(
