@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
 use crate::sample::sample_offset;
-use crate::splat::grid_span;
+use crate::splat::{grid_cells, grid_span};
 use crate::trace::{Hit, Scene, CLUSTER};
 
 type V3 = [f32; 3];
@@ -723,25 +723,15 @@ impl<'a> OrthoView<'a> {
     /// The spheres of one cluster as the view's sample rows `r0..r1` see
     /// them, projected [`LANES`] at a time in plain lane loops, which
     /// vectorise (per sphere, scalar projection and span tests were most of
-    /// a sparse view's rasterisation): the same operations as `dot` and
-    /// [`grid_span`] lane for lane, so the same spans. Bit `j` of `live`:
-    /// sphere `j`'s spans are not empty.
+    /// a sparse view's rasterisation): `dot`'s operations and [`grid_cells`]
+    /// lane for lane, so the same spans. Bit `j` of `live`: sphere `j`'s
+    /// spans are not empty.
     #[inline(always)]
     fn stage(&self, members: &[Prim], r0: usize, r1: usize, st: &mut Staged) {
         st.live = 0;
         let [bu, bv, bw] = self.basis;
         let (x0, y0) = (self.xs[0], self.ys[0]);
-        let (ncols, nrows) = (self.cols as f32, self.ys.len() as f32);
-        // `grid_span`'s cell index, clamped into `[0, top]` (NaN: 0); `top`
-        // is a sample count, far below 2³¹.
-        let cell = |t: f32, top: f32| {
-            let t = if t > 0.0 { t } else { 0.0 };
-            let t = if t < top { t } else { top };
-            // SAFETY: `t` is in `[0, top]`.
-            unsafe { t.to_int_unchecked::<i32>() }
-        };
         let (lo_row, hi_row) = (r0 as i32, (r1 - 1) as i32);
-        let (last_col, last_row) = (self.cols as i32 - 1, self.ys.len() as i32 - 1);
         for (k, chunk) in members.chunks(LANES).enumerate() {
             // Missing lanes are NaN: every test below fails for them.
             let mut c = [[f32::NAN; LANES]; 4];
@@ -761,24 +751,18 @@ impl<'a> OrthoView<'a> {
                 w[l] = x[l] * bw[0] + y[l] * bw[1] + z[l] * bw[2];
             }
             for l in 0..LANES {
-                let (fa, fb) = (
-                    (y0 - (v[l] + r[l])) * self.inv_dy,
-                    (y0 - (v[l] - r[l])) * self.inv_dy,
+                let (first, last, rows_meet) = grid_cells(
+                    y0 - (v[l] + r[l]),
+                    y0 - (v[l] - r[l]),
+                    0.0,
+                    self.inv_dy,
+                    self.ys.len(),
                 );
-                let (ga, gb) = (
-                    (u[l] - r[l] - x0) * self.inv_dx,
-                    (u[l] + r[l] - x0) * self.inv_dx,
-                );
-                ra[l] = cell(fa, nrows).max(lo_row);
-                za[l] = (cell(fb, nrows) + 1).min(last_row).min(hi_row);
-                c0[l] = cell(ga, ncols);
-                c1[l] = (cell(gb, ncols) + 1).min(last_col);
-                ok[l] = (fb >= -1.0)
-                    & (fa <= nrows)
-                    & (gb >= -1.0)
-                    & (ga <= ncols)
-                    & (ra[l] <= za[l])
-                    & (c0[l] <= c1[l]);
+                let cols_meet;
+                (c0[l], c1[l], cols_meet) =
+                    grid_cells(u[l] - r[l], u[l] + r[l], x0, self.inv_dx, self.cols);
+                (ra[l], za[l]) = (first.max(lo_row), last.min(hi_row));
+                ok[l] = rows_meet & cols_meet & (ra[l] <= za[l]) & (c0[l] <= c1[l]);
                 near[l] = -(w[l] + r[l]) - self.margin;
             }
             let span = o..o + LANES;

@@ -65,19 +65,38 @@ pub(crate) fn grid_span(
     inv_step: f32,
     n: usize,
 ) -> Option<(usize, usize)> {
+    let (a, b, meets) = grid_cells(lo, hi, origin, inv_step, n);
+    meets.then_some((a as usize, b as usize))
+}
+
+/// [`grid_span`] without a branch, for lane loops that vectorise: its first
+/// and last index (as `i32`: the grid has fewer than 2³¹ points) and
+/// whether the range meets the grid at all (the indices mean nothing if not).
+#[inline(always)]
+pub(crate) fn grid_cells(
+    lo: f32,
+    hi: f32,
+    origin: f32,
+    inv_step: f32,
+    n: usize,
+) -> (i32, i32, bool) {
+    debug_assert!(n > 0 && n < 1 << 31);
     let (a, b) = ((lo - origin) * inv_step, (hi - origin) * inv_step);
-    if !(b >= -1.0 && a <= n as f32) {
-        return None;
-    }
-    // Clamped into `[0, n]` first (not NaN: the test above failed for NaN),
-    // so the plain truncating conversion is exact; `as usize` would add a
-    // saturation sequence per bound, which showed in profiles.
     let top = n as f32;
+    // Clamped into `[0, n]` by selects (NaN becomes 0), so the plain
+    // truncating conversion is exact; `as` would add a saturation sequence
+    // per bound, which showed in profiles.
     let cell = |t: f32| {
-        // SAFETY: `t` is finite and in `[0, n]` with `n < 2³²`.
-        unsafe { t.max(0.0).min(top).to_int_unchecked::<u32>() as usize }
+        let t = if t > 0.0 { t } else { 0.0 };
+        let t = if t < top { t } else { top };
+        // SAFETY: `t` is in `[0, n]` with `n < 2³¹`.
+        unsafe { t.to_int_unchecked::<i32>() }
     };
-    Some((cell(a), (cell(b) + 1).min(n - 1)))
+    (
+        cell(a),
+        (cell(b) + 1).min(n as i32 - 1),
+        (b >= -1.0) & (a <= top),
+    )
 }
 
 /// Perspective: plane coordinates are `(x, y)` at unit distance along `f`;
