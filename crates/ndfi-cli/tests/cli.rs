@@ -157,7 +157,7 @@ fn missing_files_give_the_reason_once() {
                 "--res".into(),
                 "8".into(),
             ],
-            missing.join("x.ndf.partial"),
+            ndfi::ndf::partial_path(&missing.join("x.ndf")),
         ),
         (
             vec![
@@ -228,7 +228,7 @@ fn ctrl_c_stops_a_bake_and_leaves_nothing() {
     let o = ndfi(&["gen", "gas", "-o", data.to_str().unwrap(), "--n", "20000"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = scratch("sigint.ndf");
-    let partial = PathBuf::from(format!("{}.partial", out.display()));
+    let partial = ndfi::ndf::partial_path(&out);
     let _ = std::fs::remove_file(&partial);
     // 256 views of 1024² samples: many seconds, of which this waits for one.
     let mut child = Command::new(env!("CARGO_BIN_EXE_ndfi"))

@@ -54,27 +54,23 @@ pub struct Args {
     pub input: InputArgs,
 }
 
-/// Set by the first Ctrl-C (SIGINT, SIGTERM or SIGHUP): the bake then stops
-/// before its next view and removes its partial file; a second one ends the
-/// process at once (the partial file, left then, reads as incomplete).
-fn interrupt_flag() -> &'static AtomicBool {
+/// Installs the handler whose first Ctrl-C (SIGINT, SIGTERM or SIGHUP) sets
+/// the returned flag: the bake then stops before its next view and removes
+/// its partial file. A second one ends the process at once (the partial
+/// file, left then, reads as incomplete).
+fn stop_on_interrupt() -> &'static AtomicBool {
     static STOP: AtomicBool = AtomicBool::new(false);
-    static HANDLER: std::sync::Once = std::sync::Once::new();
-    HANDLER.call_once(|| {
-        let installed = ctrlc::set_handler(|| {
-            if STOP.swap(true, Ordering::Relaxed) {
-                std::process::exit(INTERRUPTED_EXIT.into());
-            }
-            eprintln!("\ninterrupted: stopping after the current view");
-        });
-        // Without a handler the default applies (the process ends, and the
-        // partial file reads as incomplete): nothing is lost but tidiness.
-        if let Err(e) = installed {
-            eprintln!(
-                "warning: no Ctrl-C handler ({e}); an interrupted bake leaves its .partial file"
-            );
+    let installed = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::Relaxed) {
+            std::process::exit(INTERRUPTED_EXIT.into());
         }
+        eprintln!("\ninterrupted: stopping after the current view");
     });
+    // Without a handler the default applies (the process ends, and the
+    // partial file reads as incomplete): nothing is lost but tidiness.
+    if let Err(e) = installed {
+        eprintln!("warning: no Ctrl-C handler ({e}); an interrupted bake leaves its .partial file");
+    }
     &STOP
 }
 
@@ -83,7 +79,7 @@ pub const INTERRUPTED_EXIT: u8 = 130;
 
 pub fn run(args: Args) -> Result<()> {
     // Installed before any work, so that an early Ctrl-C is caught too.
-    interrupt_flag();
+    let stop = stop_on_interrupt();
     let set = args.input.read_nonempty(&args.data)?;
     let params = BakeParams {
         res: args.res,
@@ -123,7 +119,7 @@ pub fn run(args: Args) -> Result<()> {
         &params,
         &args.output,
         &|done, _| pb.set_position(done as u64),
-        interrupt_flag(),
+        stop,
     )
     .with_context(|| format!("baking {}", args.output.display()))?;
     pb.finish_and_clear();
