@@ -3,11 +3,14 @@
 //! `ndfi shade` line the viewer prints, within 2/255 per sRGB channel; the
 //! window must really draw; a truncated imposter must give an error exit.
 //!
-//! Without `DISPLAY` the test starts `Xvfb :N` itself. Without Xvfb it fails
+//! Without `DISPLAY` each test starts its own Xvfb, which picks a free
+//! display. Without Xvfb it fails
 //! when `CI` is set and prints SKIPPED otherwise.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
 use ndfi::image::read_image;
@@ -22,7 +25,9 @@ use ndfi::spec::{parse_az_el, parse_interp, parse_mip, ShadeSpec};
 /// difference in the sRGB curve and nothing a person could see.
 const TOLERANCE: u8 = 2;
 
-/// Kills the Xvfb we started when the test ends.
+/// Kills the Xvfb we started when the test ends, on every exit path: the
+/// guard exists from the moment the server is spawned, so a panic while
+/// waiting for it (or anywhere in the test) still kills it.
 struct Server(Option<Child>);
 impl Drop for Server {
     fn drop(&mut self) {
@@ -42,7 +47,7 @@ fn have(tool: &str) -> bool {
 }
 
 /// The display to use, or `None` (after printing SKIPPED) when there is none.
-fn display(offset: u32) -> Option<(String, Server)> {
+fn display(name: &str) -> Option<(String, Server)> {
     if let Ok(d) = std::env::var("DISPLAY") {
         return Some((d, Server(None)));
     }
@@ -53,28 +58,57 @@ fn display(offset: u32) -> Option<(String, Server)> {
         eprintln!("SKIPPED: no DISPLAY and no Xvfb");
         return None;
     }
-    let n = 100 + (std::process::id() * 2 + offset) % 400;
-    let child = Command::new("Xvfb")
+    Some(start_xvfb(name))
+}
+
+/// Starts an Xvfb and returns its display once it accepts connections.
+///
+/// Xvfb picks a free display itself and writes its number to `-displayfd`
+/// only when it is ready, so there is no guessed number to collide on and no
+/// socket file to poll (a server that lost the race to create
+/// `/tmp/.X11-unix` listens on the abstract socket only, which clients use
+/// anyway). Starts are serialised: two servers creating that directory at
+/// the same moment is what made one of them fail.
+fn start_xvfb(name: &str) -> (String, Server) {
+    static START: Mutex<()> = Mutex::new(());
+    let _one_at_a_time = START.lock().unwrap_or_else(|e| e.into_inner());
+    let log = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("xvfb-{name}.log"));
+    let mut child = Command::new("Xvfb")
         .args([
-            format!(":{n}"),
-            "-screen".into(),
-            "0".into(),
-            "1024x768x24".into(),
+            "-displayfd",
+            "1",
+            "-nolisten",
+            "tcp",
+            "-screen",
+            "0",
+            "1024x768x24",
         ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&log).expect("create the Xvfb log"))
         .spawn()
         .expect("start Xvfb");
-    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
-    let start = Instant::now();
-    while !socket.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "Xvfb :{n} did not start"
-        );
-        std::thread::sleep(Duration::from_millis(50));
+    let stdout = child.stdout.take().expect("Xvfb stdout");
+    let server = Server(Some(child));
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut reader = BufReader::new(stdout);
+        let mut line = String::new();
+        let _ = reader.read_line(&mut line);
+        let _ = tx.send(line);
+        // Keep the pipe open and drained for the server's lifetime.
+        let _ = std::io::copy(&mut reader, &mut std::io::sink());
+    });
+    let why = |what: &str| {
+        let log = std::fs::read_to_string(&log).unwrap_or_default();
+        format!("Xvfb {what}; its log:\n{log}")
+    };
+    match rx.recv_timeout(Duration::from_secs(60)) {
+        Ok(line) => match line.trim().parse::<u32>() {
+            Ok(n) => (format!(":{n}"), server),
+            Err(_) => panic!("{}", why(&format!("exited without a display ({line:?})"))),
+        },
+        Err(_) => panic!("{}", why("reported no display within 60 s")),
     }
-    Some((format!(":{n}"), Server(Some(child))))
 }
 
 fn work_dir(name: &str) -> PathBuf {
@@ -170,7 +204,7 @@ fn max_diff(png: &image::RgbaImage, img: &Image) -> u8 {
 
 #[test]
 fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
-    let Some((disp, _server)) = display(0) else {
+    let Some((disp, _server)) = display("script") else {
         return;
     };
     let dir = work_dir("script");
@@ -264,7 +298,7 @@ fn scripted_screenshot_matches_the_printed_shade_line_and_the_window_draws() {
 
 #[test]
 fn truncated_imposter_is_an_error_exit_not_a_panic() {
-    let Some((disp, _server)) = display(1) else {
+    let Some((disp, _server)) = display("truncated") else {
         return;
     };
     let dir = work_dir("truncated");
