@@ -91,21 +91,20 @@ pub fn write_image(path: &Path, img: &Image, depth: BitDepth) -> Result<(), Imag
             return Err(ImageError::UnsupportedExtension { path: path.into() });
         }
     };
-    let tmp = tmp_name(path);
     let format = if ext == "png" {
         image::ImageFormat::Png
     } else {
         image::ImageFormat::OpenExr
     };
-    dynimg
-        .save_with_format(&tmp, format)
-        .map_err(|source| ImageError::Codec {
+    ndfi_atomic::write_atomic(path, |w| dynimg.write_to(w, format)).map_err(|e| match e {
+        ndfi_atomic::WriteError::Io(error) => ImageError::Io {
             path: path.into(),
-            error: source,
-        })?;
-    std::fs::rename(&tmp, path).map_err(|source| ImageError::Io {
-        path: path.into(),
-        error: source,
+            error,
+        },
+        ndfi_atomic::WriteError::Write(error) => ImageError::Codec {
+            path: path.into(),
+            error,
+        },
     })
 }
 
@@ -141,13 +140,6 @@ fn extension(path: &Path) -> String {
     path.extension()
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default()
-}
-
-/// `dir/name.partial.ext`: the extension stays last so the encoder is still
-/// chosen by name.
-fn tmp_name(path: &Path) -> PathBuf {
-    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
-    path.with_file_name(format!("{stem}.partial.{}", extension(path)))
 }
 
 #[cfg(test)]
@@ -193,7 +185,7 @@ mod tests {
                 assert!((a[c] - b[c]).abs() < 1e-4, "{a:?} vs {b:?}");
             }
         }
-        assert!(!dir.join("a.partial.png").exists());
+        assert!(!ndfi_atomic::partial_path(&dir.join("a.png")).exists());
         let bad = dir.join("a.jpg");
         assert!(matches!(
             write_image(&bad, &im, BitDepth::Eight),

@@ -1,132 +1,22 @@
-//! The NDF bake (DESIGN §3): for each view, the ray caster's `S×S` samples of
+//! The NDF bake (docs/design.md §3): for each view, the ray caster's `S×S` samples of
 //! every pixel are binned by their visible normal, then the mip chain is built
 //! and the view's slices of every level are streamed to the file.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
 
-use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
+use ndfi_math::{NormalBins, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
 use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
 use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
-use crate::format::{
-    keys, level_resolutions, writes_in_place, Dtype, ImposterWriter, Layout, FORMAT_NAME,
-    FORMAT_VERSION, MAX_RES, MAX_VIEWS, WRITE_BUFFER_BYTES,
-};
-
-/// The world's up hint for every view basis (DESIGN §2: `+z` up).
-pub const UP: Vec3 = Vec3::Z;
-/// Most memory one view's slices may take (see [`BakeParams::peak_slice_bytes`]).
-pub const MAX_SLICE_BYTES: u64 = 16 << 30;
-/// Most samples per pixel side accepted (`S² ≤ 65 536` samples a pixel).
-pub const MAX_SPP: u32 = 256;
-
-/// Everything that decides an imposter's contents.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BakeParams {
-    /// Imposter side `W` in pixels at level 0. Any `W ≥ 1`; levels halve it
-    /// rounding down (an odd side drops its last row and column), to 1×1.
-    pub res: u32,
-    /// View cells per side `V` of the octahedral grid (`V²` views).
-    pub views: u32,
-    /// Views over the upper hemisphere only, instead of the full sphere.
-    pub hemisphere: bool,
-    /// Normal bins per side `B` (`B²` bins a pixel).
-    pub bins: u32,
-    /// Samples per pixel side `S` (`S²` stratified samples a pixel).
-    pub spp: u32,
-    pub mapping: NormalMapping,
-    pub dtype: Dtype,
-    /// Name of the dataset's file, recorded in the metadata (may be empty).
-    pub source: String,
-}
-
-impl Default for BakeParams {
-    fn default() -> Self {
-        BakeParams {
-            res: 256,
-            views: 8,
-            hemisphere: false,
-            bins: 8,
-            spp: 4,
-            // E2 of `docs/eval/REPORT.md`: at equal B ≥ 8 the equal-area map
-            // shades closer to the ground truth (RMSE) and wastes no bins.
-            mapping: NormalMapping::EqualArea,
-            dtype: Dtype::F32,
-            source: String::new(),
-        }
-    }
-}
-
-impl BakeParams {
-    /// Checks every field's range and that the file's size fits in 64 bits.
-    pub fn validate(&self) -> Result<()> {
-        let check = |name: &str, v: u32, hi: u32| {
-            if (1..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(NdfError::Params(format!(
-                    "{name} = {v} is outside 1..={hi}"
-                )))
-            }
-        };
-        check("res", self.res, MAX_RES)?;
-        check("views", self.views, MAX_VIEWS)?;
-        check("bins", self.bins, NormalBins::MAX_BINS)?;
-        check("spp", self.spp, MAX_SPP)?;
-        if self.file_data_bytes().is_none() {
-            return Err(NdfError::Params("imposter size overflows 64 bits".into()));
-        }
-        if self.peak_slice_bytes() > MAX_SLICE_BYTES {
-            return Err(NdfError::Params(format!(
-                "one view slice of every level needs {} bytes, above the limit of {MAX_SLICE_BYTES}",
-                self.peak_slice_bytes()
-            )));
-        }
-        Ok(())
-    }
-
-    pub(crate) fn layout(&self) -> Layout {
-        Layout {
-            dtype: self.dtype,
-            views: self.views,
-            bins: self.bins,
-            level_res: level_resolutions(self.res),
-        }
-    }
-
-    /// Bytes of tensor data in the file (excluding the header).
-    pub fn file_data_bytes(&self) -> Option<u64> {
-        self.layout().offsets()?.last().map(|o| o.1)
-    }
-
-    /// Peak bytes the bake holds besides the scene: two views' f32 slices of
-    /// every level (one sampled while the other is written, [`bake_views`])
-    /// with their maps of known-zero pixels at levels 0 and 1 (a byte a
-    /// pixel), `2·(Σ_l W_l²·B²·4 + W² + ⌊W/2⌋²) ≈ 2·((4/3)·W²·B²·4 + 1.25·W²)`,
-    /// plus a 1 MiB conversion buffer for F16 (F32 is written from the slices
-    /// themselves). At the defaults (W 256, B 8) that is about 43 MiB.
-    pub fn peak_slice_bytes(&self) -> u64 {
-        let layout = self.layout();
-        let buffer = if writes_in_place(self.dtype) {
-            0
-        } else {
-            WRITE_BUFFER_BYTES as u64
-        };
-        let w = self.res as u64;
-        let zero_maps = (w * w).saturating_add((w / 2) * (w / 2));
-        (0..layout.level_res.len())
-            .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
-            .fold(zero_maps, u64::saturating_add)
-            .saturating_mul(BUFFER_SETS as u64)
-            .saturating_add(buffer)
-    }
-}
+use crate::format::ImposterWriter;
+use crate::header;
+use crate::layout::level_resolutions;
+use crate::params::{BakeParams, BUFFER_SETS, UP};
 
 /// What a finished bake did.
 #[derive(Clone, Debug, PartialEq)]
@@ -369,97 +259,6 @@ fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
     }
 }
 
-fn view_map_formula(hemisphere: bool) -> &'static str {
-    if hemisphere {
-        "upper-hemisphere octahedral: (a,b) = 2*(u,v)-1, px = (a+b)/2, py = (a-b)/2, \
-         omega = normalize(px, py, 1-|px|-|py|); view (i,j) is the cell centre \
-         (u,v) = ((i+0.5)/V, (j+0.5)/V); file order k = j*V + i"
-    } else {
-        "full-sphere octahedral: (px,py) = 2*(u,v)-1, z = 1-|px|-|py|; if z < 0: \
-         (px,py) = ((1-|py|)*sign(px), (1-|px|)*sign(py)); omega = normalize(px, py, z); \
-         view (i,j) is the cell centre (u,v) = ((i+0.5)/V, (j+0.5)/V); file order k = j*V + i"
-    }
-}
-
-fn metadata(
-    set: &ParticleSet,
-    p: &BakeParams,
-    frame: BoundingSphere,
-    bins: &NormalBins,
-) -> BTreeMap<String, String> {
-    let v3 = |v: Vec3| format!("{} {} {}", v.x, v.y, v.z);
-    let mut m = BTreeMap::new();
-    let mut put = |k: &str, v: String| {
-        m.insert(k.to_string(), v);
-    };
-    put(keys::FORMAT, FORMAT_NAME.into());
-    put(keys::FORMAT_VERSION, FORMAT_VERSION.into());
-    put(keys::NDFI_VERSION, env!("CARGO_PKG_VERSION").into());
-    put(keys::RES, p.res.to_string());
-    put(keys::VIEWS, p.views.to_string());
-    put(keys::HEMISPHERE, p.hemisphere.to_string());
-    put(keys::BINS, p.bins.to_string());
-    put(keys::SPP, p.spp.to_string());
-    put(keys::MAPPING, p.mapping.name().into());
-    put(keys::DTYPE, p.dtype.name().into());
-    put(
-        keys::SAMPLING,
-        "S*S stratified samples at ((i+0.5)/S, (j+0.5)/S) of each pixel, no jitter \
-         (no seed); orthographic rays along -omega; first hit wins; \
-         NDF[p][b] = hits in bin b / S^2"
-            .into(),
-    );
-    put(
-        keys::LEVEL_RES,
-        level_resolutions(p.res)
-            .iter()
-            .map(u32::to_string)
-            .collect::<Vec<_>>()
-            .join(" "),
-    );
-    put(
-        keys::LAYOUT,
-        "level l: [view_j, view_i, row (0 = top), column, bin_j (n_y), bin_i (n_x)]; \
-         level l+1 pixel = ((a+b)+(c+d))*0.25 of its 2x2 block in level l (f32), \
-         odd sides drop the last row and column"
-            .into(),
-    );
-    put(keys::VIEW_MAP, view_map_formula(p.hemisphere).into());
-    put(
-        keys::NORMAL_BASIS,
-        "view basis: f = -omega, right = normalize(f x up), up' = right x f \
-         (when omega is parallel to up: up = +y, or +z if omega is parallel to y); \
-         n = (n.right, n.up', n.omega), n_z >= 0; pixel columns grow along right, rows along -up'"
-            .into(),
-    );
-    for mapping in NormalMapping::ALL {
-        put(
-            &format!("{}{}", keys::MAPPING_PREFIX, mapping.name()),
-            mapping.formula().into(),
-        );
-    }
-    let reps: Vec<[f64; 3]> = bins
-        .representatives()
-        .iter()
-        .map(|n| n.to_array())
-        .collect();
-    put(
-        keys::NORMAL_REPRESENTATIVES,
-        serde_json::to_string(&reps).expect("finite numbers"),
-    );
-    put(keys::CENTER, v3(frame.center));
-    put(keys::RADIUS, frame.radius.to_string());
-    put(keys::UP, v3(UP));
-    put(keys::CHECKSUM, format!("fnv1a64:{:016x}", set.checksum()));
-    put(keys::PARTICLES, set.len().to_string());
-    put(keys::SOURCE, p.source.clone());
-    m
-}
-
-/// Level buffers in use at once: one view is sampled into one set while
-/// the consumer still holds the previous view's.
-const BUFFER_SETS: usize = 2;
-
 /// What [`bake_views`] hands every view to: `(view index, its f32 slice of
 /// every level, finest first)`. Runs on a thread of its own.
 pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + 'a;
@@ -591,7 +390,7 @@ pub fn bake_interruptible(
     let frame = set.bounding_sphere();
     let scene = Scene::with_frame(set, frame);
     let bins = NormalBins::new(params.mapping, params.bins);
-    let meta = metadata(set, params, frame, &bins);
+    let meta = header::encode(set, params, frame, &bins);
     let mut writer = ImposterWriter::create(out, meta, params.layout())?;
     let mut write = |k: usize, levels: &[&[f32]]| {
         if stop.load(Ordering::Relaxed) {

@@ -9,7 +9,8 @@
 //! ambient`. Environments are not tabulated (they would need the table
 //! integrated against the map per frame); [`shade_effective`] ignores them.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write;
 use std::path::Path;
 
 use ndfi_math::{Image, Vec3, ViewGrid};
@@ -19,6 +20,7 @@ use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
 use crate::format::Imposter;
+use crate::header::{header_json, TensorEntry};
 
 /// The `format` metadata value of an effective-BRDF file.
 pub const EFFECTIVE_FORMAT: &str = "ndfi-effective-brdf";
@@ -125,26 +127,24 @@ impl EffectiveBrdf {
     /// Writes a safetensors file with tensors `effective` `[V, V, W, W, L, L, 3]`
     /// and `coverage` `[V, V, W, W]` (F32), and metadata describing both grids.
     pub fn write(&self, path: &Path, description: &str) -> Result<()> {
-        use safetensors::tensor::{Dtype as StDtype, TensorView};
-        let (v, w, l) = (
-            self.views.v as usize,
-            self.res as usize,
-            self.lights.v as usize,
-        );
+        let (v, w, l) = (self.views.v as u64, self.res as u64, self.lights.v as u64);
         let table: &[u8] = bytemuck::cast_slice(&self.table);
         let cov: &[u8] = bytemuck::cast_slice(&self.coverage);
-        let bad = |e: safetensors::SafeTensorError| NdfError::Params(e.to_string());
-        let tensors = vec![
-            (
-                "effective",
-                TensorView::new(StDtype::F32, vec![v, v, w, w, l, l, 3], table).map_err(bad)?,
-            ),
-            (
-                "coverage",
-                TensorView::new(StDtype::F32, vec![v, v, w, w], cov).map_err(bad)?,
-            ),
+        let tensors = [
+            TensorEntry {
+                name: "effective".into(),
+                dtype: "F32",
+                shape: vec![v, v, w, w, l, l, 3],
+                bytes: table.len() as u64,
+            },
+            TensorEntry {
+                name: "coverage".into(),
+                dtype: "F32",
+                shape: vec![v, v, w, w],
+                bytes: cov.len() as u64,
+            },
         ];
-        let meta: HashMap<String, String> = [
+        let meta: BTreeMap<String, String> = [
             ("format", EFFECTIVE_FORMAT.to_string()),
             ("res", self.res.to_string()),
             ("views", self.views.v.to_string()),
@@ -167,10 +167,17 @@ impl EffectiveBrdf {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        let tmp = crate::format::partial_path(path);
-        safetensors::serialize_to_file(tensors, Some(meta), &tmp)
-            .map_err(|e| NdfError::Params(format!("{}: {e}", tmp.display())))?;
-        std::fs::rename(&tmp, path).map_err(|e| NdfError::io(path, e))
+        let header = header_json(&meta, &tensors, 0);
+        ndfi_atomic::write_atomic(path, |f| {
+            f.write_all(&(header.len() as u64).to_le_bytes())?;
+            f.write_all(&header)?;
+            f.write_all(table)?;
+            f.write_all(cov)
+        })
+        .map_err(|e| {
+            let (ndfi_atomic::WriteError::Io(e) | ndfi_atomic::WriteError::Write(e)) = e;
+            NdfError::io(path, e)
+        })
     }
 
     /// Reads a table written by [`Self::write`]. `Ok(None)` if `path` is a

@@ -1,4 +1,4 @@
-//! NDF imposters (thesis ch. 4, DESIGN §3 and §5): the bake that turns a
+//! NDF imposters (thesis ch. 4, docs/design.md §3 and §5): the bake that turns a
 //! particle set into per-pixel, per-view histograms of visible normals, their
 //! mip chain, and the safetensors-compatible imposter file.
 //!
@@ -15,20 +15,23 @@ mod bake;
 mod effective;
 mod error;
 mod format;
+mod header;
+mod layout;
+mod params;
 mod render;
 
 pub use bake::{
     bake, bake_interruptible, bake_view, bake_views, downsample_ndf, downsample_ndf_into,
-    view_camera, BakeParams, BakeSummary, ViewConsumer, MAX_SLICE_BYTES, MAX_SPP, UP,
+    view_camera, BakeSummary, ViewConsumer,
 };
 pub use effective::{
     effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
 };
 pub use error::{NdfError, Result};
-pub use format::{
-    keys, level_resolutions, partial_path, Dtype, Imposter, ImposterInfo, LevelInfo, FORMAT_NAME,
-    FORMAT_VERSION, MAX_HEADER_BYTES, MAX_RES, MAX_VIEWS,
-};
+pub use format::{partial_path, Imposter};
+pub use header::{keys, ImposterInfo, LevelInfo, FORMAT_NAME, FORMAT_VERSION, MAX_HEADER_BYTES};
+pub use layout::{level_resolutions, Dtype, MAX_RES, MAX_VIEWS};
+pub use params::{BakeParams, MAX_SLICE_BYTES, MAX_SPP, UP};
 pub use render::{
     levels_for, render_imposter, render_imposter_into, shade_view, views_for, MipChoice, ViewInterp,
 };

@@ -1,4 +1,4 @@
-//! Rendering an imposter (thesis §4.3, DESIGN §4): pick baked views and mip
+//! Rendering an imposter (thesis §4.3, docs/design.md §4): pick baked views and mip
 //! levels for the requested direction and size, shade each chosen slice with
 //! its own view basis, and blend.
 //!
@@ -12,7 +12,8 @@ use ndfi_math::{Image, Vec3};
 use ndfi_raycast::ViewBasis;
 use ndfi_shade::{bin_radiance, shade_slice_f16_into, shade_slice_into, Brdf, Lighting};
 
-use crate::format::{Dtype, Imposter};
+use crate::format::Imposter;
+use crate::layout::Dtype;
 
 /// Which mip level(s) to shade.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,6 +34,30 @@ pub enum ViewInterp {
     /// The four views around it with `ViewGrid::bilinear` weights, each shaded
     /// with its own basis, the images blended.
     Blend,
+}
+
+impl ViewInterp {
+    pub const ALL: [ViewInterp; 2] = [ViewInterp::Nearest, ViewInterp::Blend];
+
+    /// The name on the command line (`--interp`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ViewInterp::Nearest => "nearest",
+            ViewInterp::Blend => "blend",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|i| i.name() == s)
+    }
+
+    /// A line for `--help`.
+    pub fn help(self) -> &'static str {
+        match self {
+            ViewInterp::Nearest => "The baked view whose cell contains the direction (thesis)",
+            ViewInterp::Blend => "The four surrounding baked views, bilinearly weighted",
+        }
+    }
 }
 
 /// The baked views (file index, basis, weight) used for direction `omega`.

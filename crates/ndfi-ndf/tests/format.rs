@@ -216,30 +216,39 @@ fn corrupt_headers_give_clear_errors() {
 #[test]
 fn an_unfinished_bake_leaves_only_a_partial_file_that_is_refused() {
     let out = scratch("interrupted.ndf");
-    let _ = std::fs::remove_file(partial_path(&out));
+    let partial = partial_path(&out);
+    let _ = std::fs::remove_file(&partial);
+    // What a crash (SIGKILL, power loss) after the first view would leave:
+    // the partial file as it is on disk at that moment.
+    let snapshot = scratch("crashed.partial.ndf");
     let set = unit_sphere();
     let p = small(Dtype::F32);
-    // A bake killed after its first view (the panic stands in for a crash).
-    let crashed = std::panic::catch_unwind(|| {
+    // A bake that fails after its first view (the panic stands in for any
+    // error or crash inside the process).
+    let failed = std::panic::catch_unwind(|| {
         bake(&set, &p, &out, &|done, _| {
             if done == 1 {
-                panic!("simulated crash");
+                std::fs::copy(partial_path(&out), &snapshot).unwrap();
+                panic!("simulated failure");
             }
         })
     });
-    assert!(crashed.is_err());
+    assert!(failed.is_err());
     assert!(
         !out.exists(),
         "the final name must appear only when complete"
     );
-    let partial = partial_path(&out);
-    let e = Imposter::open(&partial).unwrap_err();
+    assert!(
+        !partial.exists(),
+        "a failure inside the process removes the partial file"
+    );
+    let e = Imposter::open(&snapshot).unwrap_err();
     assert!(
         matches!(&e, NdfError::Incomplete { state, .. } if state == "partial"),
         "{e}"
     );
-    assert!(e.to_string().contains("interrupted.ndf.partial"), "{e}");
+    assert!(e.to_string().contains("crashed.partial.ndf"), "{e}");
     // It is still a well-formed safetensors file, as numpy would see it.
-    let bytes = std::fs::read(&partial).unwrap();
+    let bytes = std::fs::read(&snapshot).unwrap();
     assert!(safetensors::SafeTensors::deserialize(&bytes).is_ok());
 }

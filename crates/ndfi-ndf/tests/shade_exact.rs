@@ -1,4 +1,4 @@
-//! Exact properties of NDF shading (DESIGN §4): the white furnace, mip
+//! Exact properties of NDF shading (docs/design.md §4): the white furnace, mip
 //! linearity, agreement with the supersampled ground truth up to binning,
 //! and the effective-BRDF tables.
 

@@ -19,8 +19,7 @@
 //! comment states it), so POV never sees a large offset.
 
 use std::fmt::{self, Display};
-use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use ndfi_math::Vec3;
@@ -376,33 +375,25 @@ pub fn write_scene_path(
     lighting: &Lighting,
     colors: ColorSource,
 ) -> Result<(), PovError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| unsupported(format!("{} is not a file path", path.display())))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let file_err = |source| PovError::File {
-        path: path.to_path_buf(),
-        error: source,
-    };
-    let result = (|| {
-        let mut w = BufWriter::new(File::create(&tmp).map_err(file_err)?);
-        match write_scene(&mut w, set, cam, material, lighting, colors) {
-            Err(PovError::Io(e)) => return Err(file_err(e)),
-            other => other?,
-        }
-        w.into_inner()
-            .map_err(|e| file_err(e.into_error()))?
-            .sync_all()
-            .map_err(file_err)?;
-        fs::rename(&tmp, path).map_err(file_err)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+    if path.file_name().is_none() {
+        return Err(unsupported(format!(
+            "{} is not a file path",
+            path.display()
+        )));
     }
-    result
+    let file_err = |error| PovError::File {
+        path: path.to_path_buf(),
+        error,
+    };
+    ndfi_atomic::write_atomic(path, |w| {
+        write_scene(w, set, cam, material, lighting, colors)
+    })
+    .map_err(|e| match e {
+        ndfi_atomic::WriteError::Io(e) | ndfi_atomic::WriteError::Write(PovError::Io(e)) => {
+            file_err(e)
+        }
+        ndfi_atomic::WriteError::Write(e) => e,
+    })
 }
 
 #[cfg(test)]

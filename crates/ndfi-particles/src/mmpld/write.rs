@@ -1,7 +1,7 @@
 //! The MMPLD writer: one frame, one list per [`ListInfo`], streamed.
 
-use std::io::{self, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, Write};
+use std::path::Path;
 
 use super::{ColourType, VertexType, MAGIC};
 use crate::error::{ParticleError, Result};
@@ -33,21 +33,11 @@ pub struct WriteOptions {
     pub timestamp: f32,
 }
 
-/// Writes `set` as a one-frame MMPLD file. The data goes to `path` + ".tmp"
-/// first and is renamed into place once complete, so an interrupted write
-/// never leaves a file under `path`.
+/// Writes `set` as a one-frame MMPLD file, atomically (see `ndfi_atomic`):
+/// an interrupted write never leaves a file under `path`.
 pub fn write(path: &Path, set: &ParticleSet, opts: &WriteOptions) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    let result = (|| -> io::Result<()> {
-        let mut w = BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
-        write_to(&mut w, set, opts)?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
+    ndfi_atomic::write_atomic(path, |w| write_to(w, set, opts)).map_err(|e| {
+        let (ndfi_atomic::WriteError::Io(e) | ndfi_atomic::WriteError::Write(e)) = e;
         ParticleError::io(path, e)
     })
 }

@@ -1,0 +1,122 @@
+//! [`BakeParams`]: everything that decides an imposter's contents, with
+//! their limits and the memory a bake of them needs.
+
+use ndfi_math::{NormalBins, NormalMapping, Vec3};
+
+use crate::error::{NdfError, Result};
+use crate::layout::{
+    level_resolutions, writes_in_place, Dtype, Layout, MAX_RES, MAX_VIEWS, WRITE_BUFFER_BYTES,
+};
+
+/// The world's up hint for every view basis (docs/design.md §2: `+z` up).
+pub const UP: Vec3 = Vec3::Z;
+/// Most memory one view's slices may take (see [`BakeParams::peak_slice_bytes`]).
+pub const MAX_SLICE_BYTES: u64 = 16 << 30;
+/// Most samples per pixel side accepted (`S² ≤ 65 536` samples a pixel).
+pub const MAX_SPP: u32 = 256;
+
+/// Everything that decides an imposter's contents.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeParams {
+    /// Imposter side `W` in pixels at level 0. Any `W ≥ 1`; levels halve it
+    /// rounding down (an odd side drops its last row and column), to 1×1.
+    pub res: u32,
+    /// View cells per side `V` of the octahedral grid (`V²` views).
+    pub views: u32,
+    /// Views over the upper hemisphere only, instead of the full sphere.
+    pub hemisphere: bool,
+    /// Normal bins per side `B` (`B²` bins a pixel).
+    pub bins: u32,
+    /// Samples per pixel side `S` (`S²` stratified samples a pixel).
+    pub spp: u32,
+    pub mapping: NormalMapping,
+    pub dtype: Dtype,
+    /// Name of the dataset's file, recorded in the metadata (may be empty).
+    pub source: String,
+}
+
+impl Default for BakeParams {
+    fn default() -> Self {
+        BakeParams {
+            res: 256,
+            views: 8,
+            hemisphere: false,
+            bins: 8,
+            spp: 4,
+            // E2 of `docs/eval/REPORT.md`: at equal B ≥ 8 the equal-area map
+            // shades closer to the ground truth (RMSE) and wastes no bins.
+            mapping: NormalMapping::EqualArea,
+            dtype: Dtype::F32,
+            source: String::new(),
+        }
+    }
+}
+
+impl BakeParams {
+    /// Checks every field's range and that the file's size fits in 64 bits.
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &str, v: u32, hi: u32| {
+            if (1..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(NdfError::Params(format!(
+                    "{name} = {v} is outside 1..={hi}"
+                )))
+            }
+        };
+        check("res", self.res, MAX_RES)?;
+        check("views", self.views, MAX_VIEWS)?;
+        check("bins", self.bins, NormalBins::MAX_BINS)?;
+        check("spp", self.spp, MAX_SPP)?;
+        if self.file_data_bytes().is_none() {
+            return Err(NdfError::Params("imposter size overflows 64 bits".into()));
+        }
+        if self.peak_slice_bytes() > MAX_SLICE_BYTES {
+            return Err(NdfError::Params(format!(
+                "one view slice of every level needs {} bytes, above the limit of {MAX_SLICE_BYTES}",
+                self.peak_slice_bytes()
+            )));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn layout(&self) -> Layout {
+        Layout {
+            dtype: self.dtype,
+            views: self.views,
+            bins: self.bins,
+            level_res: level_resolutions(self.res),
+        }
+    }
+
+    /// Bytes of tensor data in the file (excluding the header).
+    pub fn file_data_bytes(&self) -> Option<u64> {
+        self.layout().offsets()?.last().map(|o| o.1)
+    }
+
+    /// Peak bytes the bake holds besides the scene: two views' f32 slices of
+    /// every level (one sampled while the other is written, [`bake_views`])
+    /// with their maps of known-zero pixels at levels 0 and 1 (a byte a
+    /// pixel), `2·(Σ_l W_l²·B²·4 + W² + ⌊W/2⌋²) ≈ 2·((4/3)·W²·B²·4 + 1.25·W²)`,
+    /// plus a 1 MiB conversion buffer for F16 (F32 is written from the slices
+    /// themselves). At the defaults (W 256, B 8) that is about 43 MiB.
+    pub fn peak_slice_bytes(&self) -> u64 {
+        let layout = self.layout();
+        let buffer = if writes_in_place(self.dtype) {
+            0
+        } else {
+            WRITE_BUFFER_BYTES as u64
+        };
+        let w = self.res as u64;
+        let zero_maps = (w * w).saturating_add((w / 2) * (w / 2));
+        (0..layout.level_res.len())
+            .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
+            .fold(zero_maps, u64::saturating_add)
+            .saturating_mul(BUFFER_SETS as u64)
+            .saturating_add(buffer)
+    }
+}
+
+/// Level buffers in use at once: one view is sampled into one set while
+/// the consumer still holds the previous view's.
+pub(crate) const BUFFER_SETS: usize = 2;
