@@ -2,7 +2,9 @@ use ndfi_math::Vec3;
 use ndfi_particles::BoundingSphere;
 use ndfi_shade::az_el_direction;
 
-/// Orthonormal, right-handed view frame (DESIGN §2): `omega` points from the
+use crate::geom::f32v;
+
+/// Orthonormal, right-handed view frame (docs/design.md §2): `omega` points from the
 /// scene towards the camera, `right × up = omega`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewBasis {
@@ -74,8 +76,7 @@ impl PerspectiveCamera {
     /// plane point `(x, y)` at unit distance.
     #[inline]
     pub(crate) fn dir(&self, x: f64, y: f64) -> [f32; 3] {
-        let d = (-self.basis.omega + self.basis.right * x + self.basis.up * y).normalize();
-        [d.x as f32, d.y as f32, d.z as f32]
+        f32v((-self.basis.omega + self.basis.right * x + self.basis.up * y).normalize())
     }
 }
 
@@ -106,7 +107,7 @@ pub struct Ray {
 }
 
 impl Camera {
-    /// The framing of DESIGN §2: the bounding sphere exactly fills the square.
+    /// The framing of docs/design.md §2: the bounding sphere exactly fills the square.
     pub fn ortho(frame: BoundingSphere, basis: ViewBasis, width: u32, height: u32) -> Camera {
         Camera::Ortho(OrthoCamera {
             basis,
@@ -197,7 +198,6 @@ impl Camera {
     /// sphere); perspective rays start at the eye.
     pub fn ray(&self, px: f64, py: f64) -> Ray {
         let (a, b) = self.centred(px, py);
-        let f32v = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
         match self {
             Camera::Ortho(c) => {
                 let (u, v) = Self::ortho_uv(c, a, b);

@@ -8,15 +8,18 @@
 //! the nearest surface point, equal keys going to the lower particle id
 //! (looked up in the rare case of a tie), whatever order the spheres arrive
 //! in. The depth test runs on aligned 8-sample windows (AVX2 where the CPU
-//! has it, else two SSE2 quads; the same bits either way). A cluster or
+//! has it, else two SSE2 quads; the same bits either way; `simd.rs` holds
+//! it with the z-buffer, and all of the splatter's `unsafe`). A cluster or
 //! sphere whose nearest possible key lies behind every sample of the
 //! occlusion tiles (8 columns × 4 rows) it spans is skipped, which is what
 //! makes dense scenes cheap. Hits are made from each sample's winner with
-//! DESIGN §3's normal.
+//! docs/design.md §3's normal.
 //!
 //! Memory per view: the sample coordinates, a few words per cluster and per
 //! (cluster, band) pair, and one band's z-buffer (and one cluster's
 //! projections, about 2.3 KiB) per running task.
+
+mod simd;
 
 use std::ops::Range;
 
@@ -25,28 +28,19 @@ use rayon::prelude::*;
 
 use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
+use crate::geom::{dot, f32v, grid_cells, grid_span, V3};
 use crate::sample::sample_offset;
-use crate::splat::{grid_cells, grid_span};
-use crate::trace::{Hit, Scene, CLUSTER};
+use crate::scene::{Hit, Scene, CLUSTER};
+use simd::{prefetch, Avx2, Band, Disc, ZBuffer, LANES};
 
-type V3 = [f32; 3];
-
-/// Target samples in one band's z-buffer (12 bytes each: 768 KiB, in L2;
-/// taller bands re-project fewer of the clusters that straddle two).
+/// Target samples in one band's z-buffer (8 bytes each, key and slot:
+/// 512 KiB, in L2; taller bands re-project fewer of the clusters that
+/// straddle two).
 const BAND_SAMPLES: usize = 1 << 16;
 /// Sample rows per tile of the occlusion test's far keys; a tile's columns
 /// are one aligned [`LANES`] window. Small tiles matter: one empty sample
 /// (a pinhole between particles) makes its whole tile's far key infinite.
 const TILE_ROWS: usize = 4;
-/// Widest column range tested whole (no per-row chord); z-buffer rows and
-/// `xs` carry at least this many padding columns past the view's, for the
-/// overhang of a row's last aligned window.
-const LANES: usize = 8;
-
-#[inline(always)]
-fn dot(a: V3, b: V3) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// The inverse of [`order_bits`].
 #[inline(always)]
@@ -57,7 +51,9 @@ fn from_order_bits(o: u32) -> f32 {
 /// Largest key of tile (`tr`, `tc`) of a z-buffer of `rows` rows (`stride`
 /// a row), `INFINITY` as soon as one of its samples is still empty (the
 /// common case of sparse views, hence the early exit). The padding columns
-/// hold `-INFINITY` keys, which never count. Keys are never NaN.
+/// hold `-INFINITY` keys, which never count. Keys are never NaN. Inlined
+/// into the rasteriser: a call per refreshed tile showed in counts.
+#[inline(always)]
 fn tile_far(key: &[f32], stride: usize, rows: usize, tr: usize, tc: usize) -> f32 {
     let mut m = [f32::NEG_INFINITY; LANES];
     for row in tr * TILE_ROWS..((tr + 1) * TILE_ROWS).min(rows) {
@@ -109,226 +105,10 @@ fn hidden(
 /// How many pixels ahead the sampler prefetches the winners' spheres.
 const PREFETCH_PIXELS: usize = 3;
 
-/// Asks for the cache line at `at` (reads nothing, cannot fault).
-#[inline(always)]
-fn prefetch<T>(at: *const T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch is only a hint; any address is allowed.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at.cast())
-    };
-}
-
-/// One sphere as the depth test sees it: view-space centre, squared radius,
-/// particle id (for ties) and slot in `prims`.
-#[derive(Clone, Copy)]
-struct Disc {
-    at: V3,
-    r2: f32,
-    pid: u32,
-    me: u32,
-}
-
-/// Of the lanes in `tie` (bit `l`: lane `l`'s key equals the disc's, inside
-/// the disc), those whose current winner has a higher particle id than the
-/// disc's, as a bit mask. Exact ties are rare, so the z-buffer holds slots
-/// only and the ids are looked up here.
-#[cold]
-#[inline(never)]
-fn lower_id_lanes(tie: u32, pid: u32, slots: &[u32], prims: &[Prim]) -> u32 {
-    let mut wins = 0;
-    for (l, &sl) in slots.iter().enumerate() {
-        if tie >> l & 1 == 1 && pid < prims[sl as usize].id {
-            wins |= 1 << l;
-        }
-    }
-    wins
-}
-
-/// Depth-tests `d` on the first `4·quads` samples of `xs` (plane `u`s of one
-/// row, `dy` below the disc centre), keeping each sample's nearest in
-/// `key`/`slot` (slices from the same first column; the ids of a tie come
-/// from `prims`). Testing samples outside the disc is harmless: the exact
-/// test decides.
-#[inline(always)]
-fn depth_test(
-    d: Disc,
-    dy: f32,
-    quads: usize,
-    xs: &[f32],
-    key: &mut [f32],
-    slot: &mut [u32],
-    prims: &[Prim],
-) {
-    let n = 4 * quads;
-    let (xs, key, slot) = (&xs[..n], &mut key[..n], &mut slot[..n]);
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: SSE2 is part of x86_64; every access is an unaligned 4-lane
-    // load or store within the first `n` elements of a slice of length `n`.
-    unsafe {
-        use std::arch::x86_64::*;
-        let ax = _mm_set1_ps(d.at[0]);
-        let az = _mm_set1_ps(d.at[2]);
-        let dy2 = _mm_set1_ps(dy * dy);
-        let r2 = _mm_set1_ps(d.r2);
-        let neg = _mm_set1_ps(-0.0);
-        let inf = _mm_set1_ps(f32::INFINITY);
-        let me = _mm_set1_epi32(d.me as i32);
-        for q in 0..quads {
-            let o = 4 * q;
-            let dx = _mm_sub_ps(_mm_loadu_ps(xs.as_ptr().add(o)), ax);
-            let d2 = _mm_add_ps(_mm_mul_ps(dx, dx), dy2);
-            // Key: −(ω-depth of the surface point), the sign flipped as `-x` does.
-            let z = _mm_xor_ps(_mm_add_ps(az, _mm_sqrt_ps(_mm_sub_ps(r2, d2))), neg);
-            let inside = _mm_cmplt_ps(d2, r2);
-            let z = _mm_or_ps(_mm_and_ps(inside, z), _mm_andnot_ps(inside, inf));
-            let kp = key.as_mut_ptr().add(o);
-            let sp = slot.as_mut_ptr().add(o) as *mut __m128i;
-            let (k, sl) = (_mm_loadu_ps(kp), _mm_loadu_si128(sp));
-            let mut wf = _mm_cmplt_ps(z, k);
-            let tie = _mm_movemask_ps(_mm_and_ps(_mm_cmpeq_ps(z, k), inside)) as u32;
-            if tie != 0 {
-                let won = lower_id_lanes(tie, d.pid, &slot[o..o + 4], prims);
-                let lanes = [0, 1, 2, 3].map(|l| -((won >> l & 1) as i32));
-                wf = _mm_or_ps(wf, _mm_castsi128_ps(_mm_loadu_si128(lanes.as_ptr().cast())));
-            }
-            let wins = _mm_castps_si128(wf);
-            _mm_storeu_ps(kp, _mm_or_ps(_mm_and_ps(wf, z), _mm_andnot_ps(wf, k)));
-            _mm_storeu_si128(
-                sp,
-                _mm_or_si128(_mm_and_si128(wins, me), _mm_andnot_si128(wins, sl)),
-            );
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    for ((k, sl), &x) in key.iter_mut().zip(slot).zip(xs) {
-        let dx = x - d.at[0];
-        let d2 = dx * dx + dy * dy;
-        let z = -(d.at[2] + (d.r2 - d2).sqrt());
-        // The select drops the NaN of a sample outside the disc.
-        let z = if d2 < d.r2 { z } else { f32::INFINITY };
-        let wins = z < *k || z == *k && d2 < d.r2 && d.pid < prims[*sl as usize].id;
-        *k = if wins { z } else { *k };
-        *sl = if wins { d.me } else { *sl };
-    }
-}
-
-/// [`depth_test`] on the 8 samples at `xs`, `key` and `slot` at once with
-/// AVX2: the same operations lane for lane (no fused multiply-add), so the
-/// same keys and slots. Pointers, not slices: the rasteriser checks a
-/// disc's whole span once instead of every window.
-///
-/// # Safety
-/// The CPU has AVX2; 8 values are readable at `xs` and writable at `key`
-/// and `slot`, which no other reference covers.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn depth_test8(
-    d: Disc,
-    dy: f32,
-    xs: *const f32,
-    key: *mut f32,
-    slot: *mut u32,
-    prims: &[Prim],
-) {
-    use std::arch::x86_64::*;
-    let ax = _mm256_set1_ps(d.at[0]);
-    let az = _mm256_set1_ps(d.at[2]);
-    let dy2 = _mm256_set1_ps(dy * dy);
-    let r2 = _mm256_set1_ps(d.r2);
-    let neg = _mm256_set1_ps(-0.0);
-    let inf = _mm256_set1_ps(f32::INFINITY);
-    let me = _mm256_set1_epi32(d.me as i32);
-    // SAFETY (loads and stores): 8 lanes, as the caller promises.
-    let dx = _mm256_sub_ps(_mm256_loadu_ps(xs), ax);
-    let d2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), dy2);
-    let z = _mm256_xor_ps(
-        _mm256_add_ps(az, _mm256_sqrt_ps(_mm256_sub_ps(r2, d2))),
-        neg,
-    );
-    let inside = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, r2);
-    let z = _mm256_blendv_ps(inf, z, inside);
-    let (kp, sp) = (key, slot as *mut __m256i);
-    let (k, sl) = (_mm256_loadu_ps(kp), _mm256_loadu_si256(sp));
-    let mut wf = _mm256_cmp_ps::<_CMP_LT_OQ>(z, k);
-    let tie = _mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, k), inside)) as u32;
-    if tie != 0 {
-        let won = lower_id_lanes(tie, d.pid, std::slice::from_raw_parts(slot, 8), prims);
-        let lanes: [i32; 8] = std::array::from_fn(|l| -((won >> l & 1) as i32));
-        wf = _mm256_or_ps(
-            wf,
-            _mm256_castsi256_ps(_mm256_loadu_si256(lanes.as_ptr().cast())),
-        );
-    }
-    let wins = _mm256_castps_si256(wf);
-    // And/or selects rather than blends: LLVM turns a blend-then-store of
-    // the loaded value into a masked store, which cannot forward to the
-    // next disc's load of the same window.
-    _mm256_storeu_ps(
-        kp,
-        _mm256_or_ps(_mm256_and_ps(wf, z), _mm256_andnot_ps(wf, k)),
-    );
-    _mm256_storeu_si256(
-        sp,
-        _mm256_or_si256(_mm256_and_si256(wins, me), _mm256_andnot_si256(wins, sl)),
-    );
-}
-
-/// A buffer of 4-byte values whose start is 32-byte aligned, so that with a
-/// row stride of a multiple of [`LANES`] every aligned 8-lane (or 4-lane)
-/// window of the z-buffer is one naturally aligned access. Successive discs
-/// of a cluster then load exactly what the previous one stored (store
-/// forwarding works), where unaligned overlapping windows stalled.
-#[derive(Default)]
-struct Aligned<T: Copy + Default> {
-    lanes: Vec<Lane8<T>>,
-}
-
-#[derive(Clone, Copy, Default)]
-#[repr(C, align(32))]
-struct Lane8<T>([T; 8]);
-
-impl<T: Copy + Default> Aligned<T> {
-    /// `n` copies of `fill` (rounded up to whole lanes).
-    fn fill(&mut self, n: usize, fill: T) {
-        self.lanes.clear();
-        self.lanes.resize(n.div_ceil(8), Lane8([fill; 8]));
-    }
-
-    /// At least `n` values (rounded up to whole lanes), those already there kept.
-    fn grow(&mut self, n: usize) {
-        self.lanes
-            .resize(self.lanes.len().max(n.div_ceil(8)), Lane8::default());
-    }
-}
-
-impl<T: Copy + Default> std::ops::Deref for Aligned<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        // SAFETY: `Lane8<T>` is `repr(C)` around `[T; 8]`, 32 bytes for the
-        // 4-byte `T`s used here, so the lanes are `8·len` contiguous `T`s.
-        unsafe { std::slice::from_raw_parts(self.lanes.as_ptr().cast(), self.lanes.len() * 8) }
-    }
-}
-
-impl<T: Copy + Default> std::ops::DerefMut for Aligned<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        // SAFETY: as in `deref`.
-        unsafe {
-            std::slice::from_raw_parts_mut(self.lanes.as_mut_ptr().cast(), self.lanes.len() * 8)
-        }
-    }
-}
-
 /// Per-task buffers of [`OrthoView::rasterise`].
 #[derive(Default)]
 struct Scratch {
-    /// Nearest key of each sample (`INFINITY`: none yet) and its winner's
-    /// slot in `prims` (meaningless while the key is infinite). 8 bytes a
-    /// sample keep a band in L2; the tie rule's ids come from `prims`.
-    key: Aligned<f32>,
-    slot: Aligned<u32>,
+    zbuf: ZBuffer,
     /// Largest key of each tile of the band (see [`tile_far`]), row-major.
     far: Vec<f32>,
 }
@@ -346,6 +126,9 @@ struct Staged {
     near: [f32; CLUSTER],
     live: u64,
 }
+
+// `live` has a bit per sphere of a cluster.
+const _: () = assert!(CLUSTER <= 64);
 
 /// Where a cluster may appear in this view.
 #[derive(Clone, Copy)]
@@ -421,7 +204,6 @@ impl<'a> OrthoView<'a> {
         let band_rows = 2 * su * (BAND_SAMPLES / cols.max(1) / (2 * su)).max(1);
         let mut xs = xs;
         xs.resize((cols + LANES).next_multiple_of(LANES), f32::INFINITY);
-        let f32v = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
         let b = c.basis;
         let mut view = OrthoView {
             scene,
@@ -537,34 +319,34 @@ impl<'a> OrthoView<'a> {
     /// AVX2 the same code runs with 8-lane small-disc tests: the same
     /// IEEE operations per lane, so the same bits.
     fn rasterise(&self, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            return unsafe { self.rasterise_avx2(band, r0, r1, scratch) };
+        match Avx2::detect() {
+            Some(avx2) => self.rasterise_avx2(avx2, band, r0, r1, scratch),
+            None => self.rasterise_with::<true>(None, band, r0, r1, scratch),
         }
-        self.rasterise_with::<false, true>(band, r0, r1, scratch)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn rasterise_avx2(&self, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
-        self.rasterise_with::<true, true>(band, r0, r1, scratch)
+    /// [`Self::rasterise`] compiled for AVX2, with its 8-lane depth test.
+    fn rasterise_avx2(&self, avx2: Avx2, band: usize, r0: usize, r1: usize, scratch: &mut Scratch) {
+        avx2.run(|| self.rasterise_with::<true>(Some(avx2), band, r0, r1, scratch))
     }
 
+    /// `avx2`: use the 8-lane depth test (a constant where this is inlined);
     /// `CULL = false` skips the occlusion tests (for the test that culling
     /// changes nothing).
     #[inline(always)]
-    fn rasterise_with<const AVX2: bool, const CULL: bool>(
+    fn rasterise_with<const CULL: bool>(
         &self,
+        avx2: Option<Avx2>,
         band: usize,
         r0: usize,
         r1: usize,
         scratch: &mut Scratch,
     ) {
         let (cols, stride) = (self.cols, self.stride());
-        scratch.clear(r1 - r0, stride, self.cols);
-        let Scratch { key, slot, far } = scratch;
+        let Scratch { zbuf, far } = scratch;
+        zbuf.clear(r1 - r0, stride, self.cols);
         let prims = &self.scene.prims[..];
+        let mut zb = Band::new(zbuf, &self.xs, &self.ys[r0..r1], prims);
         let rows = r1 - r0;
         let tcols = stride / LANES;
         far.clear();
@@ -629,54 +411,7 @@ impl<'a> OrthoView<'a> {
                 };
                 let at = d.at;
                 if cs.1 - cs.0 < LANES {
-                    // The common case of a dense view: one or two aligned
-                    // 8-lane windows a row, no per-row chord (samples outside
-                    // the disc get infinite `z`).
-                    let w0 = cs.0 & !(LANES - 1);
-                    let windows = if cs.1 - w0 < LANES { 1 } else { 2 };
-                    // The whole span at once, not window by window.
-                    let end = (z - r0) * stride + w0 + windows * LANES;
-                    assert!(
-                        end <= key.len().min(slot.len()) && w0 + windows * LANES <= self.xs.len()
-                    );
-                    // The span's first and last rows (its slack) are often
-                    // wholly outside the disc: dropped by selects, not by a
-                    // branch per row, which was mispredicted. A row with
-                    // `dy² ≥ r²` has no sample inside (`dx² + dy² ≥ dy²` in
-                    // f32 too), so skipping it changes nothing.
-                    let outside = |row: usize| {
-                        let dy = self.ys[row] - at[1];
-                        dy * dy >= d.r2
-                    };
-                    let (a, z) = (a + outside(a) as usize, z as isize - outside(z) as isize);
-                    for row in a..(z + 1).max(a as isize) as usize {
-                        let dy = self.ys[row] - at[1];
-                        for w in 0..windows {
-                            let c = w0 + w * LANES;
-                            let o = (row - r0) * stride + c;
-                            #[cfg(target_arch = "x86_64")]
-                            if AVX2 {
-                                // SAFETY: only instantiated from `rasterise_avx2`;
-                                // `o + 8 ≤ end` and `c + 8` are within the
-                                // slices (checked above), and nothing else
-                                // borrows them.
-                                unsafe {
-                                    depth_test8(
-                                        d,
-                                        dy,
-                                        self.xs.as_ptr().add(c),
-                                        key.as_mut_ptr().add(o),
-                                        slot.as_mut_ptr().add(o),
-                                        prims,
-                                    )
-                                };
-                                continue;
-                            }
-                            let xs = &self.xs[c..c + LANES];
-                            let (kk, ss) = (&mut key[o..o + LANES], &mut slot[o..o + LANES]);
-                            depth_test(d, dy, LANES / 4, xs, kk, ss, prims);
-                        }
-                    }
+                    zb.test_small(avx2, d, (a - r0, z - r0), cs);
                     continue;
                 }
                 // Wide discs: each row's exact chord (one sample of slack),
@@ -694,18 +429,7 @@ impl<'a> OrthoView<'a> {
                     else {
                         continue;
                     };
-                    // Aligned quads (see `Aligned`); the padding takes the overhang.
-                    let c0 = c0 & !3;
-                    let o = (row - r0) * stride + c0;
-                    depth_test(
-                        d,
-                        dy,
-                        (c1 - c0) / 4 + 1,
-                        &self.xs[c0..],
-                        &mut key[o..],
-                        &mut slot[o..],
-                        prims,
-                    );
+                    zb.test_span(d, dy, row - r0, (c0, c1));
                 }
             }
             // Refresh the far keys of the tiles the cluster may have lowered
@@ -713,7 +437,7 @@ impl<'a> OrthoView<'a> {
             if t0 <= t1 {
                 for tr in ta / TILE_ROWS..tz / TILE_ROWS + 1 {
                     for tc in t0 / LANES..t1 / LANES + 1 {
-                        far[tr * tcols + tc] = tile_far(key, stride, rows, tr, tc);
+                        far[tr * tcols + tc] = tile_far(zb.key(), stride, rows, tr, tc);
                     }
                 }
             }
@@ -790,7 +514,7 @@ impl<'a> OrthoView<'a> {
         [dot(p.c, r), dot(p.c, u), p.r]
     }
 
-    /// DESIGN §3's view-plane normal `(d_x/r, d_y/r)` of sample (`col`,
+    /// docs/design.md §3's view-plane normal `(d_x/r, d_y/r)` of sample (`col`,
     /// view-local `row`) on the disc [`Self::plane_disc`] gave;
     /// `n_z = sqrt(1 − n_x² − n_y²)`.
     #[inline(always)]
@@ -798,7 +522,7 @@ impl<'a> OrthoView<'a> {
         [(self.xs[col] - cu) / r, (self.ys[row] - cv) / r]
     }
 
-    /// DESIGN §3's view normal of sample (`col`, view-local `row`) on `p`:
+    /// docs/design.md §3's view normal of sample (`col`, view-local `row`) on `p`:
     /// `n = (d_x/r, d_y/r, sqrt(1 − |d|²/r²))`.
     #[inline]
     fn view_normal(&self, p: &Prim, col: usize, row: usize) -> Vec3 {
@@ -888,10 +612,11 @@ impl<'a> OrthoView<'a> {
             let band = r0 / self.band_rows;
             let r1 = ((band + 1) * self.band_rows).min(end);
             if self.band_start.is_empty() {
-                scratch.clear(r1 - r0, stride, self.cols);
+                scratch.zbuf.clear(r1 - r0, stride, self.cols);
             } else {
                 self.rasterise(band, r0, r1, &mut scratch);
             }
+            let (key, slot) = (scratch.zbuf.key(), scratch.zbuf.slot());
             for py in (r0..r1).step_by(s) {
                 let y = self.rows.start + (py / s) as u32;
                 if misses_silent {
@@ -902,7 +627,7 @@ impl<'a> OrthoView<'a> {
                     col_hit.resize(self.cols, 0);
                     for row in py..py + s {
                         let at = (row - r0) * stride;
-                        for (h, &k) in col_hit.iter_mut().zip(&scratch.key[at..at + self.cols]) {
+                        for (h, &k) in col_hit.iter_mut().zip(&key[at..at + self.cols]) {
                             *h |= (k != f32::INFINITY) as u8;
                         }
                     }
@@ -915,8 +640,8 @@ impl<'a> OrthoView<'a> {
                     // sample is stale but in range, and a prefetch is
                     // harmless anyway).
                     let ahead = first_row + (x + PREFETCH_PIXELS) * s;
-                    for &sl in scratch.slot.get(ahead..ahead + s).unwrap_or_default() {
-                        prefetch(self.scene.prims.as_ptr().wrapping_add(sl as usize));
+                    for &sl in slot.get(ahead..ahead + s).unwrap_or_default() {
+                        prefetch(&self.scene.prims, sl as usize);
                     }
                     if misses_silent && col_hit[x * s..(x + 1) * s].iter().all(|&h| h == 0) {
                         sink(x as u32, y, &samples);
@@ -925,35 +650,13 @@ impl<'a> OrthoView<'a> {
                     for row in py..py + s {
                         let at = (row - r0) * stride;
                         for col in x * s..(x + 1) * s {
-                            make(
-                                self,
-                                scratch.key[at + col],
-                                scratch.slot[at + col],
-                                col,
-                                row,
-                                &mut samples,
-                            );
+                            make(self, key[at + col], slot[at + col], col, row, &mut samples);
                         }
                     }
                     sink(x as u32, y, &samples);
                 }
             }
             r0 = r1;
-        }
-    }
-}
-
-impl Scratch {
-    /// An empty z-buffer of `rows × stride` samples, of which the first
-    /// `cols` a row are the view's: the padding ones get `-INFINITY` keys,
-    /// which no disc beats and every far key ignores. Slots are left as
-    /// they are: an empty sample's is never read.
-    fn clear(&mut self, rows: usize, stride: usize, cols: usize) {
-        let n = rows * stride;
-        self.slot.grow(n);
-        self.key.fill(n, f32::INFINITY);
-        for row in self.key.chunks_exact_mut(stride) {
-            row[cols..].fill(f32::NEG_INFINITY);
         }
     }
 }
@@ -965,114 +668,6 @@ mod tests {
     use ndfi_particles::ParticleSet;
 
     use crate::camera::ViewBasis;
-
-    /// The scalar statement of the depth test's rule (DESIGN §3 key, ties to
-    /// the lower particle id), which the vector kernel must match bit for bit.
-    fn depth_test_scalar(d: Disc, dy: f32, xs: &[f32], key: &mut [f32], id: &mut [u32]) {
-        for ((k, i), &x) in key.iter_mut().zip(id).zip(xs) {
-            let dx = x - d.at[0];
-            let d2 = dx * dx + dy * dy;
-            if d2 < d.r2 {
-                let z = -(d.at[2] + (d.r2 - d2).sqrt());
-                if z < *k || (z == *k && d.pid < *i) {
-                    (*k, *i) = (z, d.pid);
-                }
-            }
-        }
-    }
-
-    /// Random discs over a row of samples whose keys are partly those discs'
-    /// own keys (exact ties), with winners' ids on both sides of the disc's
-    /// (some above `i32::MAX`): the kernels keep the
-    /// same key bits as the scalar rule, and their slots name the same ids.
-    #[test]
-    fn depth_test_kernel_is_the_scalar_rule() {
-        let mut rng = SplitMix64::new(5);
-        let n = 4 * 3;
-        let xs: Vec<f32> = (0..n).map(|c| c as f32 * 0.25 - 1.5).collect();
-        let (mut changed, mut ties) = (0, 0);
-        let mut avx2_checked = false;
-        for round in 0..2000 {
-            let d = Disc {
-                at: [rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5],
-                r2: rng.next_f32() * 2.0,
-                pid: rng.next_u64() as u32 >> (round % 2),
-                me: (n + round) as u32,
-            };
-            let dy = rng.next_f32() - 0.5;
-            let key: Vec<f32> = (0..n)
-                .map(|c| match rng.next_u64() % 4 {
-                    0 => f32::INFINITY,
-                    // The disc's own key there: a tie if inside.
-                    1 => {
-                        let dx = xs[c] - d.at[0];
-                        -(d.at[2] + (d.r2 - (dx * dx + dy * dy)).sqrt())
-                    }
-                    _ => rng.next_f32() * 2.0 - 1.0,
-                })
-                .map(|k| if k.is_nan() { f32::INFINITY } else { k })
-                .collect();
-            let id: Vec<u32> = (0..n)
-                .map(|_| {
-                    d.pid
-                        .wrapping_add(rng.next_u64() as u32 % 3)
-                        .wrapping_sub(1)
-                })
-                .collect();
-            // Sample `c`'s winner is in slot `c`, with id `id[c]`.
-            let prims: Vec<Prim> = id
-                .iter()
-                .map(|&id| Prim {
-                    c: [0.0; 3],
-                    r: 0.0,
-                    id,
-                })
-                .collect();
-            let slot: Vec<u32> = (0..n as u32).collect();
-            let (mut want_key, mut want_id) = (key.clone(), id.clone());
-            depth_test_scalar(d, dy, &xs, &mut want_key, &mut want_id);
-            // The 4-lane kernel on all samples; where the CPU has AVX2, the
-            // 8-lane one on the first 8 and the 4-lane one on the rest.
-            let mut results = Vec::new();
-            let (mut k4, mut s4) = (key.clone(), slot.clone());
-            depth_test(d, dy, n / 4, &xs, &mut k4, &mut s4, &prims);
-            results.push(("sse", k4, s4));
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                let (mut k8, mut s8) = (key.clone(), slot.clone());
-                assert!(xs.len() >= 8 && k8.len() >= 8 && s8.len() >= 8);
-                // SAFETY: the CPU has AVX2; 8 values at each (checked).
-                unsafe {
-                    depth_test8(d, dy, xs.as_ptr(), k8.as_mut_ptr(), s8.as_mut_ptr(), &prims)
-                };
-                depth_test(d, dy, 1, &xs[8..], &mut k8[8..], &mut s8[8..], &prims);
-                results.push(("avx2", k8, s8));
-                avx2_checked = true;
-            }
-            for (name, got_key, got_slot) in results {
-                for c in 0..n {
-                    let at = format!("{name} round {round} col {c}");
-                    assert_eq!(got_key[c].to_bits(), want_key[c].to_bits(), "{at}");
-                    let took = got_slot[c] == d.me;
-                    assert!(took || got_slot[c] == c as u32, "{at}: foreign slot");
-                    if got_key[c] != f32::INFINITY {
-                        let got_id = if took { d.pid } else { id[c] };
-                        assert_eq!(got_id, want_id[c], "{at}");
-                    }
-                    changed += took as usize;
-                    ties += (took && got_key[c] == key[c]) as usize;
-                }
-            }
-        }
-        assert!(
-            changed > 1000 && ties > 100,
-            "too few samples taken to mean anything: {changed}, ties {ties}"
-        );
-        // Say so when this CPU could not check the AVX2 kernel.
-        if !avx2_checked {
-            eprintln!("SKIPPED: no AVX2 on this CPU; the 8-lane depth test is unchecked here");
-        }
-    }
 
     /// Occlusion culling and the AVX2 kernel change nothing: on a dense
     /// slab (where culling skips most spheres) and a sparse gas, at several
@@ -1103,17 +698,18 @@ mod tests {
                         ((band + 1) * view.band_rows).min(view.ys.len()),
                     );
                     let mut want = Scratch::default();
-                    view.rasterise_with::<false, false>(band, r0, r1, &mut want);
+                    view.rasterise_with::<false>(None, band, r0, r1, &mut want);
                     let mut got = Scratch::default();
-                    view.rasterise_with::<false, true>(band, r0, r1, &mut got);
+                    view.rasterise_with::<true>(None, band, r0, r1, &mut got);
                     let same = |a: &Scratch, b: &Scratch| {
-                        a.key
+                        let (a, b) = (&a.zbuf, &b.zbuf);
+                        a.key()
                             .iter()
                             .map(|k| k.to_bits())
-                            .eq(b.key.iter().map(|k| k.to_bits()))
-                            && (0..a.key.len()).all(|i| {
+                            .eq(b.key().iter().map(|k| k.to_bits()))
+                            && (0..a.key().len()).all(|i| {
                                 // An empty sample's slot is never read.
-                                a.key[i] == f32::INFINITY || a.slot[i] == b.slot[i]
+                                a.key()[i] == f32::INFINITY || a.slot()[i] == b.slot()[i]
                             })
                     };
                     assert!(
@@ -1121,11 +717,9 @@ mod tests {
                         "{kind} az {az} s {s} band {band}: culling changed samples"
                     );
                     culled_some |= got.far.iter().any(|f| f.is_finite());
-                    #[cfg(target_arch = "x86_64")]
-                    if std::arch::is_x86_feature_detected!("avx2") {
+                    if let Some(avx2) = Avx2::detect() {
                         let mut avx = Scratch::default();
-                        // SAFETY: the CPU has AVX2.
-                        unsafe { view.rasterise_avx2(band, r0, r1, &mut avx) };
+                        view.rasterise_avx2(avx2, band, r0, r1, &mut avx);
                         assert!(
                             same(&want, &avx),
                             "{kind} az {az} s {s} band {band}: AVX2 changed samples"

@@ -7,7 +7,8 @@ use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::sample::sample_offset;
-use crate::trace::{Sampler, Scene};
+use crate::sampler::Sampler;
+use crate::scene::Scene;
 
 /// Where a hit's albedo tint comes from.
 #[derive(Clone, Copy, Debug)]
@@ -17,7 +18,7 @@ pub enum ColorSource<'a> {
     /// One tint for every particle.
     Uniform([f32; 3]),
     /// The set's colour of each particle (per particle, else its list's, else
-    /// white), RGB only; opacity is ignored (particles are opaque, DESIGN §1).
+    /// white), RGB only; opacity is ignored (particles are opaque, docs/design.md §1).
     Particles(&'a ParticleSet),
 }
 

@@ -1,3 +1,6 @@
+//! The scene: the spheres relative to the frame centre in tree order, with
+//! their tree and clusters, and first-hit queries by single rays.
+
 use std::ops::Range;
 
 use ndfi_math::Vec3;
@@ -5,10 +8,9 @@ use ndfi_particles::{BoundingSphere, ParticleSet};
 use rayon::prelude::*;
 
 use crate::bvh::{self, Cluster, Node, Prim};
-use crate::camera::{Camera, PerspectiveCamera, Ray};
-use crate::ortho::OrthoView;
+use crate::camera::{Camera, Ray};
+use crate::geom::{ray_sphere, surface_normal};
 use crate::sample::sample_offset;
-use crate::splat::{self, ray_sphere, surface_normal};
 
 /// The first sphere a sample's ray meets.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -21,7 +23,7 @@ pub struct Hit {
     /// Unit surface normal, world axes.
     pub normal: Vec3,
     /// The same normal in the view basis, `(n·right, n·up', n·ω)`. For
-    /// orthographic views it is computed directly as DESIGN §3's
+    /// orthographic views it is computed directly as docs/design.md §3's
     /// `(d_x/r, d_y/r, sqrt(1 − |d|²/r²))` from the sample's offset `d` to the
     /// sphere centre, so `z ≥ 0` and the bake's bins see exact normals.
     pub view_normal: Vec3,
@@ -88,7 +90,7 @@ impl Scene {
         self.prims.is_empty()
     }
 
-    /// Bytes held by the spheres, the tree and the id-to-slot map.
+    /// Bytes held by the spheres, the tree and its clusters.
     pub fn memory_bytes(&self) -> usize {
         self.prims.capacity() * std::mem::size_of::<Prim>()
             + self.nodes.capacity() * std::mem::size_of::<Node>()
@@ -187,41 +189,6 @@ impl Scene {
         })
     }
 
-    /// THE sample loop every consumer uses (supersampled render, NDF bake).
-    /// For each pixel of rows `rows` (all columns) it calls
-    /// `sink(x, y, hits)` once with the pixel's `S²` first hits, `hits[k]`
-    /// belonging to sample `k` of [`crate::sample_offsets`]. Pixels arrive
-    /// in a fixed order; results depend only on the scene, camera, `s` and
-    /// pixel, never on how callers split rows across threads.
-    ///
-    /// Each call prepares the view anew (for orthographic cameras a pass over
-    /// every sphere): callers covering a whole view in many calls should
-    /// prepare it once with [`Self::sampler`].
-    pub fn trace_rows(
-        &self,
-        cam: &Camera,
-        s: u32,
-        rows: Range<u32>,
-        sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
-    ) {
-        self.sampler_for_rows(cam, s, rows.clone())
-            .trace_rows(rows, sink)
-    }
-
-    /// A sampler valid for pixel rows `rows` only (it buckets only them).
-    pub(crate) fn sampler_for_rows(&self, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'_> {
-        Sampler::new(self, cam, s, rows)
-    }
-
-    /// `cam`'s whole view at `s×s` samples a pixel, prepared for
-    /// [`Sampler::trace_rows`] calls from any number of threads.
-    /// Orthographic views are bucketed for the whole-view splatter here
-    /// (parallel, O(spheres) time, 4 bytes per sphere and band touched);
-    /// perspective views need no preparation.
-    pub fn sampler<'a>(&'a self, cam: &Camera, s: u32) -> Sampler<'a> {
-        Sampler::new(self, cam, s, 0..cam.height())
-    }
-
     /// [`Self::trace_rows`] by one ray per sample through the tree, for
     /// either camera; the reference path the splatter is tested against.
     pub fn trace_rows_by_rays(
@@ -240,91 +207,6 @@ impl Scene {
                 }
                 sink(x, y, &hits);
             }
-        }
-    }
-
-    /// Pixels per side of a perspective splat tile at `s` samples per side.
-    pub fn tile_pixels(s: u32) -> u32 {
-        splat::tile_pixels(s)
-    }
-}
-
-/// One view of a [`Scene`] prepared for sampling (see [`Scene::sampler`]).
-pub struct Sampler<'a> {
-    scene: &'a Scene,
-    cam: Camera,
-    s: u32,
-    view: View<'a>,
-}
-
-enum View<'a> {
-    Ortho(Box<OrthoView<'a>>),
-    Perspective(PerspectiveCamera),
-}
-
-impl<'a> Sampler<'a> {
-    fn new(scene: &'a Scene, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'a> {
-        let view = match cam {
-            Camera::Ortho(c) => View::Ortho(Box::new(OrthoView::new(scene, cam, c, s, rows))),
-            Camera::Perspective(p) => View::Perspective(*p),
-        };
-        Sampler {
-            scene,
-            cam: *cam,
-            s,
-            view,
-        }
-    }
-
-    /// [`Scene::trace_rows`] of the prepared view: the same hits, pixel for
-    /// pixel, for any rows of the image (of the rows it was prepared for).
-    pub fn trace_rows(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Option<Hit>])) {
-        match &self.view {
-            View::Ortho(v) => v.trace_rows(rows, sink),
-            View::Perspective(p) => splat::splat_rows(self.scene, &self.cam, p, self.s, rows, sink),
-        }
-    }
-
-    /// The view-plane normals `(n_x, n_y)` (of `Hit::view_normal`, in f32;
-    /// `n_z = sqrt(1 − n_x² − n_y²)`) of [`Self::trace_rows`]'s hits, in
-    /// sample order with the misses left out: the same positions and
-    /// winners, for consumers such as the NDF bake that need nothing else.
-    /// Orthographic views skip the rest of each hit (world normal, distance,
-    /// particle).
-    pub fn view_normals(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[[f32; 2]])) {
-        match &self.view {
-            View::Ortho(v) => v.view_normals(rows, sink),
-            View::Perspective(_) => {
-                let mut normals = Vec::with_capacity((self.s * self.s) as usize);
-                self.trace_rows(rows, &mut |x, y, hits| {
-                    normals.clear();
-                    normals.extend(
-                        hits.iter()
-                            .flatten()
-                            .map(|h| [h.view_normal.x as f32, h.view_normal.y as f32]),
-                    );
-                    sink(x, y, &normals);
-                })
-            }
-        }
-    }
-
-    /// The camera this view was prepared for.
-    pub fn camera(&self) -> &Camera {
-        &self.cam
-    }
-
-    /// Samples per pixel side.
-    pub fn spp(&self) -> u32 {
-        self.s
-    }
-
-    /// Rows per block for callers splitting the view across threads: a
-    /// block of a whole multiple of it rasterises no band twice.
-    pub fn band_pixels(&self) -> u32 {
-        match &self.view {
-            View::Ortho(v) => v.band_pixels(),
-            View::Perspective(_) => splat::tile_pixels(self.s),
         }
     }
 }
