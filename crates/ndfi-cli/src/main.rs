@@ -27,8 +27,8 @@ struct Cli {
 enum Command {
     /// Bake an NDF imposter: per-pixel, per-view normal distributions with a mip chain.
     Bake(cmd::bake::Args),
-    /// Measure every benchmark figure of the issues: medians, spread, ratio to target.
-    Bench(cmd::bench::Args),
+    /// Measure ndfi's performance figures: medians, spread, and the ratio to each target.
+    Bench(ndfi_bench::Args),
     /// Compare two images: RMSE, PSNR, SSIM, FLIP, and a difference image.
     Compare(cmd::compare::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
@@ -67,7 +67,7 @@ fn main() -> std::process::ExitCode {
     }
     let result = match cli.command {
         Command::Bake(a) => cmd::bake::run(a),
-        Command::Bench(a) => cmd::bench::run(a),
+        Command::Bench(a) => ndfi_bench::run(a),
         Command::NdfDump(a) => cmd::ndf_dump::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Demo(a) => cmd::demo::run(a),

@@ -1,5 +1,4 @@
 pub mod bake;
-pub mod bench;
 pub mod compare;
 pub mod demo;
 pub mod effective_brdf;

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-/// An issue's target for a figure.
+/// The target for a figure.
 #[derive(Clone, Copy, Debug)]
 pub enum Target {
     AtLeast(f64),
@@ -55,7 +55,7 @@ impl Figure {
         self
     }
 
-    /// The target only where the figure is measured at the size.
+    /// The target only where the figure is measured at the target's size.
     pub fn target_if(mut self, applies: bool, t: Target) -> Figure {
         if applies {
             self.target = Some(t);
@@ -279,11 +279,9 @@ pub fn machine_facts() -> Vec<(&'static str, String)> {
             "date",
             command_line("date", &["-u", "+%Y-%m-%d %H:%M UTC"]).unwrap_or_default(),
         ),
-        (
-            "git",
-            command_line("git", &["describe", "--always", "--dirty", "--tags"])
-                .unwrap_or_else(|| "not available".into()),
-        ),
+        // The commit this binary was built from (build.rs), not the
+        // current directory's checkout.
+        ("git", env!("NDFI_GIT_COMMIT").to_string()),
         ("ndfi", env!("CARGO_PKG_VERSION").to_string()),
         ("build", profile.to_string()),
         ("cpu", cpu),
@@ -301,9 +299,9 @@ pub fn print_machine(markdown: bool) {
         for (k, v) in facts {
             println!("- {k}: `{v}`");
         }
-        println!("\nMedians of the runs; ratios are to the issue's target (> 1: met).");
+        println!("\nMedians of the runs; ratios are to the target (> 1: met).");
     } else {
-        println!("ndfi bench — medians of the runs; ratios to the issue's target (> 1: met)");
+        println!("ndfi bench — medians of the runs; ratios to the target (> 1: met)");
         for (k, v) in facts {
             println!("  {k:<22} {v}");
         }

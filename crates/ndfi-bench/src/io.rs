@@ -1,4 +1,4 @@
-//! Reading and generating particles (#2).
+//! Reading and generating particles.
 
 use std::path::Path;
 
@@ -8,9 +8,9 @@ use ndfi::particles::mmpld::{self, WriteOptions};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::{lammps, read_path, xyz, ParticleSet, ReadOptions};
 
-use super::data::{ext_xyz, lammps_dump, DumpLayout};
-use super::report::{rates, reset_peak_rss, status_bytes, time_runs, Figure, Section, Target, MIB};
-use super::{Ctx, Scratch, Which};
+use crate::data::{ext_xyz, lammps_dump, DumpLayout};
+use crate::report::{rates, reset_peak_rss, status_bytes, time_runs, Figure, Section, Target, MIB};
+use crate::{Ctx, Scratch, Which};
 
 /// `read_path` of a FLOAT_XYZ MMPLD file already in the page cache: the
 /// file read plus the parse, i.e. what `ndfi render FILE` pays to load.
@@ -33,7 +33,7 @@ pub fn read(ctx: &Ctx) -> Result<Section> {
     let (secs, got) = time_runs(ctx.runs(Which::Read), || read_path(&path, &opts));
     let got = got?.len();
     anyhow::ensure!(got == n, "read {got} particles of {n}");
-    let mut s = Section::new("read: MMPLD from the page cache (#2)");
+    let mut s = Section::new("read: MMPLD from the page cache");
     let label = format!("MMPLD read {}M FLOAT_XYZ from page cache", n / 1_000_000);
     s.push(Figure::new(label, "GB/s", rates(bytes, &secs, 1e-9)).at_least(1.0));
     s.push(Figure::new(
@@ -53,7 +53,7 @@ pub fn text(ctx: &Ctx) -> Result<Section> {
     let n = ctx.size(1_000_000, 100_000);
     let runs = ctx.runs(Which::Text);
     let opts = ReadOptions::default();
-    let mut s = Section::new(format!("text: parse {n} atoms from memory (#2)"));
+    let mut s = Section::new(format!("text: parse {n} atoms from memory"));
     let lmp = |b: &[u8]| lammps::parse(Path::new("bench.dump"), b, &opts);
     let xyzp = |b: &[u8]| xyz::parse(Path::new("bench.xyz"), b, &opts);
     type Parse<'a> = &'a dyn Fn(&[u8]) -> ndfi::particles::Result<ParticleSet>;
@@ -109,7 +109,7 @@ pub fn gen(ctx: &Ctx) -> Result<Section> {
         ratios.push((peak - before) / data);
         got = set.len();
     }
-    let mut s = Section::new(format!("gen: slab of {n} particles (#2)"));
+    let mut s = Section::new(format!("gen: slab of {n} particles"));
     s.push(
         Figure::new(format!("generate {got} slab particles"), "s", secs)
             .target_if(full, Target::AtMost(30.0)),

@@ -1,4 +1,4 @@
-//! ndfi against the renderers the thesis and its users compare with (#3):
+//! ndfi against the renderers the thesis and its users compare with:
 //! whole processes each, so file loading and start-up count on both sides.
 
 use std::path::Path;
@@ -11,9 +11,9 @@ use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::ViewBasis;
 
-use super::data::set_as_dump;
-use super::report::{median, Figure, Section};
-use super::{Ctx, Scratch, Which};
+use crate::data::set_as_dump;
+use crate::report::{median, Figure, Section};
+use crate::{Ctx, Scratch, Which};
 
 /// The shared view of both comparisons.
 const VIEW: &str = "30,30";
@@ -78,7 +78,7 @@ fn runs_at_all(program: &str, args: &[&str]) -> bool {
 /// Ground truth at 256² with 8×8 spp vs POV-Ray at 2048² without
 /// antialiasing (the thesis's method, §3.2.2) of the exported scene.
 pub fn povray(ctx: &Ctx) -> Result<Section> {
-    let title = "povray: 150k slab, ndfi 256² 8×8 spp vs POV-Ray 2048² no AA (#3)";
+    let title = "povray: 150k slab, ndfi 256² 8×8 spp vs POV-Ray 2048² no AA";
     if Command::new("povray")
         .arg("--version")
         .stdout(Stdio::null())
@@ -148,7 +148,7 @@ pub fn povray(ctx: &Ctx) -> Result<Section> {
 /// samples, no shadows, no ambient occlusion. Its python is
 /// `$NDFI_BENCH_PYTHON` (default `python3`), which must import `ovito`.
 pub fn ovito(ctx: &Ctx) -> Result<Section> {
-    let title = "ovito: 150k slab, ndfi 256² 8×8 spp vs OVITO Tachyon 256² 64 AA (#3)";
+    let title = "ovito: 150k slab, ndfi 256² 8×8 spp vs OVITO Tachyon 256² 64 AA";
     let python = std::env::var("NDFI_BENCH_PYTHON").unwrap_or_else(|_| "python3".into());
     if !runs_at_all(&python, &["-c", "import ovito"]) {
         return Ok(unavailable(

@@ -1,6 +1,12 @@
-//! `ndfi bench`: every performance figure the issues ask for, as medians of
-//! repeated runs with their spread and the ratio to the issue's target,
+//! `ndfi bench`: every performance figure that has a target, as medians of
+//! repeated runs with their spread and the ratio to its target,
 //! printed as text or as Markdown tables for BENCHMARKS.md.
+//!
+//! The `ndfi` binary parses [`Args`] as its `bench` subcommand and calls
+//! [`run`]. The external figures (`povray`, `ovito`) start the running
+//! executable again as `ndfi render` and `ndfi export-pov`, so [`run`] is
+//! meant to be called from the `ndfi` binary. The report's `git:` line is the
+//! commit this crate was built from, recorded by its build script.
 
 mod data;
 mod external;
@@ -14,27 +20,27 @@ use report::{print_machine, Section};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Which {
-    /// MMPLD read from the page cache (#2).
+    /// MMPLD read from the page cache.
     Read,
-    /// LAMMPS dump and extended XYZ parse (#2).
+    /// LAMMPS dump and extended XYZ parse.
     Text,
-    /// 48M-particle slab generation time and peak RSS (#2).
+    /// 48M-particle slab generation time and peak RSS.
     Gen,
-    /// Ray casting: BVH build, rays/s ortho and perspective (#3).
+    /// Ray casting: BVH build, rays/s ortho and perspective.
     Raycast,
-    /// NDF bake throughput and its scaling with W, S, V (#4).
+    /// NDF bake throughput and its scaling with W, S, V.
     Bake,
-    /// The 48M slab baked at W 256, V 8, B 8, S 4 (#4; slow).
+    /// The 48M slab baked at W 256, V 8, B 8, S 4 (slow).
     SlabBake,
-    /// NDF shading fps, bandwidth, and ratio to ground truth (#5).
+    /// NDF shading fps, bandwidth, and ratio to ground truth.
     Shade,
-    /// Volume splatting and ray marching (#7).
+    /// Volume splatting and ray marching.
     Volume,
-    /// Image metrics on two 1024² images (#6).
+    /// Image metrics on two 1024² images.
     Compare,
-    /// ndfi ground truth vs POV-Ray, whole processes (#3; external).
+    /// ndfi ground truth vs POV-Ray, whole processes (external).
     Povray,
-    /// ndfi ground truth vs OVITO's Tachyon, whole processes (#3; external).
+    /// ndfi ground truth vs OVITO's Tachyon, whole processes (external).
     Ovito,
     /// Every figure, the slow and external ones included.
     All,
@@ -69,7 +75,7 @@ pub struct Args {
     #[arg(value_enum)]
     pub which: Vec<Which>,
     /// Smaller datasets and images, to check that everything runs; ratios
-    /// to targets are shown only where the size is the issue's.
+    /// to targets are shown only at the target's own size.
     #[arg(long)]
     pub quick: bool,
     /// Runs per figure (default 5; 3 for the slow ones; 1 with --quick for those).
@@ -81,7 +87,7 @@ pub struct Args {
 }
 
 /// What every figure needs to know about the run.
-pub struct Ctx {
+pub(crate) struct Ctx {
     pub quick: bool,
     runs: Option<u32>,
 }
@@ -107,6 +113,7 @@ impl Ctx {
     }
 }
 
+/// Measures the figures `args` names and prints them to stdout.
 pub fn run(args: Args) -> Result<()> {
     let mut which: Vec<Which> = if args.which.is_empty() {
         Which::DEFAULT.to_vec()
@@ -130,7 +137,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     print_machine(args.markdown);
     if args.quick {
-        let msg = "--quick: reduced sizes; targets are compared only where the size is the issue's";
+        let msg = "--quick: reduced sizes; targets are compared only at their full sizes";
         if args.markdown {
             println!("\n{msg}");
         } else {
@@ -160,7 +167,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// A scratch directory for one figure's files, removed when dropped.
-pub struct Scratch(std::path::PathBuf);
+pub(crate) struct Scratch(std::path::PathBuf);
 
 impl Scratch {
     pub fn new(name: &str) -> Result<Scratch> {

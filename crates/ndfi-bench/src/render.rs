@@ -1,5 +1,5 @@
-//! Ray casting (#3), baking (#4), NDF shading (#5), volumes (#7) and image
-//! metrics (#6).
+//! Ray casting, baking, NDF shading, volumes and image
+//! metrics.
 
 use anyhow::Result;
 use ndfi::metrics::compare as compare_images;
@@ -15,11 +15,11 @@ use ndfi::volume::{render_volume, TransferFunction, Volume, VolumeParams};
 use rayon::prelude::*;
 use std::time::Instant;
 
-use super::data::{gas, noisy, picture, shell};
-use super::report::{
+use crate::data::{gas, noisy, picture, shell};
+use crate::report::{
     median, rates, reset_peak_rss, status_bytes, time_runs, Figure, Section, Target, MIB,
 };
-use super::{Ctx, Scratch, Which};
+use crate::{Ctx, Scratch, Which};
 
 /// Builds a dataset only when its figures are measured.
 type MakeSet = Box<dyn Fn() -> ParticleSet>;
@@ -60,16 +60,16 @@ pub fn raycast(ctx: &Ctx) -> Vec<Section> {
             Box::new(move || slab(slab_n).expect("slab is a known kind")),
         ),
     ];
-    // Image sides: the issue's, halved with --quick (rays/s barely depends on it).
+    // Image sides: the targets', halved with --quick (rays/s barely depends on it).
     let (big, small, tiny) = ctx.size((1024, 256, 128), (512, 128, 64));
     let mut out = Vec::new();
     for (name, make) in sets {
         let set = make();
-        // The rays/s targets are for the 1M gas and shell.
+        // The rays/s targets are for the 1M gas and shell.
         let at_1m = set.len() == m && !name.ends_with("slab");
         let (builds, scene) = time_runs(runs.min(3), || Scene::new(&set));
         let data = set.len() as f64 * 16.0;
-        let mut s = Section::new(format!("raycast: {name} ({} particles) (#3)", set.len()));
+        let mut s = Section::new(format!("raycast: {name} ({} particles)", set.len()));
         s.push(Figure::new(
             "BVH build (Scene::new)",
             "ms",
@@ -145,11 +145,11 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
     let runs = ctx.runs(Which::Bake);
     let dir = Scratch::new("bake")?;
     let out = dir.path("bench.ndf");
-    // The defaults; --quick keeps a smaller base.
+    // The target's defaults; --quick keeps a smaller base.
     let (res, views, spp) = ctx.size((256, 8, 4), (128, 2, 2));
     let sizes = ctx.size(vec![1_000_000, 10_000_000], vec![1_000_000]);
     let mut s = Section::new(format!(
-        "bake: W {res} V {views} B 8 S {spp} on sphere-sawtooth (#4)"
+        "bake: W {res} V {views} B 8 S {spp} on sphere-sawtooth"
     ));
     let samples = |p: &BakeParams| (p.views as f64).powi(2) * ((p.res * p.spp) as f64).powi(2);
     let compute = |set: &ParticleSet, p: &BakeParams| -> Result<Vec<f64>> {
@@ -302,7 +302,7 @@ pub fn slab_bake(ctx: &Ctx) -> Result<Section> {
     let sum = last.expect("runs ≥ 1");
     let peak = status_bytes("VmHWM").unwrap_or(0) as f64;
     let mut s = Section::new(format!(
-        "slab-bake: {} slab particles, W 256 V {views} B 8 S 4 (#4)",
+        "slab-bake: {} slab particles, W 256 V {views} B 8 S 4",
         set.len()
     ));
     s.push(
@@ -362,7 +362,7 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
     let dir = Scratch::new("shade")?;
     let light = shade_lighting();
     let brdf = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
-    let mut s = Section::new("shade: render_imposter, Phong + 1 light + cube environment (#5)");
+    let mut s = Section::new("shade: render_imposter, Phong + 1 light + cube environment");
     let bw = bandwidth_probe(ctx.size(512, 128), 3);
     let bw_med = median(&bw);
     s.push(Figure::new("memory probe: parallel f32 sum", "GB/s", bw));
@@ -386,7 +386,7 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
         bake_ndf(&set, &p, &path, &|_, _| {})?;
         let imp = Imposter::open(&path)?;
         let omega = imp.info().view_grid().direction(0, 0);
-        // f32 rows keep their names (and the target); f16 is marked.
+        // f32 rows keep their names (and their target); f16 is marked.
         let suffix = if dtype == Dtype::F16 { " f16" } else { "" };
         for &w in &sides {
             let (secs, _) = time_runs(runs, || {
@@ -450,7 +450,7 @@ pub fn volume(ctx: &Ctx) -> Result<Section> {
     );
     let brdf = Lambert { albedo: [0.8; 3] };
     let tf = TransferFunction::default();
-    let mut s = Section::new("volume: slab splatted and ray marched (#7)");
+    let mut s = Section::new("volume: slab splatted and ray marched");
     for n in sizes {
         let set = slab(n)?;
         let label = format!("{:.1}M", set.len() as f64 / 1e6);
@@ -511,7 +511,7 @@ pub fn compare(ctx: &Ctx) -> Result<Section> {
     let b = noisy(&a, 0.05, 1);
     let (secs, c) = time_runs(ctx.runs(Which::Compare), || compare_images(&a, &b));
     c?;
-    let mut s = Section::new("compare: image metrics (#6)");
+    let mut s = Section::new("compare: image metrics");
     s.push(Figure::new(
         format!("compare {side}² (RMSE, PSNR, SSIM, FLIP)"),
         "s",
