@@ -9,8 +9,8 @@ use ndfi::math::Vec3;
 use ndfi::particles::{self, BoundingSphere, ParticleSet, RadiusRule, ReadOptions};
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
 use ndfi::spec::{
-    finite, parse_az_el, parse_brdf, parse_env, parse_light, parse_light_frame, parse_rgba,
-    parse_vec3, positive_f64, AzEl, BrdfKind, Env, Light, LightFrame, ShadeSpec,
+    finite, parse_az_el, parse_env, parse_light, parse_light_frame, parse_rgba, parse_vec3,
+    positive_f64, AzEl, BrdfKind, Env, Light, LightFrame, ShadeSpec,
 };
 pub use ndfi::spec::{parse_list, parse_rgb, positive_f32};
 
@@ -186,16 +186,34 @@ pub struct ShadingArgs {
     pub no_colors: bool,
 }
 
+/// A parser for one of a library enum's values, by the names and help lines
+/// the library defines, so the CLI never re-spells them.
+pub fn choice_parser<T: Copy + Send + Sync + 'static>(
+    all: &[T],
+    name: fn(T) -> &'static str,
+    help: fn(T) -> Option<&'static str>,
+) -> impl TypedValueParser<Value = T> {
+    let all = all.to_vec();
+    let values: Vec<PossibleValue> = all
+        .iter()
+        .map(|&v| {
+            let p = PossibleValue::new(name(v));
+            match help(v) {
+                Some(h) => p.help(h),
+                None => p,
+            }
+        })
+        .collect();
+    PossibleValuesParser::new(values).map(move |s| {
+        *all.iter()
+            .find(|&&v| name(v) == s)
+            .expect("the parser accepts only these names")
+    })
+}
+
 /// `--brdf`'s names and help, from [`BrdfKind`].
 fn brdf_parser() -> impl TypedValueParser<Value = BrdfKind> {
-    let values = BrdfKind::ALL.map(|b| {
-        let v = PossibleValue::new(b.name());
-        match b.help() {
-            Some(h) => v.help(h),
-            None => v,
-        }
-    });
-    PossibleValuesParser::new(values).try_map(|s| parse_brdf(&s))
+    choice_parser(&BrdfKind::ALL, BrdfKind::name, BrdfKind::help)
 }
 
 fn light_frame_parser() -> impl TypedValueParser<Value = LightFrame> {

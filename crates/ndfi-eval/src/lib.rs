@@ -1,8 +1,8 @@
-//! `ndfi eval`: the thesis's experiments (issue 6, E1–E7) as measured tables,
+//! `ndfi eval`: the thesis's experiments (E1–E7) as measured tables,
 //! CSV files and PNG montages, with the headline claims checked as booleans.
 //!
 //! Everything goes through the `ndfi` facade only. Every comparison pairs
-//! images rendered with the same framing (DESIGN §2) and, where the
+//! images rendered with the same framing (docs/design.md §2) and, where the
 //! experiment isolates the imposter, the *same* sample positions: the NDF bake
 //! and the ground truth both take `S×S` stratified samples of the level-0
 //! pixels, and the ground truth of level `l` is `render_pyramid` (the same

@@ -1,5 +1,8 @@
 //! Small, dependency-free numerics shared by every ndfi crate: 3-vectors,
-//! seeded hashing for deterministic sampling, and (later) the direction maps.
+//! the linear RGBA image buffer, the sRGB transfer curve, seeded hashing for
+//! deterministic sampling, and the direction maps: the octahedral grid of
+//! baked view directions ([`octa`]) and the normal-bin mappings
+//! ([`normal_map`]).
 
 mod color;
 mod image;

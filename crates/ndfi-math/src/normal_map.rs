@@ -1,5 +1,5 @@
 //! Normal bins: the `B×B` histogram grid over the visible hemisphere of a view
-//! (DESIGN §3, "Normal bins").
+//! (docs/design.md §3, "Normal bins").
 //!
 //! Normals are in the view basis (`right`, `up'`, `ω`), so a visible normal has
 //! `n_z ≥ 0` and is fixed by its projection `(n_x, n_y)` onto the unit disc.
@@ -54,6 +54,18 @@ impl NormalMapping {
 
     pub fn from_name(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// A line for `--help`.
+    pub fn help(self) -> &'static str {
+        match self {
+            NormalMapping::Disc => {
+                "The thesis mapping ((n_x+1)/2·B, (n_y+1)/2·B); bins outside the unit disc stay empty"
+            }
+            NormalMapping::EqualArea => {
+                "Concentric (Shirley–Chiu) map of the projected-normal disc: every bin used, equal areas"
+            }
+        }
     }
 
     /// The mapping written out, for file metadata, so that other tools can
@@ -344,6 +356,10 @@ impl NormalBins {
         self.bin_planes_with(normals, out, guard)
     }
 
+    /// [`Self::bin_planes_with`] compiled with AVX2 enabled.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn bin_planes_avx2(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {

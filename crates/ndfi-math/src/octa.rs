@@ -1,5 +1,5 @@
 //! Octahedral maps between unit directions and the unit square, and the grid of
-//! baked view directions built on them (DESIGN §3, "Views").
+//! baked view directions built on them (docs/design.md §3, "Views").
 //!
 //! Convention: `+z` is up and a view direction `ω` points from the scene
 //! towards the camera. `u` grows with `x`, `v` with `y`.

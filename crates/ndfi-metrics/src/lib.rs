@@ -1,6 +1,6 @@
 //! Image comparison: the backend of `ndfi compare`.
 //!
-//! Inputs are linear-light [`Image`]s. Following DESIGN §4 ("Colour
+//! Inputs are linear-light [`Image`]s. Following docs/design.md §4 ("Colour
 //! pipeline"), RMSE and the maximum difference are measured on the linear
 //! floats, while PSNR, SSIM and FLIP are measured on the sRGB-encoded image a
 //! person sees (linear values clamped to [0,1], then encoded).

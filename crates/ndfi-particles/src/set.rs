@@ -39,7 +39,7 @@ pub struct SourceInfo {
     pub notes: Vec<(String, String)>,
 }
 
-/// The bounding sphere that frames every view (DESIGN §2): centre of the
+/// The bounding sphere that frames every view (docs/design.md §2): centre of the
 /// axis-aligned box around all spheres, radii included, and the smallest radius
 /// about that centre that contains every sphere.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -292,7 +292,7 @@ impl ParticleSet {
         }
     }
 
-    /// The framing sphere of DESIGN §2: `c` = centre of [`Self::bounding_box`],
+    /// The framing sphere of docs/design.md §2: `c` = centre of [`Self::bounding_box`],
     /// `R = max_i (|p_i − c| + r_i)`, computed in f64.
     pub fn bounding_sphere(&self) -> BoundingSphere {
         let (lo, hi) = self.bounding_box();
@@ -401,8 +401,10 @@ impl ParticleSet {
         Ok(())
     }
 
-    /// A 64-bit FNV-1a checksum of positions, radii and lists, stable across
-    /// platforms; imposter files record it to tie a bake to its dataset.
+    /// A 64-bit FNV-1a checksum of the particle count, the positions and every
+    /// particle's radius (its own or its list's), as little-endian bytes, so
+    /// it is stable across platforms; imposter files record it to tie a bake
+    /// to its dataset.
     pub fn checksum(&self) -> u64 {
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         let mut eat = |bytes: &[u8]| {

@@ -1,4 +1,4 @@
-//! Local shading for ndfi (DESIGN §4): BRDFs, directional lights, and
+//! Local shading for ndfi (docs/design.md §4): BRDFs, directional lights, and
 //! [`radiance`], the one function that both the supersampled ground truth and
 //! the NDF shader call, so the two can differ only by the normals they pass.
 //!
@@ -95,7 +95,7 @@ pub enum SpecularNorm {
 /// where `(diffuse_j, specular_j) = brdf.lobes(n, l_j, v)`. The tint (per-particle
 /// colour times 1, or white) multiplies the diffuse lobe and the ambient term,
 /// never the highlight. Lights with `n·l ≤ 0` contribute nothing (no shadows,
-/// DESIGN §1). With `lighting.env`, the environment adds
+/// docs/design.md §1). With `lighting.env`, the environment adds
 /// `tint ⊙ w.diffuse ⊙ E(n) + w.specular ⊙ L_env(2(n·v)n − v)` with
 /// `w = brdf.env_weights(n, v)` (see [`EnvWeights`]). The background is not
 /// part of this: renderers composite it.

@@ -2,7 +2,7 @@ use ndfi_math::Vec3;
 
 use crate::EnvLight;
 
-/// Unit direction for an azimuth/elevation pair in degrees (DESIGN §2):
+/// Unit direction for an azimuth/elevation pair in degrees (docs/design.md §2):
 /// `ω = (cos el·cos az, cos el·sin az, sin el)`, `+z` up; az = 0, el = 0 is `+x`.
 pub fn az_el_direction(az_deg: f64, el_deg: f64) -> Vec3 {
     let (az, el) = (az_deg.to_radians(), el_deg.to_radians());

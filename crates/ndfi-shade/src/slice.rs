@@ -1,4 +1,4 @@
-//! Shading a view slice of an NDF imposter (DESIGN §4): the `B²` bin radiances
+//! Shading a view slice of an NDF imposter (docs/design.md §4): the `B²` bin radiances
 //! are computed once per view and frame, then every pixel is the dot product
 //! of its NDF with them, `I(p) = Σ_b NDF[p][b]·L(n_b) + (1 − coverage)·bg`.
 //! The slice is read once, contiguously, so this is memory-bandwidth bound.
@@ -105,11 +105,8 @@ trait Bin: Copy + Sync {
     fn widen<'a>(src: &'a [Self], buf: &'a mut [f32]) -> &'a [f32];
     /// [`dot4`] of one pixel's bins read as they are stored, for the AVX2
     /// build: F16C widens eight bins in a register, with no buffer round trip.
-    ///
-    /// # Safety
-    /// The CPU has AVX2 and F16C.
     #[cfg(target_arch = "x86_64")]
-    unsafe fn dot4_avx2(h: &[Self], rad: &BinRadiance) -> [f32; 4];
+    fn dot4_avx2(cpu: Avx2F16c, h: &[Self], rad: &BinRadiance) -> [f32; 4];
 }
 
 impl Bin for f32 {
@@ -119,7 +116,7 @@ impl Bin for f32 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn dot4_avx2(h: &[f32], rad: &BinRadiance) -> [f32; 4] {
+    fn dot4_avx2(_: Avx2F16c, h: &[f32], rad: &BinRadiance) -> [f32; 4] {
         dot4(h, rad)
     }
 }
@@ -134,15 +131,15 @@ impl Bin for f16 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn dot4_avx2(h: &[f16], rad: &BinRadiance) -> [f32; 4] {
+    fn dot4_avx2(_: Avx2F16c, h: &[f16], rad: &BinRadiance) -> [f32; 4] {
         use std::arch::x86_64::{_mm256_cvtph_ps, _mm256_storeu_ps, _mm_loadu_si128};
         let bits: &[u16] = h.reinterpret_cast();
         let lanes = |i: usize| {
             let eight: &[u16; LANES] = bits[i..i + LANES].try_into().unwrap();
             let mut out = [0.0f32; LANES];
             // SAFETY: `eight` is 16 readable bytes, `out` 32 writable ones
-            // (both intrinsics take unaligned pointers); the caller
-            // guarantees F16C and AVX.
+            // (both intrinsics take unaligned pointers); the `Avx2F16c`
+            // token proves the CPU has F16C and AVX.
             unsafe {
                 _mm256_storeu_ps(
                     out.as_mut_ptr(),
@@ -198,18 +195,41 @@ fn shade_row<T: Bin>(
     buf: &mut [f32],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("f16c") {
-        // SAFETY: the CPU has AVX2 and F16C, checked just above.
-        return unsafe { shade_row_avx2(row, src, per, rad, background, buf) };
+    if let Some(cpu) = Avx2F16c::detect() {
+        // SAFETY: the token exists only where the CPU has AVX2 and F16C.
+        return unsafe { shade_row_avx2(cpu, row, src, per, rad, background, buf) };
     }
-    shade_row_portable::<T, false>(row, src, per, rad, background, buf)
+    shade_row_portable::<T>(None, row, src, per, rad, background, buf)
 }
 
+/// Proof that the CPU has AVX2 and F16C: only [`Avx2F16c::detect`] makes
+/// one, so code that takes it may use those instructions.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx2F16c(());
+
+#[cfg(target_arch = "x86_64")]
+impl Avx2F16c {
+    fn detect() -> Option<Avx2F16c> {
+        (std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("f16c"))
+            .then_some(Avx2F16c(()))
+    }
+}
+
+/// Without x86-64 there is no AVX2 build, and no token to pass.
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy)]
+enum Avx2F16c {}
+
+/// [`shade_row_portable`] compiled with AVX2 and F16C enabled.
+///
 /// # Safety
-/// The CPU has AVX2 and F16C.
+/// Only callable with `cpu`, which proves the CPU has both; the token makes
+/// a wrong call impossible to write without `unsafe` elsewhere.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,f16c")]
 unsafe fn shade_row_avx2<T: Bin>(
+    cpu: Avx2F16c,
     row: &mut [[f32; 4]],
     src: &[T],
     per: usize,
@@ -217,13 +237,15 @@ unsafe fn shade_row_avx2<T: Bin>(
     background: [f32; 4],
     buf: &mut [f32],
 ) {
-    shade_row_portable::<T, true>(row, src, per, rad, background, buf)
+    shade_row_portable::<T>(Some(cpu), row, src, per, rad, background, buf)
 }
 
 /// Pixels in batches of `per` (bins widened into `buf` if `T` needs it);
-/// `AVX2` only where the caller has checked the CPU for AVX2 and F16C.
+/// with `cpu`, through the F16C/AVX2 per-pixel kernel (inlined into
+/// [`shade_row_avx2`], where the `Some` is a constant).
 #[inline(always)]
-fn shade_row_portable<T: Bin, const AVX2: bool>(
+fn shade_row_portable<T: Bin>(
+    cpu: Option<Avx2F16c>,
     row: &mut [[f32; 4]],
     src: &[T],
     per: usize,
@@ -246,15 +268,16 @@ fn shade_row_portable<T: Bin, const AVX2: bool>(
             ];
         };
         #[cfg(target_arch = "x86_64")]
-        if AVX2 {
+        if let Some(cpu) = cpu {
             for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
                 prefetch_ahead(stored, at, at + pixel_bytes);
                 at += pixel_bytes;
-                // SAFETY: `AVX2` is set only by `shade_row_avx2`, whose caller checked.
-                shade(px, unsafe { T::dot4_avx2(hist, rad) });
+                shade(px, T::dot4_avx2(cpu, hist, rad));
             }
             continue;
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = cpu;
         let bins = T::widen(bins, buf);
         for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
             prefetch_ahead(stored, at, at + pixel_bytes);
@@ -468,17 +491,10 @@ mod tests {
             for y in 0..w {
                 let rows = y * w * b2..(y + 1) * w * b2;
                 shade_row(&mut a, &wide[rows.clone()], w, &rad, bg, &mut buf);
-                shade_row_portable::<f32, false>(
-                    &mut b,
-                    &wide[rows.clone()],
-                    w,
-                    &rad,
-                    bg,
-                    &mut buf,
-                );
+                shade_row_portable::<f32>(None, &mut b, &wide[rows.clone()], w, &rad, bg, &mut buf);
                 assert_eq!(bits(&a), bits(&b), "f32 w {w} B² {b2} row {y}");
                 shade_row(&mut a, &half[rows.clone()], 3, &rad, bg, &mut buf);
-                shade_row_portable::<f16, false>(&mut b, &half[rows], 3, &rad, bg, &mut buf);
+                shade_row_portable::<f16>(None, &mut b, &half[rows], 3, &rad, bg, &mut buf);
                 assert_eq!(bits(&a), bits(&b), "f16 w {w} B² {b2} row {y}");
             }
         }

@@ -1,4 +1,4 @@
-//! The ndfi desktop viewer (issue 8): orbit, zoom, relight and inspect an
+//! The ndfi desktop viewer: orbit, zoom, relight and inspect an
 //! NDF imposter, compare it with direct 1-spp rendering of the particles,
 //! and reproduce any view with the printed `ndfi shade` command line.
 //!

@@ -13,7 +13,7 @@ use ndfi::spec::{interp_arg, mip_arg, shell_quote, AzEl, Light, ShadeSpec};
 /// Everything that decides the image (apart from its size).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ViewState {
-    /// View direction in world degrees (DESIGN §2).
+    /// View direction in world degrees (docs/design.md §2).
     pub view: AzEl,
     /// Billboard size on screen relative to the image area (1 = fits).
     pub zoom: f64,

@@ -315,7 +315,7 @@ impl Volume {
     /// any thread count.
     pub fn build(set: &ParticleSet, params: &VolumeParams) -> Result<Volume, VolumeError> {
         let (mean_radius, layout) = plan(set, params)?;
-        // The frame centre of DESIGN §2 (centre of the bounding box), without
+        // The frame centre of docs/design.md §2 (centre of the bounding box), without
         // the O(n) radius pass of `bounding_sphere`.
         let (blo, bhi) = set.bounding_box();
         let center = (blo + bhi) * 0.5;

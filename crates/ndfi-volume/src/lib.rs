@@ -16,7 +16,7 @@
 //!   `1 − exp(−Σ κ_k·step_k)`, a midpoint-rule estimate of the continuous
 //!   `1 − exp(−∫κ ds)`, consistent across step sizes and mip levels.
 //! * **Coordinates.** Everything is relative to the data's frame centre `c`
-//!   (DESIGN §2), as the cameras' rays are.
+//!   (docs/design.md §2), as the cameras' rays are.
 //! * **Determinism.** Splatting is parallel over z-slabs, each owned by one
 //!   task and summed in particle order: no float atomics, bit-identical
 //!   volumes and images for any thread count.

@@ -183,18 +183,11 @@ pub fn mip_arg(m: MipChoice) -> String {
 
 /// `--interp nearest|blend`.
 pub fn parse_interp(s: &str) -> Result<ViewInterp, String> {
-    match s {
-        "nearest" => Ok(ViewInterp::Nearest),
-        "blend" => Ok(ViewInterp::Blend),
-        _ => Err(format!("`{s}` is neither `nearest` nor `blend`")),
-    }
+    ViewInterp::from_name(s).ok_or_else(|| format!("`{s}` is neither `nearest` nor `blend`"))
 }
 
 pub fn interp_arg(i: ViewInterp) -> &'static str {
-    match i {
-        ViewInterp::Nearest => "nearest",
-        ViewInterp::Blend => "blend",
-    }
+    i.name()
 }
 
 /// The glyph BRDF families.

@@ -5,21 +5,19 @@ use anyhow::{Context, Result};
 use ndfi::math::NormalMapping;
 use ndfi::ndf::{bake_interruptible, BakeParams, Dtype};
 
-use crate::common::InputArgs;
+use clap::builder::TypedValueParser;
+
+use crate::common::{choice_parser, InputArgs};
 use crate::progress;
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MappingName {
-    /// The thesis mapping ((n_x+1)/2·B, (n_y+1)/2·B); bins outside the unit disc stay empty.
-    Disc,
-    /// Concentric (Shirley–Chiu) map of the projected-normal disc: every bin used, equal areas.
-    EqualArea,
+/// `--mapping`'s names and help, from [`NormalMapping`].
+fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
+    choice_parser(&NormalMapping::ALL, NormalMapping::name, |m| Some(m.help()))
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DtypeName {
-    F32,
-    F16,
+/// `--dtype`'s names, from [`Dtype`].
+fn dtype_parser() -> impl TypedValueParser<Value = Dtype> {
+    choice_parser(&Dtype::ALL, Dtype::arg, |_| None)
 }
 
 #[derive(clap::Args)]
@@ -42,14 +40,14 @@ pub struct Args {
     #[arg(long, default_value_t = 4)]
     pub spp: u32,
     /// Normal-bin mapping (equal-area shades closer to the ground truth at B ≥ 8: docs/eval, E2).
-    #[arg(long, value_enum, default_value_t = MappingName::EqualArea)]
-    pub mapping: MappingName,
+    #[arg(long, default_value = "equal-area", value_parser = mapping_parser())]
+    pub mapping: NormalMapping,
     /// Bake only the upper hemisphere of view directions (z ≥ 0).
     #[arg(long)]
     pub hemisphere: bool,
     /// Storage type of the histograms.
-    #[arg(long, value_enum, default_value_t = DtypeName::F32)]
-    pub dtype: DtypeName,
+    #[arg(long, default_value = "f32", value_parser = dtype_parser())]
+    pub dtype: Dtype,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -87,14 +85,8 @@ pub fn run(args: Args) -> Result<()> {
         hemisphere: args.hemisphere,
         bins: args.bins,
         spp: args.spp,
-        mapping: match args.mapping {
-            MappingName::Disc => NormalMapping::Disc,
-            MappingName::EqualArea => NormalMapping::EqualArea,
-        },
-        dtype: match args.dtype {
-            DtypeName::F32 => Dtype::F32,
-            DtypeName::F16 => Dtype::F16,
-        },
+        mapping: args.mapping,
+        dtype: args.dtype,
         source: args
             .data
             .file_name()

@@ -31,7 +31,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let set = args.input.read_nonempty(&args.data)?;
     let height = args.height.unwrap_or(args.res);
-    // The framing sphere of DESIGN §2, exactly what `ndfi render` frames by.
+    // The framing sphere of docs/design.md §2, exactly what `ndfi render` frames by.
     let frame = set.bounding_sphere();
     let cam = args.view.camera(frame, args.res, height);
     let spec = args.shading.spec();

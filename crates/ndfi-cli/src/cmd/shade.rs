@@ -6,14 +6,11 @@ use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{render_imposter, shade_effective, EffectiveBrdf, Imposter, MipChoice, ViewInterp};
 use ndfi::spec::parse_mip;
 
-use crate::common::{ShadingArgs, ViewArgs};
+use crate::common::{choice_parser, ShadingArgs, ViewArgs};
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum InterpName {
-    /// The baked view whose cell contains the direction (thesis).
-    Nearest,
-    /// The four surrounding baked views, bilinearly weighted.
-    Blend,
+/// `--interp`'s names and help, from [`ViewInterp`].
+fn interp_parser() -> impl clap::builder::TypedValueParser<Value = ViewInterp> {
+    choice_parser(&ViewInterp::ALL, ViewInterp::name, |i| Some(i.help()))
 }
 
 #[derive(clap::Args)]
@@ -30,8 +27,8 @@ pub struct Args {
     #[arg(long, default_value = "auto", value_parser = parse_mip)]
     pub mip: MipChoice,
     /// Directions between baked views.
-    #[arg(long, value_enum, default_value_t = InterpName::Nearest)]
-    pub interp: InterpName,
+    #[arg(long, default_value = "nearest", value_parser = interp_parser())]
+    pub interp: ViewInterp,
     /// 16-bit PNG instead of 8-bit.
     #[arg(long)]
     pub png16: bool,
@@ -57,10 +54,7 @@ pub fn run(args: Args) -> Result<()> {
         shade_effective(&eff, basis.omega, &lighting)
     } else {
         let imp = Imposter::open(&args.imposter)?;
-        let interp = match args.interp {
-            InterpName::Nearest => ViewInterp::Nearest,
-            InterpName::Blend => ViewInterp::Blend,
-        };
+        let interp = args.interp;
         render_imposter(
             &imp,
             basis.omega,

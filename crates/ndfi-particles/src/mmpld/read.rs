@@ -485,11 +485,14 @@ fn scan_list(c: &mut Cursor<'_>, version: u16) -> Result<ListLayout> {
     Ok(list)
 }
 
-/// Bytes per particle the final set holds, given which attributes any list stores
-/// (`ParticleSet::append` fills the rest in for every particle).
+/// Checks the frame's particles against `opts.limits` before anything is
+/// allocated: the running total after each list, so that the error names the
+/// count field of the first list that goes over.
 fn check_limits(path: &Path, frame: &FrameLayout, opts: &ReadOptions) -> Result<()> {
     let any =
         |f: &dyn Fn(&ListLayout) -> bool| frame.lists.iter().any(|l| l.particles() > 0 && f(l));
+    // Bytes per particle the final set holds, given which attributes any list
+    // stores (`ParticleSet::append` fills the rest in for every particle).
     let bytes_each = 12
         + 4 * any(&|l| l.vertex == VertexType::FloatXyzr) as u64
         + 16 * any(&|l| l.colour.is_rgb()) as u64
@@ -638,8 +641,6 @@ fn decode_list(path: &Path, bytes: &[u8], l: &ListLayout) -> Result<ParticleSet>
     Ok(set)
 }
 
-/// The f32 at byte `o` of `b` (NaN if `b` is too short, which the callers'
-/// layouts rule out; NaN then fails validation rather than panicking).
 /// Decodes the attribute behind the vertex of each record; `f` sees the
 /// record from byte `vs` on.
 fn decode_records<T: Copy + Default>(
@@ -668,6 +669,8 @@ fn float(c: &[u8], i: usize) -> f32 {
     f32_at(c, 4 * i)
 }
 
+/// The f32 at byte `o` of `b` (NaN if `b` is too short, which the callers'
+/// layouts rule out; NaN then fails validation rather than panicking).
 #[inline(always)]
 fn f32_at(b: &[u8], o: usize) -> f32 {
     b.get(o..)
