@@ -25,6 +25,6 @@ mod splat;
 
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
 pub use render::{render, render_pyramid, render_rows, ColorSource};
-pub use sample::{sample_offset, sample_offsets};
+pub use sample::{sample_offset, sample_offsets, Strata};
 pub use sampler::Sampler;
 pub use scene::{Hit, Scene};

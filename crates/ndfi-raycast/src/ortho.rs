@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
 use crate::geom::{dot, f32v, grid_cells, grid_span, V3};
-use crate::sample::sample_offset;
+use crate::sample::Strata;
 use crate::scene::{Hit, Scene, CLUSTER};
 use simd::{prefetch, Avx2, Band, Disc, ZBuffer, LANES};
 
@@ -173,20 +173,21 @@ impl<'a> OrthoView<'a> {
         scene: &'a Scene,
         cam: &Camera,
         c: &OrthoCamera,
-        s: u32,
+        strata: Strata,
         rows: Range<u32>,
     ) -> Self {
+        let s = strata.per_side();
         let su = s as usize;
         // Sample positions through the camera's one mapping, as the ray path takes them.
         let xs: Vec<f32> = (0..c.width * s)
             .map(|col| {
-                let px = (col / s) as f64 + sample_offset(s, col % s).0;
+                let px = (col / s) as f64 + strata.offset(col % s);
                 cam.plane_xy(px, 0.0).0 as f32
             })
             .collect();
         let ys: Vec<f32> = (rows.start * s..rows.end * s)
             .map(|row| {
-                let py = (row / s) as f64 + sample_offset(s, (row % s) * s).1;
+                let py = (row / s) as f64 + strata.offset(row % s);
                 cam.plane_xy(0.0, py).1 as f32
             })
             .collect();
@@ -690,7 +691,7 @@ mod tests {
                 let Camera::Ortho(c) = &cam else {
                     unreachable!()
                 };
-                let view = OrthoView::new(&scene, &cam, c, s, 0..61);
+                let view = OrthoView::new(&scene, &cam, c, Strata::full(s), 0..61);
                 let nbands = view.ys.len().div_ceil(view.band_rows);
                 for band in 0..nbands {
                     let (r0, r1) = (

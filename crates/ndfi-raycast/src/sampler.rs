@@ -7,6 +7,7 @@ use std::ops::Range;
 
 use crate::camera::{Camera, PerspectiveCamera};
 use crate::ortho::OrthoView;
+use crate::sample::Strata;
 use crate::scene::{Hit, Scene};
 use crate::splat;
 
@@ -34,7 +35,7 @@ impl Scene {
 
     /// A sampler valid for pixel rows `rows` only (it buckets only them).
     pub(crate) fn sampler_for_rows(&self, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'_> {
-        Sampler::new(self, cam, s, rows)
+        Sampler::new(self, cam, Strata::full(s), rows)
     }
 
     /// `cam`'s whole view at `s×s` samples a pixel, prepared for
@@ -43,7 +44,14 @@ impl Scene {
     /// (parallel, O(spheres) time, 4 bytes per sphere and band touched);
     /// perspective views need no preparation.
     pub fn sampler<'a>(&'a self, cam: &Camera, s: u32) -> Sampler<'a> {
-        Sampler::new(self, cam, s, 0..cam.height())
+        self.sampler_of(cam, Strata::full(s))
+    }
+
+    /// [`Self::sampler`] taking only `strata` of each pixel's `S×S`: the
+    /// same hits as the full sampler at those samples, bit for bit, handed
+    /// over in the order of [`Strata::sample_index`] (row outer).
+    pub fn sampler_of<'a>(&'a self, cam: &Camera, strata: Strata) -> Sampler<'a> {
+        Sampler::new(self, cam, strata, 0..cam.height())
     }
 }
 
@@ -51,6 +59,8 @@ impl Scene {
 pub struct Sampler<'a> {
     scene: &'a Scene,
     cam: Camera,
+    strata: Strata,
+    /// Samples taken per pixel side.
     s: u32,
     view: View<'a>,
 }
@@ -61,15 +71,16 @@ enum View<'a> {
 }
 
 impl<'a> Sampler<'a> {
-    fn new(scene: &'a Scene, cam: &Camera, s: u32, rows: Range<u32>) -> Sampler<'a> {
+    fn new(scene: &'a Scene, cam: &Camera, strata: Strata, rows: Range<u32>) -> Sampler<'a> {
         let view = match cam {
-            Camera::Ortho(c) => View::Ortho(Box::new(OrthoView::new(scene, cam, c, s, rows))),
+            Camera::Ortho(c) => View::Ortho(Box::new(OrthoView::new(scene, cam, c, strata, rows))),
             Camera::Perspective(p) => View::Perspective(*p),
         };
         Sampler {
             scene,
             cam: *cam,
-            s,
+            strata,
+            s: strata.per_side(),
             view,
         }
     }
@@ -79,7 +90,9 @@ impl<'a> Sampler<'a> {
     pub fn trace_rows(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Option<Hit>])) {
         match &self.view {
             View::Ortho(v) => v.trace_rows(rows, sink),
-            View::Perspective(p) => splat::splat_rows(self.scene, &self.cam, p, self.s, rows, sink),
+            View::Perspective(p) => {
+                splat::splat_rows(self.scene, &self.cam, p, self.strata, rows, sink)
+            }
         }
     }
 
@@ -112,9 +125,14 @@ impl<'a> Sampler<'a> {
         &self.cam
     }
 
-    /// Samples per pixel side.
+    /// Samples taken per pixel side (`S` of a full sampler).
     pub fn spp(&self) -> u32 {
         self.s
+    }
+
+    /// Which strata of each pixel this sampler takes.
+    pub fn strata(&self) -> Strata {
+        self.strata
     }
 
     /// Rows per block for callers splitting the view across threads: a

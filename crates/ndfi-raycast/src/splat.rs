@@ -10,7 +10,7 @@
 use crate::bvh::{Node, Prim};
 use crate::camera::{Camera, PerspectiveCamera};
 use crate::geom::{dot, f32v, grid_span, ray_sphere, surface_normal, V3};
-use crate::sample::sample_offset;
+use crate::sample::Strata;
 use crate::scene::{Hit, Scene};
 
 /// Samples per side of a tile (its z-buffer stays in L1).
@@ -130,10 +130,11 @@ pub(crate) fn splat_rows(
     scene: &Scene,
     cam: &Camera,
     persp: &PerspectiveCamera,
-    s: u32,
+    strata: Strata,
     rows: std::ops::Range<u32>,
     sink: &mut impl FnMut(u32, u32, &[Option<Hit>]),
 ) {
+    let s = strata.per_side();
     let tp = tile_pixels(s);
     let mut tile = Tile::default();
     let basis = cam.basis();
@@ -146,8 +147,8 @@ pub(crate) fn splat_rows(
         while tx < cam.width() {
             let tw = tp.min(cam.width() - tx);
             // Sample positions, through the camera's one mapping.
-            let px = |c: u32| (tx + c / s) as f64 + sample_offset(s, c % s).0;
-            let py = |r: u32| (ty + r / s) as f64 + sample_offset(s, (r % s) * s).1;
+            let px = |c: u32| (tx + c / s) as f64 + strata.offset(c % s);
+            let py = |r: u32| (ty + r / s) as f64 + strata.offset(r % s);
             let (cols, nrows) = ((tw * s) as usize, (th * s) as usize);
             tile.xs.clear();
             tile.ys.clear();

@@ -518,3 +518,63 @@ fn whole_view_splat_equals_ray_path_hit_for_hit() {
     }
     assert_eq!(compared, 4 * (w * h * s * s) as usize);
 }
+
+#[test]
+fn strata_rounds_are_nested_and_end_in_the_full_grid() {
+    for s in [1, 2, 3, 4, 5, 6, 8, 12] {
+        let rounds = Strata::rounds(s);
+        assert_eq!(rounds[0].per_side(), 1, "S {s}: one sample first");
+        assert_eq!(*rounds.last().unwrap(), Strata::full(s), "S {s}");
+        let taken = |st: &Strata| -> std::collections::BTreeSet<u32> {
+            let m = st.per_side();
+            (0..m * m).map(|k| st.sample_index(k % m, k / m)).collect()
+        };
+        for pair in rounds.windows(2) {
+            let (a, b) = (taken(&pair[0]), taken(&pair[1]));
+            assert!(a.is_subset(&b) && a.len() < b.len(), "S {s}: {a:?} ⊄ {b:?}");
+        }
+        // Offsets are sample_offsets' own, bit for bit.
+        for st in &rounds {
+            let m = st.per_side();
+            for t in 0..m {
+                let k = st.sample_index(t, t);
+                assert_eq!(st.offset(t), sample_offset(s, k).0);
+                assert_eq!(st.offset(t), sample_offset(s, k).1);
+            }
+        }
+    }
+}
+
+/// A sampler of some strata gives the full sampler's hits at those samples,
+/// bit for bit, for both cameras (the progressive live NDF relies on it).
+#[test]
+fn a_strata_sampler_gives_the_full_samplers_hits_at_its_samples() {
+    let set = random_spheres(3000, 11);
+    let scene = Scene::new(&set);
+    for cam in cameras(&set, 37, 23) {
+        for s in [4u32, 6, 3] {
+            let mut full = std::collections::HashMap::new();
+            scene
+                .sampler(&cam, s)
+                .trace_rows(0..cam.height(), &mut |x, y, h| {
+                    full.insert((x, y), h.to_vec());
+                });
+            for st in Strata::rounds(s) {
+                let m = st.per_side();
+                let mut pixels = 0;
+                scene
+                    .sampler_of(&cam, st)
+                    .trace_rows(0..cam.height(), &mut |x, y, h| {
+                        pixels += 1;
+                        assert_eq!(h.len() as u32, m * m);
+                        for (k, hit) in h.iter().enumerate() {
+                            let k = k as u32;
+                            let i = st.sample_index(k % m, k / m) as usize;
+                            assert_eq!(*hit, full[&(x, y)][i], "{cam:?} S {s} m {m} ({x},{y})");
+                        }
+                    });
+                assert_eq!(pixels, cam.width() * cam.height());
+            }
+        }
+    }
+}
