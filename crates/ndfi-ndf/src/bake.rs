@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use crate::error::{NdfError, Result};
 use crate::format::ImposterWriter;
 use crate::header;
-use crate::layout::level_resolutions;
+use crate::layout::{level_resolutions, level_sizes};
 use crate::params::{BakeParams, BUFFER_SETS, UP};
 
 /// What a finished bake did.
@@ -65,29 +65,58 @@ pub fn bake_view(
     bins: &NormalBins,
     levels: &mut [Vec<f32>],
 ) -> u64 {
-    let w = cam.width() as usize;
-    let mut unknown = [vec![false; w * w], vec![false; (w / 2).pow(2)]];
+    let (w, h) = (cam.width() as usize, cam.height() as usize);
+    let mut unknown = [vec![false; w * h], vec![false; (w / 2) * (h / 2)]];
     bake_sampled(&scene.sampler(cam, spp), bins, levels, &mut unknown)
+}
+
+/// What the per-view loop samples: a prepared view whose hits arrive as
+/// view-plane normals `(n_x, n_y)` in pixel order (a [`Sampler`], or the
+/// live NDF's perspective sampler that expresses them per block).
+/// Where [`ViewSamples::view_normals`] hands each pixel's normals.
+pub(crate) type NormalSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]]) + 'a;
+
+pub(crate) trait ViewSamples: Sync {
+    fn camera(&self) -> &Camera;
+    /// Samples taken per pixel side.
+    fn spp(&self) -> u32;
+    fn band_pixels(&self) -> u32;
+    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>);
+}
+
+impl ViewSamples for Sampler<'_> {
+    fn camera(&self) -> &Camera {
+        Sampler::camera(self)
+    }
+    fn spp(&self) -> u32 {
+        Sampler::spp(self)
+    }
+    fn band_pixels(&self) -> u32 {
+        Sampler::band_pixels(self)
+    }
+    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
+        Sampler::view_normals(self, rows, &mut |x, y, n| sink(x, y, n))
+    }
 }
 
 /// One view's slice of every level, reused view after view, and which
 /// pixels of levels 0 and 1 are known to hold zeros: an empty pixel that
 /// was empty in the set's last view too is not written again. Rewriting the
 /// zeros of a sparse view's empty pixels was a sixth of the bake.
-struct ViewSlices {
-    levels: Vec<Vec<f32>>,
-    zero: [Vec<bool>; 2],
+pub(crate) struct ViewSlices {
+    pub levels: Vec<Vec<f32>>,
+    pub zero: [Vec<bool>; 2],
 }
 
 impl ViewSlices {
-    /// All zeros.
-    fn new(res: u32, b2: usize) -> Self {
-        let levels: Vec<Vec<f32>> = level_resolutions(res)
+    /// All zeros, for levels of `(width, height)` `sizes` (finest first).
+    pub fn new(sizes: &[(u32, u32)], b2: usize) -> Self {
+        let levels: Vec<Vec<f32>> = sizes
             .iter()
-            .map(|&w| vec![0.0f32; (w as usize).pow(2) * b2])
+            .map(|&(w, h)| vec![0.0f32; w as usize * h as usize * b2])
             .collect();
-        let w = res as usize;
-        let zero = [vec![true; w * w], vec![true; (w / 2).pow(2)]];
+        let (w, h) = (sizes[0].0 as usize, sizes[0].1 as usize);
+        let zero = [vec![true; w * h], vec![true; (w / 2) * (h / 2)]];
         ViewSlices { levels, zero }
     }
 }
@@ -108,30 +137,35 @@ fn row_runs<T>(mut v: &mut [T], parts: usize, rows: usize, row: usize) -> Vec<&m
 /// [`bake_view`] of a view already prepared, so that the next view's
 /// preparation (partly serial) can overlap this one's sampling. `zero`:
 /// pixels of levels 0 and 1 known to be all zeros (kept up to date).
-fn bake_sampled(
-    sampler: &Sampler,
+pub(crate) fn bake_sampled(
+    sampler: &(impl ViewSamples + ?Sized),
     bins: &NormalBins,
     levels: &mut [Vec<f32>],
     zero: &mut [Vec<bool>; 2],
 ) -> u64 {
-    let (w, spp) = (sampler.camera().width() as usize, sampler.spp());
+    let cam = sampler.camera();
+    let (w, h, spp) = (cam.width() as usize, cam.height() as usize, sampler.spp());
     let b2 = bins.len();
-    let sizes = level_resolutions(w as u32);
+    let sizes = level_sizes(w as u32, h as u32);
+    // A caller may keep fewer levels (a perspective live NDF stops at its
+    // block size), never other sizes.
     assert!(
-        levels.len() == sizes.len()
+        !levels.is_empty()
+            && levels.len() <= sizes.len()
             && levels
                 .iter()
                 .zip(&sizes)
-                .all(|(l, &s)| l.len() == (s as usize).pow(2) * b2),
+                .all(|(l, &(lw, lh))| l.len() == lw as usize * lh as usize * b2),
         "level slice lengths"
     );
     // Whole pairs of rows, so that every band makes its own level-1 rows.
     let band = (sampler.band_pixels() as usize).next_multiple_of(2);
     let s2 = (spp * spp) as f32;
-    assert!(zero[0].len() == w * w && zero[1].len() == (w / 2).pow(2));
+    assert!(zero[0].len() == w * h && zero[1].len() == (w / 2) * (h / 2));
     let (level0, coarser) = levels.split_first_mut().expect("level 0");
     // Level-1 rows of each band (none past the last whole pair, nor at W 1).
-    let (w1, bands) = (w / 2, w.div_ceil(band));
+    let (w1, bands) = (w / 2, h.div_ceil(band));
+    let has_level1 = !coarser.is_empty();
     let level1 = row_runs(
         coarser.first_mut().map_or(&mut [][..], |l| &mut l[..]),
         bands,
@@ -139,7 +173,13 @@ fn bake_sampled(
         w1 * b2,
     );
     let [zero0, zero1] = zero;
-    let zero1 = row_runs(zero1, bands, band / 2, w1);
+    // Without a level 1 (a side of 1, or a caller keeping level 0 only)
+    // its known-zero map stays as it is.
+    let zero1 = if has_level1 {
+        row_runs(zero1, bands, band / 2, w1)
+    } else {
+        row_runs(&mut [][..], bands, band / 2, w1)
+    };
     let hits = level0
         .par_chunks_mut(band * w * b2)
         .zip(zero0.par_chunks_mut(band * w))
@@ -200,7 +240,8 @@ fn bake_sampled(
         .sum();
     for l in 2..levels.len() {
         let (fine, coarse) = levels.split_at_mut(l);
-        downsample_ndf_into(&fine[l - 1], sizes[l - 1] as usize, b2, &mut coarse[0]);
+        let (fw, fh) = sizes[l - 1];
+        downsample_rect_into(&fine[l - 1], fw as usize, fh as usize, b2, &mut coarse[0]);
     }
     hits
 }
@@ -225,9 +266,17 @@ pub fn downsample_ndf(src: &[f32], w: usize, b2: usize) -> Vec<f32> {
 /// # Panics
 /// If `w < 2` or a length does not match.
 pub fn downsample_ndf_into(src: &[f32], w: usize, b2: usize, dst: &mut [f32]) {
+    downsample_rect_into(src, w, w, b2, dst)
+}
+
+/// [`downsample_ndf_into`] of a `[h, w, B²]` slice into `⌊h/2⌋·⌊w/2⌋·B²`.
+///
+/// # Panics
+/// If a side is below 2 or a length does not match.
+pub fn downsample_rect_into(src: &[f32], w: usize, h: usize, b2: usize, dst: &mut [f32]) {
     let w2 = w / 2;
     let row = w * b2;
-    assert!(w >= 2 && src.len() == w * row && dst.len() == w2 * w2 * b2);
+    assert!(w >= 2 && h >= 2 && src.len() == h * row && dst.len() == (h / 2) * w2 * b2);
     dst.par_chunks_mut(w2 * b2)
         .zip(src.par_chunks_exact(2 * row))
         .for_each(|(out, pair)| {
@@ -324,7 +373,7 @@ pub fn bake_views(
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
-                        free.push(ViewSlices::new(params.res, b2));
+                        free.push(ViewSlices::new(&level_sizes(params.res, params.res), b2));
                     } else {
                         take_back(&mut free, &mut done)?;
                     }

@@ -62,6 +62,17 @@ pub fn level_resolutions(res: u32) -> Vec<u32> {
     out
 }
 
+/// `(width, height)` of every level of a `w × h` view: halved, rounding
+/// down, while both sides are at least 2 (a square side gives
+/// [`level_resolutions`]).
+pub fn level_sizes(w: u32, h: u32) -> Vec<(u32, u32)> {
+    let mut out = vec![(w.max(1), h.max(1))];
+    while let Some(&(a, b)) = out.last().filter(|(a, b)| *a >= 2 && *b >= 2) {
+        out.push((a / 2, b / 2));
+    }
+    out
+}
+
 /// Sizes of every tensor, from the bake parameters; shared by writer and reader.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(crate) struct Layout {

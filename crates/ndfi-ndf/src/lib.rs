@@ -17,12 +17,13 @@ mod error;
 mod format;
 mod header;
 mod layout;
+mod live;
 mod params;
 mod render;
 
 pub use bake::{
     bake, bake_interruptible, bake_view, bake_views, downsample_ndf, downsample_ndf_into,
-    view_camera, BakeSummary, ViewConsumer,
+    downsample_rect_into, view_camera, BakeSummary, ViewConsumer,
 };
 pub use effective::{
     effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
@@ -30,7 +31,8 @@ pub use effective::{
 pub use error::{NdfError, Result};
 pub use format::{partial_path, Imposter};
 pub use header::{keys, ImposterInfo, LevelInfo, FORMAT_NAME, FORMAT_VERSION, MAX_HEADER_BYTES};
-pub use layout::{level_resolutions, Dtype, MAX_RES, MAX_VIEWS};
+pub use layout::{level_resolutions, level_sizes, Dtype, MAX_RES, MAX_VIEWS};
+pub use live::{LiveNdf, LiveParams, PERSPECTIVE_BLOCK};
 pub use params::{BakeParams, MAX_SLICE_BYTES, MAX_SPP, UP};
 pub use render::{
     levels_for, render_imposter, render_imposter_into, shade_view, views_for, MipChoice, ViewInterp,

@@ -220,9 +220,10 @@ pub fn render_imposter_into(
 
 /// `out += weight · bilinear(src)` sampled at the output's pixel centres
 /// (edges clamped); an equal size adds `src` itself.
-fn accumulate_resampled(src: &Image, weight: f32, out: &mut Image) {
+pub(crate) fn accumulate_resampled(src: &Image, weight: f32, out: &mut Image) {
     let (sw, dw) = (src.width as usize, out.width as usize);
-    if sw == dw {
+    let (sh, dh) = (src.height as usize, out.height as usize);
+    if (sw, sh) == (dw, dh) {
         for (o, s) in out.pixels.iter_mut().zip(&src.pixels) {
             for c in 0..4 {
                 o[c] += weight * s[c];
@@ -230,18 +231,21 @@ fn accumulate_resampled(src: &Image, weight: f32, out: &mut Image) {
         }
         return;
     }
-    let scale = sw as f64 / dw as f64;
-    let last = (sw - 1) as f64;
-    // Per output column: left source index and fraction (same for rows).
-    let taps: Vec<(usize, usize, f32)> = (0..dw)
-        .map(|x| {
-            let f = ((x as f64 + 0.5) * scale - 0.5).clamp(0.0, last);
-            let x0 = f.floor() as usize;
-            (x0, (x0 + 1).min(sw - 1), (f - x0 as f64) as f32)
-        })
-        .collect();
-    for (y, &(y0, y1, ty)) in taps.iter().enumerate() {
-        for (x, &(x0, x1, tx)) in taps.iter().enumerate() {
+    // Per output column (row): left (upper) source index and fraction.
+    let taps = |sn: usize, dn: usize| -> Vec<(usize, usize, f32)> {
+        let scale = sn as f64 / dn as f64;
+        let last = (sn - 1) as f64;
+        (0..dn)
+            .map(|x| {
+                let f = ((x as f64 + 0.5) * scale - 0.5).clamp(0.0, last);
+                let x0 = f.floor() as usize;
+                (x0, (x0 + 1).min(sn - 1), (f - x0 as f64) as f32)
+            })
+            .collect()
+    };
+    let (cols, rows) = (taps(sw, dw), taps(sh, dh));
+    for (y, &(y0, y1, ty)) in rows.iter().enumerate() {
+        for (x, &(x0, x1, tx)) in cols.iter().enumerate() {
             let p = |xx: usize, yy: usize| src.pixels[yy * sw + xx];
             let (a, b, c, d) = (p(x0, y0), p(x1, y0), p(x0, y1), p(x1, y1));
             let o = &mut out.pixels[y * dw + x];

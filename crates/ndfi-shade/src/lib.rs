@@ -27,7 +27,10 @@ pub use ggx::Ggx;
 pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
 pub use phong::Phong;
-pub use slice::{bin_radiance, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance};
+pub use slice::{
+    bin_radiance, shade_blocks_into, shade_slice, shade_slice_f16_into, shade_slice_into,
+    BinRadiance,
+};
 
 use ndfi_math::Vec3;
 

@@ -82,6 +82,56 @@ pub fn shade_slice_into(
     shade_rows(ndf, w, rad, background, out);
 }
 
+/// Shades a `[h, w, B²]` slice cut into `block × block` pixel blocks, each
+/// with its own bin radiances (`rads`, row-major over the blocks; one
+/// block covering the whole slice is [`shade_slice_into`] of a rectangle):
+/// the same per-pixel dot product, so a pixel's value depends only on its
+/// bins and its block's radiances.
+///
+/// # Panics
+/// If a length does not match or `block` is 0.
+pub fn shade_blocks_into(
+    ndf: &[f32],
+    w: usize,
+    h: usize,
+    block: usize,
+    rads: &[BinRadiance],
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
+    assert!(block > 0, "blocks of at least one pixel");
+    let across = w.div_ceil(block);
+    assert_eq!(
+        rads.len(),
+        across * h.div_ceil(block),
+        "one radiance per block"
+    );
+    let b2 = rads[0].len();
+    assert!(
+        rads.iter().all(|r| r.len() == b2),
+        "every block has B² bins"
+    );
+    assert_eq!(ndf.len(), w * h * b2, "slice is not [h, w, B²]");
+    assert_eq!(out.len(), w * h, "output is not w·h");
+    if w == 0 || h == 0 {
+        return;
+    }
+    if b2 == 0 {
+        out.fill(background);
+        return;
+    }
+    out.par_chunks_mut(w)
+        .zip(ndf.par_chunks(w * b2))
+        .enumerate()
+        .for_each(|(y, (row, src))| {
+            let rads = &rads[y / block * across..][..across];
+            for ((pixels, bins), rad) in row.chunks_mut(block).zip(src.chunks(block * b2)).zip(rads)
+            {
+                shade_row(pixels, bins, pixels.len(), rad, background, &mut []);
+            }
+        });
+}
+
 /// [`shade_slice_into`] for a half-precision slice, read in place: bins are
 /// widened to f32 eight at a time in registers (F16C), or a few pixels at a
 /// time into a small buffer that stays in L1 without it, so the slice costs

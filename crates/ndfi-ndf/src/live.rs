@@ -1,0 +1,351 @@
+//! The live NDF (docs/design.md §3.8): the NDF of exactly one camera, any
+//! direction, up, zoom, pan, size, orthographic or perspective, held in
+//! memory with its own mip chain and shaded like a baked view.
+//!
+//! It is sampled by the bake's own loop ([`crate::bake`]'s `bake_sampled`:
+//! the same sample positions, winner rule, bins and mip means), so at a
+//! baked view's camera it equals that view's slices of the file bit for bit.
+//!
+//! Perspective: every sample's normal is binned in the basis of its pixel
+//! block ([`PERSPECTIVE_BLOCK`]² pixels, seen along the ray through the
+//! block's centre), and each block is shaded with that basis and viewing
+//! direction. A normal visible to its own ray may face slightly away from
+//! the camera's central direction; in the block's basis it is at most the
+//! block's angular radius behind the rim, so it falls in a rim bin.
+//!
+//! Progressive: [`LiveNdf::refine`] samples the nested rounds of
+//! [`Strata::rounds`]; after each round the NDF is exactly the histogram of
+//! that round's samples, which include every sample taken before, and after
+//! the last it is the one-shot NDF at `S`, bit for bit.
+
+use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
+use ndfi_raycast::{Camera, Hit, Sampler, Scene, Strata, ViewBasis};
+use ndfi_shade::{bin_radiance, shade_blocks_into, BinRadiance, Brdf, Lighting};
+
+use crate::bake::{bake_sampled, NormalSink, ViewSamples, ViewSlices};
+use crate::layout::level_sizes;
+use crate::render::{accumulate_resampled, levels_for, MipChoice};
+
+/// Pixels per side of a perspective block: its normals share one binning
+/// basis and one viewing direction. 8 keeps a block's angular size a few
+/// tenths of a degree at common fields of view (40° over 512 px: 0.6°)
+/// and the per-block radiance table small (4096 blocks at 512²).
+pub const PERSPECTIVE_BLOCK: u32 = 8;
+
+/// What a live NDF bins, and how finely.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiveParams {
+    /// Normal bins per side `B`.
+    pub bins: u32,
+    /// Samples per pixel side `S` once converged.
+    pub spp: u32,
+    pub mapping: NormalMapping,
+}
+
+impl Default for LiveParams {
+    /// The bake's defaults: B 8, S 4, equal-area bins.
+    fn default() -> Self {
+        let b = crate::BakeParams::default();
+        LiveParams {
+            bins: b.bins,
+            spp: b.spp,
+            mapping: b.mapping,
+        }
+    }
+}
+
+/// The NDF of one camera, with its mip chain; see the module docs.
+pub struct LiveNdf {
+    cam: Camera,
+    params: LiveParams,
+    bins: NormalBins,
+    slices: ViewSlices,
+    /// `(width, height)` of every level, finest first.
+    sizes: Vec<(u32, u32)>,
+    /// Rounds of [`Strata::rounds`] and how many are sampled.
+    rounds: Vec<Strata>,
+    done: usize,
+    hits: u64,
+    /// Perspective: the basis of every block, row-major.
+    blocks: Option<Blocks>,
+}
+
+/// The per-block bases of a perspective live NDF.
+struct Blocks {
+    across: usize,
+    bases: Vec<ViewBasis>,
+}
+
+impl Blocks {
+    fn new(cam: &Camera) -> Blocks {
+        let (w, h) = (cam.width(), cam.height());
+        let (across, down) = (w.div_ceil(PERSPECTIVE_BLOCK), h.div_ceil(PERSPECTIVE_BLOCK));
+        let up = cam.basis().up;
+        let bases = (0..down)
+            .flat_map(|by| (0..across).map(move |bx| (bx, by)))
+            .map(|(bx, by)| {
+                // The centre of the block's pixels (a clipped block's own centre).
+                let centre = |b: u32, n: u32| {
+                    let (lo, hi) = (b * PERSPECTIVE_BLOCK, ((b + 1) * PERSPECTIVE_BLOCK).min(n));
+                    (lo + hi) as f64 / 2.0
+                };
+                let d = cam.ray(centre(bx, w), centre(by, h)).dir;
+                let omega = -Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                ViewBasis::from_direction(omega.normalize(), up)
+            })
+            .collect();
+        Blocks {
+            across: across as usize,
+            bases,
+        }
+    }
+
+    fn of(&self, x: u32, y: u32) -> &ViewBasis {
+        let (bx, by) = (
+            (x / PERSPECTIVE_BLOCK) as usize,
+            (y / PERSPECTIVE_BLOCK) as usize,
+        );
+        &self.bases[by * self.across + bx]
+    }
+}
+
+/// A perspective sampler whose normals are expressed in their block's basis.
+struct BlockNormals<'a, 's> {
+    sampler: &'a Sampler<'s>,
+    blocks: &'a Blocks,
+}
+
+impl ViewSamples for BlockNormals<'_, '_> {
+    fn camera(&self) -> &Camera {
+        self.sampler.camera()
+    }
+    fn spp(&self) -> u32 {
+        self.sampler.spp()
+    }
+    fn band_pixels(&self) -> u32 {
+        self.sampler.band_pixels()
+    }
+    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
+        let mut normals = Vec::with_capacity((self.spp() * self.spp()) as usize);
+        self.sampler
+            .trace_rows(rows, &mut |x, y, hits: &[Option<Hit>]| {
+                let basis = self.blocks.of(x, y);
+                normals.clear();
+                normals.extend(hits.iter().flatten().map(|h| {
+                    let n = basis.to_view(h.normal);
+                    [n.x as f32, n.y as f32]
+                }));
+                sink(x, y, &normals);
+            })
+    }
+}
+
+impl LiveNdf {
+    /// An unsampled live NDF of `cam` (all zeros: no coverage); call
+    /// [`Self::refine`] or use [`Self::sample`].
+    ///
+    /// # Panics
+    /// If `params.bins` or `params.spp` is 0 or the bins are too many (the
+    /// CLI checks its options first).
+    pub fn new(cam: &Camera, params: &LiveParams) -> LiveNdf {
+        assert!(params.spp >= 1, "at least one sample per side");
+        let bins = NormalBins::new(params.mapping, params.bins);
+        let sizes = level_sizes(cam.width(), cam.height());
+        let sizes = match cam {
+            // A level coarser than a block would mix blocks' bases.
+            Camera::Perspective(_) => {
+                let keep = (PERSPECTIVE_BLOCK.trailing_zeros() + 1) as usize;
+                sizes.into_iter().take(keep).collect()
+            }
+            Camera::Ortho(_) => sizes,
+        };
+        LiveNdf {
+            cam: *cam,
+            params: *params,
+            slices: ViewSlices::new(&sizes, bins.len()),
+            bins,
+            sizes,
+            rounds: Strata::rounds(params.spp),
+            done: 0,
+            hits: 0,
+            blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
+        }
+    }
+
+    /// The converged live NDF of `cam` in one pass over every stratum.
+    pub fn sample(scene: &Scene, cam: &Camera, params: &LiveParams) -> LiveNdf {
+        let mut live = LiveNdf::new(cam, params);
+        live.sample_round(scene, live.rounds.len() - 1);
+        live
+    }
+
+    /// Samples the next round; `false` once converged (nothing done).
+    pub fn refine(&mut self, scene: &Scene) -> bool {
+        if self.converged() {
+            return false;
+        }
+        self.sample_round(scene, self.done);
+        true
+    }
+
+    fn sample_round(&mut self, scene: &Scene, round: usize) {
+        let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
+        let ViewSlices { levels, zero } = &mut self.slices;
+        self.hits = match &self.blocks {
+            None => bake_sampled(&sampler, &self.bins, levels, zero),
+            Some(blocks) => bake_sampled(
+                &BlockNormals {
+                    sampler: &sampler,
+                    blocks,
+                },
+                &self.bins,
+                levels,
+                zero,
+            ),
+        };
+        self.done = round + 1;
+    }
+
+    pub fn converged(&self) -> bool {
+        self.done == self.rounds.len()
+    }
+
+    /// Rounds sampled so far, and in all.
+    pub fn progress(&self) -> (usize, usize) {
+        (self.done, self.rounds.len())
+    }
+
+    /// Samples per pixel side taken so far (0 before the first round).
+    pub fn spp_taken(&self) -> u32 {
+        self.done
+            .checked_sub(1)
+            .map_or(0, |r| self.rounds[r].per_side())
+    }
+
+    /// Samples that hit a sphere in the last round.
+    pub fn hits(&self) -> u64 {
+        self.hits
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.cam
+    }
+
+    pub fn params(&self) -> &LiveParams {
+        &self.params
+    }
+
+    pub fn normal_bins(&self) -> &NormalBins {
+        &self.bins
+    }
+
+    /// `(width, height)` of every level, finest first.
+    pub fn level_sizes(&self) -> &[(u32, u32)] {
+        &self.sizes
+    }
+
+    /// Level `l`: `[H_l, W_l, B²]` row-major, `NDF[p][b]` = hits in bin `b`
+    /// over samples taken (level 0), each coarser level the 2×2 means of
+    /// the one before.
+    pub fn level(&self, l: usize) -> Option<&[f32]> {
+        self.slices.levels.get(l).map(Vec::as_slice)
+    }
+
+    /// Bytes held: the levels and their known-zero maps.
+    pub fn memory_bytes(&self) -> usize {
+        self.slices
+            .levels
+            .iter()
+            .map(|l| l.len() * 4)
+            .sum::<usize>()
+            + self.slices.zero.iter().map(Vec::len).sum::<usize>()
+            + self
+                .blocks
+                .as_ref()
+                .map_or(0, |b| b.bases.len() * std::mem::size_of::<ViewBasis>())
+    }
+
+    /// Shades level `level` at its own size with white tint.
+    pub fn shade_level(&self, level: usize, brdf: &dyn Brdf, lighting: &Lighting) -> Image {
+        let (w, h) = self.sizes[level];
+        let mut img = Image::new(w, h, [0.0; 4]);
+        self.shade_level_into(level, brdf, lighting, &mut img.pixels);
+        img
+    }
+
+    fn shade_level_into(
+        &self,
+        level: usize,
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+        out: &mut [[f32; 4]],
+    ) {
+        let (w, h) = self.sizes[level];
+        let radiance = |b: &ViewBasis| {
+            bin_radiance(
+                &self.bins,
+                [b.right, b.up, b.omega],
+                brdf,
+                lighting,
+                [1.0; 3],
+            )
+        };
+        let (block, rads): (usize, Vec<BinRadiance>) = match &self.blocks {
+            None => (w.max(h) as usize, vec![radiance(self.cam.basis())]),
+            Some(b) => (
+                (PERSPECTIVE_BLOCK >> level) as usize,
+                b.bases.iter().map(radiance).collect(),
+            ),
+        };
+        shade_blocks_into(
+            &self.slices.levels[level],
+            w as usize,
+            h as usize,
+            block,
+            &rads,
+            lighting.background,
+            out,
+        );
+    }
+
+    /// Shades the live NDF into `out`, whose size is the output's: levels
+    /// are chosen by footprint as for a baked imposter (`out` no wider than
+    /// the NDF uses its mips, wider magnifies level 0), then resampled. At
+    /// the NDF's own size with [`MipChoice::Auto`] this is level 0 shaded
+    /// straight into `out`.
+    pub fn shade_into(
+        &self,
+        out: &mut Image,
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+        mip: MipChoice,
+    ) {
+        let widths: Vec<u32> = self.sizes.iter().map(|s| s.0).collect();
+        let levels = levels_for(&widths, out.width, mip);
+        if let [(level, wl)] = levels[..] {
+            if wl == 1.0 && self.sizes[level] == (out.width, out.height) {
+                self.shade_level_into(level, brdf, lighting, &mut out.pixels);
+                return;
+            }
+        }
+        out.pixels.fill([0.0; 4]);
+        for (level, wl) in levels {
+            let img = self.shade_level(level, brdf, lighting);
+            accumulate_resampled(&img, wl as f32, out);
+        }
+    }
+
+    /// [`Self::shade_into`] a new image of `width × height`.
+    pub fn shade(
+        &self,
+        width: u32,
+        height: u32,
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+        mip: MipChoice,
+    ) -> Image {
+        let mut out = Image::new(width, height, [0.0; 4]);
+        self.shade_into(&mut out, brdf, lighting, mip);
+        out
+    }
+}

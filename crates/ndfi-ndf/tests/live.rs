@@ -1,0 +1,355 @@
+//! The live NDF (docs/design.md §3.8): bit-identical to the bake at baked
+//! views, progressive rounds that are exactly the histograms of the samples
+//! taken, shading that differs from the ground truth of the same samples by
+//! binning only, the furnace, and thread-count independence.
+
+mod common;
+
+use common::{bake_open, random_spheres};
+use ndfi_math::{Image, NormalBins, NormalMapping, SplitMix64, Vec3, ViewGrid};
+use ndfi_ndf::{view_camera, BakeParams, LiveNdf, LiveParams, MipChoice};
+use ndfi_particles::synth::SynthKind;
+use ndfi_particles::ParticleSet;
+use ndfi_raycast::{render, Camera, ColorSource, Scene, Strata, ViewBasis};
+use ndfi_shade::{DirectionalLight, EnvLight, Lambert, Lighting, Phong};
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn image_bits(img: &Image) -> Vec<u32> {
+    img.pixels.iter().flatten().map(|x| x.to_bits()).collect()
+}
+
+fn rmse(a: &Image, b: &Image) -> f64 {
+    let n = (a.pixels.len() * 3) as f64;
+    let s: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
+        .sum();
+    (s / n).sqrt()
+}
+
+fn lighting() -> Lighting {
+    Lighting::new(
+        vec![
+            DirectionalLight::from_az_el(40.0, 35.0, [1.6, 1.5, 1.3]),
+            DirectionalLight::from_az_el(220.0, -20.0, [0.4, 0.45, 0.6]),
+        ],
+        [0.05; 3],
+        [0.1, 0.15, 0.2, 1.0],
+    )
+}
+
+/// A direction between baked views: a seeded random unit vector.
+fn random_direction(rng: &mut SplitMix64) -> Vec3 {
+    loop {
+        let v = Vec3::new(
+            rng.next_f64() * 2.0 - 1.0,
+            rng.next_f64() * 2.0 - 1.0,
+            rng.next_f64() * 2.0 - 1.0,
+        );
+        let l = v.dot(v).sqrt();
+        if l > 0.1 && l <= 1.0 {
+            return v * (1.0 / l);
+        }
+    }
+}
+
+#[test]
+fn live_equals_the_baked_slices_at_baked_views_at_every_level() {
+    let set = random_spheres(400, 5);
+    // An odd side, so the mip chain drops rows and columns on the way.
+    let params = BakeParams {
+        res: 37,
+        views: 3,
+        bins: 4,
+        spp: 3,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&set, &params, "live_vs_bake.ndf");
+    let scene = Scene::new(&set);
+    let live_params = LiveParams {
+        bins: params.bins,
+        spp: params.spp,
+        mapping: params.mapping,
+    };
+    let grid = ViewGrid::new(params.views, params.hemisphere);
+    for (k, omega) in grid.directions().into_iter().enumerate() {
+        let cam = view_camera(scene.frame(), omega, params.res);
+        let live = LiveNdf::sample(&scene, &cam, &live_params);
+        assert_eq!(live.level_sizes().len(), imp.info().levels.len());
+        for l in 0..imp.info().levels.len() {
+            let baked = imp.view_slice(l, k).unwrap();
+            assert!(
+                bits(live.level(l).unwrap()) == bits(&baked),
+                "view {k} level {l} differs from the bake"
+            );
+        }
+    }
+}
+
+/// Each round's level 0 is the histogram of exactly the samples of its
+/// strata, computed here independently from the full sampler's hits; the
+/// last round is the one-shot NDF bit for bit.
+#[test]
+fn progressive_rounds_are_the_histograms_of_the_samples_taken() {
+    let set = random_spheres(300, 9);
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let b = ViewBasis::from_az_el(23.0, 31.0);
+    let cams = [
+        Camera::ortho(frame, b, 29, 17),
+        Camera::perspective(frame, b, 2.8 * frame.radius, 45.0, 29, 17),
+    ];
+    for cam in cams {
+        for spp in [4, 6] {
+            let params = LiveParams {
+                bins: 4,
+                spp,
+                mapping: NormalMapping::EqualArea,
+            };
+            let one_shot = LiveNdf::sample(&scene, &cam, &params);
+            let mut live = LiveNdf::new(&cam, &params);
+            let bins = NormalBins::new(params.mapping, params.bins);
+            let b2 = bins.len();
+            // Every sample of every pixel, in sample_offsets order.
+            let mut full = vec![Vec::new(); (cam.width() * cam.height()) as usize];
+            scene
+                .sampler(&cam, spp)
+                .trace_rows(0..cam.height(), &mut |x, y, h| {
+                    full[(y * cam.width() + x) as usize] = h.to_vec();
+                });
+            let mut rounds = 0;
+            while live.refine(&scene) {
+                rounds += 1;
+                let strata = Strata::rounds(spp)[rounds - 1];
+                let m = strata.per_side();
+                assert_eq!(live.spp_taken(), m);
+                let level0 = live.level(0).unwrap();
+                for (p, hits) in full.iter().enumerate() {
+                    let (x, y) = (p as u32 % cam.width(), p as u32 / cam.width());
+                    let mut expect = vec![0u32; b2];
+                    for k in 0..m * m {
+                        let i = strata.sample_index(k % m, k / m) as usize;
+                        let Some(h) = hits[i] else { continue };
+                        // The normal in the basis the live NDF bins in.
+                        let basis = match cam {
+                            Camera::Ortho(_) => *cam.basis(),
+                            Camera::Perspective(_) => block_basis(&cam, x, y),
+                        };
+                        let n = basis.to_view(h.normal);
+                        let mut one = [0u32];
+                        bins.bin_planes(&[[n.x as f32, n.y as f32]], &mut one);
+                        expect[one[0] as usize] += 1;
+                    }
+                    let got = &level0[p * b2..(p + 1) * b2];
+                    let want: Vec<f32> =
+                        expect.iter().map(|&c| c as f32 / (m * m) as f32).collect();
+                    assert_eq!(
+                        bits(got),
+                        bits(&want),
+                        "{cam:?} S {spp} round {rounds} pixel {p}"
+                    );
+                }
+                for l in 0..live.level_sizes().len() {
+                    for px in live.level(l).unwrap().chunks(b2) {
+                        let c: f32 = px.iter().sum();
+                        assert!((0.0..=1.0 + 1e-6).contains(&c), "coverage {c}");
+                    }
+                }
+            }
+            assert!(live.converged() && rounds == Strata::rounds(spp).len());
+            for l in 0..live.level_sizes().len() {
+                assert!(
+                    bits(live.level(l).unwrap()) == bits(one_shot.level(l).unwrap()),
+                    "{cam:?} S {spp}: final round differs from one-shot at level {l}"
+                );
+            }
+        }
+    }
+}
+
+/// The block basis of `ndfi_ndf::live`, spelled out from its definition.
+fn block_basis(cam: &Camera, x: u32, y: u32) -> ViewBasis {
+    let b = ndfi_ndf::PERSPECTIVE_BLOCK;
+    let centre = |i: u32, n: u32| {
+        let (lo, hi) = (i / b * b, ((i / b + 1) * b).min(n));
+        (lo + hi) as f64 / 2.0
+    };
+    let d = cam.ray(centre(x, cam.width()), centre(y, cam.height())).dir;
+    let omega = -Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+    ViewBasis::from_direction(omega.normalize(), cam.basis().up)
+}
+
+fn live_shaded(
+    scene: &Scene,
+    cam: &Camera,
+    bins: u32,
+    spp: u32,
+    brdf: &dyn ndfi_shade::Brdf,
+    lighting: &Lighting,
+) -> Image {
+    let live = LiveNdf::sample(
+        scene,
+        cam,
+        &LiveParams {
+            bins,
+            spp,
+            mapping: NormalMapping::EqualArea,
+        },
+    );
+    live.shade(cam.width(), cam.height(), brdf, lighting, MipChoice::Auto)
+}
+
+/// Off the view grid, the live NDF shades like the ground truth of the same
+/// samples up to binning: coverage exactly, colour converging as B grows.
+#[test]
+fn off_grid_live_shading_converges_to_the_ground_truth_as_bins_grow() {
+    let set: ParticleSet = SynthKind::parse("sphere-smooth", 20_000)
+        .unwrap()
+        .generate(1);
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let (res, spp) = (64, 4);
+    let lighting = lighting();
+    let lambert = Lambert { albedo: [0.8; 3] };
+    let phong = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
+    let mut rng = SplitMix64::new(2024);
+    let mut cams: Vec<Camera> = (0..4)
+        .map(|_| {
+            let basis = ViewBasis::from_direction(random_direction(&mut rng), Vec3::Z);
+            Camera::ortho(frame, basis, res, res)
+        })
+        .collect();
+    let basis = ViewBasis::from_direction(random_direction(&mut rng), Vec3::Z);
+    cams.push(Camera::perspective(
+        frame,
+        basis,
+        2.6 * frame.radius,
+        50.0,
+        res,
+        res,
+    ));
+    for cam in &cams {
+        for (name, brdf) in [
+            ("lambert", &lambert as &dyn ndfi_shade::Brdf),
+            ("phong", &phong),
+        ] {
+            let truth = render(&scene, cam, spp, brdf, &lighting, ColorSource::White);
+            let mut errors = vec![];
+            for bins in [4, 8, 16] {
+                let img = live_shaded(&scene, cam, bins, spp, brdf, &lighting);
+                // Coverage is binning-free: the ground truth's own.
+                for (a, b) in img.pixels.iter().zip(&truth.pixels) {
+                    assert!(
+                        (a[3] - b[3]).abs() < 1e-6,
+                        "{name} alpha {} vs {}",
+                        a[3],
+                        b[3]
+                    );
+                }
+                errors.push(rmse(&img, &truth));
+            }
+            let kind = match cam {
+                Camera::Ortho(_) => "ortho",
+                Camera::Perspective(_) => "perspective",
+            };
+            eprintln!("{kind} {name}: linear RMSE at B = 4, 8, 16: {errors:?}");
+            assert!(
+                errors[0] > errors[1] && errors[1] > errors[2],
+                "{kind} {name}: {errors:?}"
+            );
+            if name == "lambert" {
+                let psnr = -20.0 * errors[2].log10();
+                eprintln!("{kind} lambert B=16 PSNR {psnr:.1} dB");
+                assert!(psnr >= 40.0, "{kind} Lambert B=16 PSNR {psnr}");
+            }
+        }
+    }
+}
+
+#[test]
+fn white_furnace_gives_exactly_the_coverage_ortho_and_perspective() {
+    let set = random_spheres(500, 3);
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let lighting = Lighting::new(vec![], [0.0; 3], [0.0; 4]).with_env(EnvLight::white());
+    let white = Lambert { albedo: [1.0; 3] };
+    let b = ViewBasis::from_az_el(71.0, -33.0);
+    for cam in [
+        Camera::ortho(frame, b, 41, 30),
+        Camera::perspective(frame, b, 2.5 * frame.radius, 40.0, 41, 30),
+    ] {
+        let truth = render(&scene, &cam, 3, &white, &lighting, ColorSource::White);
+        let img = live_shaded(&scene, &cam, 8, 3, &white, &lighting);
+        for (a, t) in img.pixels.iter().zip(&truth.pixels) {
+            for c in 0..3 {
+                assert!(
+                    (a[c] - a[3]).abs() < 1e-5,
+                    "{cam:?}: colour {a:?} is not its coverage"
+                );
+            }
+            assert!(
+                (a[3] - t[3]).abs() < 1e-6,
+                "{cam:?}: coverage {} vs {}",
+                a[3],
+                t[3]
+            );
+        }
+    }
+}
+
+#[test]
+fn live_ndfs_and_their_shading_are_bit_identical_on_one_and_two_threads() {
+    let set = random_spheres(2000, 4);
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let b = ViewBasis::from_az_el(130.0, 12.0);
+    let params = LiveParams {
+        bins: 8,
+        spp: 4,
+        mapping: NormalMapping::EqualArea,
+    };
+    let phong = Phong::normalized([0.5; 3], [0.5; 3], 20.0);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            [
+                Camera::ortho(frame, b, 70, 45),
+                Camera::perspective(frame, b, 2.5 * frame.radius, 40.0, 70, 45),
+            ]
+            .map(|cam| {
+                let live = LiveNdf::sample(&scene, &cam, &params);
+                let levels: Vec<Vec<u32>> = (0..live.level_sizes().len())
+                    .map(|l| bits(live.level(l).unwrap()))
+                    .collect();
+                let img = live.shade(33, 21, &phong, &lighting(), MipChoice::Auto);
+                (levels, image_bits(&img))
+            })
+        })
+    };
+    assert!(run(1) == run(2));
+}
+
+/// Shading at a coarser size picks mips by footprint; at a level's own size
+/// it is exactly that level shaded.
+#[test]
+fn shading_at_a_levels_size_is_that_level() {
+    let set = random_spheres(800, 6);
+    let scene = Scene::new(&set);
+    let cam = Camera::ortho(scene.frame(), ViewBasis::from_az_el(10.0, 60.0), 64, 48);
+    let live = LiveNdf::sample(&scene, &cam, &LiveParams::default());
+    let phong = Phong::normalized([0.5; 3], [0.5; 3], 20.0);
+    let l = lighting();
+    for (level, &(w, h)) in live.level_sizes().iter().enumerate() {
+        let direct = live.shade_level(level, &phong, &l);
+        let auto = live.shade(w, h, &phong, &l, MipChoice::Auto);
+        assert_eq!(image_bits(&auto), image_bits(&direct), "level {level}");
+    }
+}
