@@ -11,7 +11,7 @@ use crate::common::{choice_parser, InputArgs};
 use crate::progress;
 
 /// `--mapping`'s names and help, from [`NormalMapping`].
-fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
+pub(crate) fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
     choice_parser(&NormalMapping::ALL, NormalMapping::name, |m| Some(m.help()))
 }
 

@@ -3,7 +3,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ndfi::image::{read_image, write_image, BitDepth};
-use ndfi::raycast::{render, render_pyramid, Scene};
+use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
+use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
 use ndfi::volume::{
     render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
 };
@@ -18,6 +19,20 @@ pub enum Method {
     Volume,
     /// Volume for small particles, crisp glyphs where particles cover enough pixels (§3.1.2).
     Blend,
+    /// The live NDF of exactly this camera (the bake's samples, bins and mips), then shaded:
+    /// --spp S×S samples binned into --bins B×B normal bins per pixel.
+    Ndf,
+}
+
+/// The live NDF's binning (`--method ndf`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct NdfArgs {
+    /// B: B×B normal bins per pixel (--method ndf).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub bins: u32,
+    /// Normal-bin mapping (--method ndf).
+    #[arg(long, default_value = "equal-area", value_parser = super::bake::mapping_parser())]
+    pub mapping: ndfi::math::NormalMapping,
 }
 
 /// Volume and blend parameters.
@@ -66,9 +81,9 @@ pub struct Args {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub height: Option<u32>,
     /// S: S×S stratified samples per pixel, box filtered. 1 is direct particle
-    /// rendering (one sample at the pixel centre).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub spp: u32,
+    /// rendering (one sample at the pixel centre). Default 1, and 4 for --method ndf.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub spp: Option<u32>,
     /// Render 2^L times larger and halve by 2×2 boxes L times (thesis §3.2.2),
     /// writing every level as OUT-<width>.png beside OUT.
     #[arg(long, value_name = "L", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
@@ -81,6 +96,8 @@ pub struct Args {
     pub method: Method,
     #[command(flatten)]
     pub volume: VolumeArgs,
+    #[command(flatten)]
+    pub ndf: NdfArgs,
     #[command(flatten)]
     pub input: InputArgs,
     #[command(flatten)]
@@ -113,22 +130,19 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         BitDepth::Eight
     };
-    if args.method != Method::Direct {
-        return run_volume(&args, &set, &scene, &cam, brdf, &lighting, depth);
+    match args.method {
+        Method::Direct => {}
+        Method::Ndf => return run_ndf(&args, &set, &scene, &cam, &spec, &lighting, depth),
+        Method::Volume | Method::Blend => {
+            return run_volume(&args, &set, &scene, &cam, brdf, &lighting, depth)
+        }
     }
+    let spp = args.spp.unwrap_or(1);
     let t1 = Instant::now();
     let mut images = if args.pyramid == 0 {
-        vec![render(&scene, &cam, args.spp, brdf, &lighting, colors)]
+        vec![render(&scene, &cam, spp, brdf, &lighting, colors)]
     } else {
-        render_pyramid(
-            &scene,
-            &cam,
-            args.spp,
-            brdf,
-            &lighting,
-            colors,
-            args.pyramid,
-        )
+        render_pyramid(&scene, &cam, spp, brdf, &lighting, colors, args.pyramid)
     };
     let t_render = t1.elapsed();
     for img in &mut images {
@@ -140,17 +154,16 @@ pub fn run(args: Args) -> Result<()> {
         write_image(&p, img, depth).with_context(|| format!("writing {}", p.display()))?;
     }
     write_image(&args.output, last, depth)?;
-    let samples = (args.res as f64 * scale as f64)
-        * (height as f64 * scale as f64)
-        * (args.spp * args.spp) as f64;
+    let samples =
+        (args.res as f64 * scale as f64) * (height as f64 * scale as f64) * (spp * spp) as f64;
     eprintln!(
         "{}: {}×{} from {} particles, {}×{} spp{}; scene built in {:.2} s, rendered in {:.2} s ({:.1} M samples/s)",
         args.output.display(),
         last.width,
         last.height,
         set.len(),
-        args.spp,
-        args.spp,
+        spp,
+        spp,
         if args.pyramid > 0 {
             format!(", pyramid from {}×{}", args.res as u64 * scale, height as u64 * scale)
         } else {
@@ -179,8 +192,8 @@ fn run_volume(
     lighting: &ndfi::shade::Lighting,
     depth: BitDepth,
 ) -> Result<()> {
-    if args.pyramid > 0 || args.spp > 1 {
-        bail!("--pyramid and --spp apply to --method direct only");
+    if args.pyramid > 0 || args.spp.is_some_and(|s| s > 1) {
+        bail!("--pyramid and --spp apply to --method direct and ndf only");
     }
     let v = &args.volume;
     let params = VolumeParams {
@@ -230,6 +243,69 @@ fn run_volume(
         vol.levels().len(),
         t_build.as_secs_f64(),
         t1.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// `--method ndf`: the live NDF of exactly `cam`, sampled once (every
+/// stratum), then shaded at its own size. Sampling and shading are timed
+/// apart: a relight would cost the shading alone.
+fn run_ndf(
+    args: &Args,
+    set: &ndfi::particles::ParticleSet,
+    scene: &Scene,
+    cam: &ndfi::raycast::Camera,
+    spec: &ndfi::spec::ShadeSpec,
+    lighting: &ndfi::shade::Lighting,
+    depth: BitDepth,
+) -> Result<()> {
+    if args.pyramid > 0 {
+        bail!("--pyramid applies to --method direct only (the live NDF has its own mips)");
+    }
+    let params = LiveParams {
+        bins: args.ndf.bins,
+        spp: args.spp.unwrap_or(LiveParams::default().spp),
+        mapping: args.ndf.mapping,
+    };
+    if matches!(args.shading.colors(set), ColorSource::Particles(_)) {
+        eprintln!(
+            "note: the live NDF carries no particle colour yet: it is shaded white-tinted \
+             (--no-colors gives the matching direct rendering)"
+        );
+    }
+    let t0 = Instant::now();
+    let live = LiveNdf::sample(scene, cam, &params);
+    let t_sample = t0.elapsed();
+    let t1 = Instant::now();
+    let glyph = spec.glyph();
+    let mut img = live.shade(
+        cam.width(),
+        cam.height(),
+        glyph.brdf(),
+        lighting,
+        MipChoice::Auto,
+    );
+    let t_shade = t1.elapsed();
+    spec.expose(&mut img);
+    write_image(&args.output, &img, depth)?;
+    let samples = cam.width() as f64 * cam.height() as f64 * (params.spp * params.spp) as f64;
+    eprintln!(
+        "{}: {}×{} live NDF from {} particles, {}×{} spp, {}×{} {} bins, {} levels ({:.0} MiB); \
+         sampled in {:.3} s ({:.1} M samples/s), shaded in {:.3} s",
+        args.output.display(),
+        img.width,
+        img.height,
+        set.len(),
+        params.spp,
+        params.spp,
+        params.bins,
+        params.bins,
+        params.mapping.name(),
+        live.level_sizes().len(),
+        live.memory_bytes() as f64 / 1048576.0,
+        t_sample.as_secs_f64(),
+        samples / t_sample.as_secs_f64() / 1e6,
+        t_shade.as_secs_f64(),
     );
     Ok(())
 }
