@@ -349,3 +349,54 @@ impl LiveNdf {
         out
     }
 }
+
+/// Keeps the live NDF of the last camera between frames (a viewer's
+/// cache). Shading inputs (lights, BRDF, environment, exposure,
+/// background) never enter it: a relight only re-shades. The same view at
+/// a resolution no larger and of the same aspect (zooming out) keeps it and
+/// shades from its mips; anything else (direction, up, zoom, pan,
+/// projection, a larger size, other bins or samples) starts a new one.
+#[derive(Default)]
+pub struct LiveCache {
+    live: Option<LiveNdf>,
+}
+
+impl LiveCache {
+    pub fn new() -> LiveCache {
+        LiveCache::default()
+    }
+
+    /// Whether the cached NDF serves `cam` with `params`.
+    pub fn serves(&self, cam: &Camera, params: &LiveParams) -> bool {
+        self.live.as_ref().is_some_and(|live| {
+            let (cw, ch) = (live.cam.width(), live.cam.height());
+            let (w, h) = (cam.width(), cam.height());
+            live.params == *params
+                && cam.with_resolution(cw, ch) == live.cam
+                && w <= cw
+                && h <= ch
+                && w as u64 * ch as u64 == h as u64 * cw as u64
+        })
+    }
+
+    /// The live NDF for `cam`: the cached one when it [serves](Self::serves)
+    /// it (`true`), else a new, unsampled one (`false`; call
+    /// [`LiveNdf::refine`]).
+    pub fn prepare(&mut self, cam: &Camera, params: &LiveParams) -> (&mut LiveNdf, bool) {
+        let kept = self.serves(cam, params);
+        if !kept {
+            self.live = Some(LiveNdf::new(cam, params));
+        }
+        (self.live.as_mut().expect("just set"), kept)
+    }
+
+    /// The cached NDF, if any.
+    pub fn get(&self) -> Option<&LiveNdf> {
+        self.live.as_ref()
+    }
+
+    /// Drops the cached NDF (its memory), e.g. when the dataset changes.
+    pub fn clear(&mut self) {
+        self.live = None;
+    }
+}
