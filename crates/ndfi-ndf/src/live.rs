@@ -21,6 +21,7 @@
 use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
 use ndfi_raycast::{Camera, Hit, Sampler, Scene, Strata, ViewBasis};
 use ndfi_shade::{bin_radiance, shade_blocks_into, BinRadiance, Brdf, Lighting};
+use rayon::prelude::*;
 
 use crate::bake::{bake_sampled, NormalSink, ViewSamples, ViewSlices};
 use crate::layout::level_sizes;
@@ -150,15 +151,7 @@ impl LiveNdf {
     pub fn new(cam: &Camera, params: &LiveParams) -> LiveNdf {
         assert!(params.spp >= 1, "at least one sample per side");
         let bins = NormalBins::new(params.mapping, params.bins);
-        let sizes = level_sizes(cam.width(), cam.height());
-        let sizes = match cam {
-            // A level coarser than a block would mix blocks' bases.
-            Camera::Perspective(_) => {
-                let keep = (PERSPECTIVE_BLOCK.trailing_zeros() + 1) as usize;
-                sizes.into_iter().take(keep).collect()
-            }
-            Camera::Ortho(_) => sizes,
-        };
+        let sizes = Self::sizes_for(cam);
         LiveNdf {
             cam: *cam,
             params: *params,
@@ -170,6 +163,35 @@ impl LiveNdf {
             hits: 0,
             blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
         }
+    }
+
+    /// `(width, height)` of the levels a live NDF of `cam` keeps.
+    fn sizes_for(cam: &Camera) -> Vec<(u32, u32)> {
+        let sizes = level_sizes(cam.width(), cam.height());
+        match cam {
+            // A level coarser than a block would mix blocks' bases.
+            Camera::Perspective(_) => {
+                let keep = (PERSPECTIVE_BLOCK.trailing_zeros() + 1) as usize;
+                sizes.into_iter().take(keep).collect()
+            }
+            Camera::Ortho(_) => sizes,
+        }
+    }
+
+    /// Points this live NDF at another camera, unsampled, keeping its
+    /// buffers when their sizes allow (an orbit: no allocation, and no page
+    /// faults on memory the first round writes anyway). Every element is
+    /// written again by the first round, so nothing of the old view stays.
+    pub fn retarget(&mut self, cam: &Camera) {
+        let sizes = Self::sizes_for(cam);
+        if sizes != self.sizes {
+            *self = LiveNdf::new(cam, &self.params);
+            return;
+        }
+        self.cam = *cam;
+        self.done = 0;
+        self.hits = 0;
+        self.blocks = matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam));
     }
 
     /// The converged live NDF of `cam` in one pass over every stratum.
@@ -292,9 +314,10 @@ impl LiveNdf {
         };
         let (block, rads): (usize, Vec<BinRadiance>) = match &self.blocks {
             None => (w.max(h) as usize, vec![radiance(self.cam.basis())]),
+            // Thousands of blocks: their radiances are most of a relight.
             Some(b) => (
                 (PERSPECTIVE_BLOCK >> level) as usize,
-                b.bases.iter().map(radiance).collect(),
+                b.bases.par_iter().map(radiance).collect(),
             ),
         };
         shade_blocks_into(
@@ -385,7 +408,11 @@ impl LiveCache {
     pub fn prepare(&mut self, cam: &Camera, params: &LiveParams) -> (&mut LiveNdf, bool) {
         let kept = self.serves(cam, params);
         if !kept {
-            self.live = Some(LiveNdf::new(cam, params));
+            match &mut self.live {
+                // Another view of the same binning: reuse the buffers.
+                Some(live) if live.params == *params => live.retarget(cam),
+                _ => self.live = Some(LiveNdf::new(cam, params)),
+            }
         }
         (self.live.as_mut().expect("just set"), kept)
     }

@@ -381,3 +381,32 @@ fn the_cache_reuses_for_smaller_sizes_and_resamples_for_new_cameras() {
     let (fresh, kept) = cache.prepare(&turned, &p);
     assert!(!kept && !fresh.converged() && fresh.spp_taken() == 0);
 }
+
+/// A live NDF pointed at another camera keeps its buffers, yet after each
+/// round equals a fresh one bit for bit: nothing of the old view survives
+/// (a sparse scene, so the known-zero maps are exercised both ways).
+#[test]
+fn a_retargeted_live_ndf_equals_a_fresh_one() {
+    let set = random_spheres(60, 12);
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let p = LiveParams::default();
+    let views = [(10.0, 5.0), (100.0, 60.0), (250.0, -40.0)];
+    let cam = |(az, el): (f64, f64)| Camera::ortho(frame, ViewBasis::from_az_el(az, el), 40, 40);
+    let mut reused = LiveNdf::sample(&scene, &cam(views[0]), &p);
+    for &v in &views[1..] {
+        reused.retarget(&cam(v));
+        let mut fresh = LiveNdf::new(&cam(v), &p);
+        while fresh.refine(&scene) {
+            assert!(reused.refine(&scene));
+            for l in 0..fresh.level_sizes().len() {
+                assert!(
+                    bits(reused.level(l).unwrap()) == bits(fresh.level(l).unwrap()),
+                    "view {v:?} round {:?} level {l}",
+                    fresh.progress()
+                );
+            }
+        }
+        assert!(reused.converged());
+    }
+}
