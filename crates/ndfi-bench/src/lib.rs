@@ -11,6 +11,7 @@
 mod data;
 mod external;
 mod io;
+mod live;
 mod render;
 mod report;
 
@@ -34,6 +35,10 @@ pub enum Which {
     SlabBake,
     /// NDF shading fps, bandwidth, and ratio to ground truth.
     Shade,
+    /// The live NDF of one camera: first image, converged, relight, at 1M.
+    Live,
+    /// The live NDF of the 48M slab (slow).
+    LiveSlab,
     /// Volume splatting and ray marching.
     Volume,
     /// Image metrics on two 1024² images.
@@ -49,13 +54,14 @@ pub enum Which {
 impl Which {
     /// What a bare `ndfi bench` runs: `gen` first, so its peak RSS is not
     /// raised by earlier figures even where VmHWM cannot be reset.
-    const DEFAULT: [Which; 8] = [
+    const DEFAULT: [Which; 9] = [
         Which::Gen,
         Which::Read,
         Which::Text,
         Which::Raycast,
         Which::Bake,
         Which::Shade,
+        Which::Live,
         Which::Volume,
         Which::Compare,
     ];
@@ -64,14 +70,14 @@ impl Which {
     fn is_slow(self) -> bool {
         matches!(
             self,
-            Which::Gen | Which::SlabBake | Which::Povray | Which::Ovito
+            Which::Gen | Which::SlabBake | Which::LiveSlab | Which::Povray | Which::Ovito
         )
     }
 }
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Figures to measure (default: all but slab-bake, povray and ovito).
+    /// Figures to measure (default: all but slab-bake, live-slab, povray and ovito).
     #[arg(value_enum)]
     pub which: Vec<Which>,
     /// Smaller datasets and images, to check that everything runs; ratios
@@ -119,7 +125,12 @@ pub fn run(args: Args) -> Result<()> {
         Which::DEFAULT.to_vec()
     } else if args.which.contains(&Which::All) {
         let mut all = Which::DEFAULT.to_vec();
-        all.extend([Which::SlabBake, Which::Povray, Which::Ovito]);
+        all.extend([
+            Which::SlabBake,
+            Which::LiveSlab,
+            Which::Povray,
+            Which::Ovito,
+        ]);
         all
     } else {
         args.which.clone()
@@ -153,6 +164,8 @@ pub fn run(args: Args) -> Result<()> {
             Which::Bake => vec![render::bake(&ctx)?],
             Which::SlabBake => vec![render::slab_bake(&ctx)?],
             Which::Shade => vec![render::shade(&ctx)?],
+            Which::Live => live::live(&ctx)?,
+            Which::LiveSlab => vec![live::live_slab(&ctx)?],
             Which::Volume => vec![render::volume(&ctx)?],
             Which::Compare => vec![render::compare(&ctx)?],
             Which::Povray => vec![external::povray(&ctx)?],
