@@ -45,6 +45,15 @@ pub(crate) struct Config {
     pub e6_res: u32,
     pub e6_spp: u32,
     pub e6_radius_scales: [f32; 3],
+    /// E8: bake side, S and views per side (full sphere), off-grid
+    /// orthographic directions, montage cell.
+    pub e8_res: u32,
+    pub e8_spp: u32,
+    pub e8_views: u32,
+    pub e8_directions: usize,
+    pub e8_cell: u32,
+    /// E8's second dataset: the shocked slab, this many particles.
+    pub e8_slab_n: usize,
 }
 
 impl Config {
@@ -78,6 +87,12 @@ impl Config {
             e6_res: 512,
             e6_spp: 4,
             e6_radius_scales: [0.5, 1.0, 1.5],
+            e8_res: 256,
+            e8_spp: 4,
+            e8_views: 8,
+            e8_directions: 6,
+            e8_cell: 192,
+            e8_slab_n: 157_000,
         };
         if !quick {
             return common;
@@ -101,6 +116,11 @@ impl Config {
             e6_n: 20_000,
             e6_res: 64,
             e6_spp: 4,
+            e8_res: 64,
+            e8_views: 4,
+            e8_directions: 4,
+            e8_cell: 96,
+            e8_slab_n: 20_000,
             ..common
         }
     }

@@ -1,4 +1,5 @@
-//! `ndfi eval`: the thesis's experiments (E1–E7) as measured tables,
+//! `ndfi eval`: the thesis's experiments (E1–E7) and the live NDF off the
+//! view grid (E8) as measured tables,
 //! CSV files and PNG montages, with the headline claims checked as booleans.
 //!
 //! Everything goes through the `ndfi` facade only. Every comparison pairs
@@ -19,6 +20,7 @@ mod bins;
 mod config;
 mod error;
 mod micro;
+mod offgrid;
 mod output;
 mod radius;
 mod scale;
@@ -98,9 +100,11 @@ pub mod claims {
     pub const DIRECT_FLICKERS: &str = "direct-flickers";
     pub const NDF_STABLE: &str = "ndf-stable";
     pub const MICRO_GEOMETRY_REPRODUCED: &str = "micro-geometry-reproduced";
+    pub const LIVE_BEATS_BAKED_OFF_GRID: &str = "live-beats-baked-off-grid";
+    pub const LIVE_WITHIN_BINNING: &str = "live-within-binning";
 }
 
-/// Runs E1–E7 into `out_dir` (created if missing) and returns the claims.
+/// Runs E1–E8 into `out_dir` (created if missing) and returns the claims.
 /// Fails only on I/O (or if a building block refuses a parameter); a claim
 /// that does not hold is reported, not an error.
 pub fn run_eval(out_dir: &Path, opts: &EvalOptions) -> Result<EvalReport> {
@@ -151,6 +155,12 @@ pub fn run_eval(out_dir: &Path, opts: &EvalOptions) -> Result<EvalReport> {
     })?;
     timed("E6 radius sweep", &mut || {
         sections.push(radius::run(&cfg, &mut out)?);
+        Ok(())
+    })?;
+    timed("E8 off the view grid", &mut || {
+        let r = offgrid::run(&cfg, &mut out)?;
+        sections.push(r.section);
+        claims.extend(r.claims);
         Ok(())
     })?;
     sections.sort_by(|a, b| a.0.cmp(&b.0));

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use ndfi::math::Image;
 use ndfi::metrics::compare;
-use ndfi::ndf::{render_imposter, view_camera, MipChoice, ViewInterp};
+use ndfi::ndf::{render_imposter, view_camera, LiveNdf, LiveParams, MipChoice, ViewInterp};
 use ndfi::particles::synth::SynthKind;
 use ndfi::raycast::{render, ColorSource};
 use ndfi::shade::az_el_direction;
@@ -18,7 +18,10 @@ use crate::{claims, Claim};
 
 /// Direct rendering must flicker at least this many times the ground truth.
 pub(crate) const DIRECT_MIN_RATIO: f64 = 2.0;
-/// The NDF imposter may flicker at most this many times the ground truth.
+/// The view-exact live NDF must flicker like the ground truth: within this
+/// factor of it either way. (A baked imposter's blend flickers far less
+/// than the truth only because its cross-faded baked views barely move with
+/// the camera; that ratio is reported, not claimed.)
 pub(crate) const NDF_MAX_RATIO: f64 = 1.5;
 
 pub(crate) struct TemporalResult {
@@ -76,10 +79,26 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
     let el0 = o.z.clamp(-1.0, 1.0).asin().to_degrees();
     let (brdf, light) = (glossy(), key_lighting(o, 50.0));
     let res = cfg.e5_res;
-    const METHODS: [&str; 3] = ["direct 1-spp", "NDF imposter (blend)", "ground truth"];
-    let mut frames: Vec<Vec<Image>> = vec![Vec::new(); 3];
+    const METHODS: [&str; 4] = [
+        "direct 1-spp",
+        "NDF imposter (blend)",
+        "live NDF",
+        "ground truth",
+    ];
+    const TRUTH: usize = 3;
+    // The live NDF takes the ground truth's own samples, so the two differ
+    // by binning alone and their flicker can be compared like for like (at
+    // the bake's S it would flicker as an S×S render does); its bins are the
+    // bake's default, equal-area.
+    let live_params = LiveParams {
+        bins: params.bins,
+        spp: cfg.e5_truth_spp,
+        mapping: LiveParams::default().mapping,
+    };
+    let mut frames: Vec<Vec<Image>> = vec![Vec::new(); METHODS.len()];
     let mut csv = Vec::new();
     let mut ndf_psnr = Vec::new();
+    let mut live_psnr = Vec::new();
     for t in 0..cfg.e5_frames {
         let az = az0 + t as f64 * cfg.e5_step_deg;
         let omega = az_el_direction(az, el0);
@@ -95,6 +114,13 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
                 MipChoice::Auto,
                 ViewInterp::Blend,
             ),
+            LiveNdf::sample(&bench.scene, &cam, &live_params).shade(
+                res,
+                res,
+                &brdf,
+                &light,
+                MipChoice::Auto,
+            ),
             render(
                 &bench.scene,
                 &cam,
@@ -106,7 +132,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
         ];
         for (m, img) in imgs.iter().enumerate() {
             let change = frames[m].last().map(|p| mean_abs_change(p, img));
-            let psnr = compare(&imgs[2], img)?.psnr_srgb;
+            let psnr = compare(&imgs[TRUTH], img)?.psnr_srgb;
             csv.push(vec![
                 t.to_string(),
                 num(az, 3),
@@ -114,8 +140,10 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
                 change.map_or(String::new(), sci),
                 num(psnr, 3),
             ]);
-            if m == 1 {
-                ndf_psnr.push(psnr);
+            match m {
+                1 => ndf_psnr.push(psnr),
+                2 => live_psnr.push(psnr),
+                _ => {}
             }
         }
         for (m, img) in imgs.into_iter().enumerate() {
@@ -140,7 +168,8 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
             s / (f.len() - 1) as f64
         })
         .collect();
-    let (rd, rn) = (flicker[0] / flicker[2], flicker[1] / flicker[2]);
+    let truth = flicker[TRUTH];
+    let (rd, rb, rl) = (flicker[0] / truth, flicker[1] / truth, flicker[2] / truth);
     let claims = vec![
         Claim {
             id: claims::DIRECT_FLICKERS.into(),
@@ -151,21 +180,22 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
             threshold: DIRECT_MIN_RATIO,
             holds: rd >= DIRECT_MIN_RATIO,
             detail: format!(
-                "mean abs change per frame: direct {:.3e}, truth {:.3e}",
-                flicker[0], flicker[2]
+                "mean abs change per frame: direct {:.3e}, truth {truth:.3e}",
+                flicker[0]
             ),
         },
         Claim {
             id: claims::NDF_STABLE.into(),
             statement: format!(
-                "E5: NDF imposter (blend) flicker ≤ {NDF_MAX_RATIO} × ground-truth flicker"
+                "E5: live NDF flicker within {NDF_MAX_RATIO}× of the ground truth's (either way)"
             ),
-            measured: rn,
+            measured: rl,
             threshold: NDF_MAX_RATIO,
-            holds: rn <= NDF_MAX_RATIO,
+            holds: (1.0 / NDF_MAX_RATIO..=NDF_MAX_RATIO).contains(&rl),
             detail: format!(
-                "mean abs change per frame: NDF {:.3e}, truth {:.3e}",
-                flicker[1], flicker[2]
+                "mean abs change per frame: live NDF {:.3e}, truth {truth:.3e}; baked blend \
+                 {:.3e} ({rb:.3}×, not claimed: its views barely move with the camera)",
+                flicker[2], flicker[1]
             ),
         },
     ];
@@ -186,11 +216,15 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
          azimuth starting at the baked view {start} (azimuth {az0:.1}°, elevation \
          {el0:.1}°); the light stays fixed in the world. Imposter: W {res} S {} B {}, \
          {}×{} upper-hemisphere views, `ViewInterp::Blend`. Ground truth: {} spp. \
+         Live NDF: B {} equal-area bins (the bake's default) for exactly each \
+         frame's camera, sampled with the ground \
+         truth's {}×{} samples (so the two differ by binning alone). \
          Flicker is the mean over consecutive frame pairs of the mean |ΔRGB| \
-         (linear). NDF flicker far *below* the ground truth's is not a virtue: \
-         between baked views the blend cross-fades fixed images instead of \
-         moving the surface. Mean NDF PSNR against the frame's ground truth: \
-         {:.2} dB. \
+         (linear). The baked imposter's flicker far *below* the ground truth's \
+         is not a virtue: between baked views the blend cross-fades fixed images \
+         instead of moving the surface, so the claim is made for the live NDF, \
+         which should flicker like the ground truth. Mean PSNR against the \
+         frame's ground truth: baked blend {:.2} dB, live NDF {:.2} dB. \
          CSV: `e5_temporal.csv`.\n",
         cfg.e1_kind,
         set.len(),
@@ -202,12 +236,16 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
         cfg.e5_views,
         cfg.e5_views,
         cfg.e5_truth_spp * cfg.e5_truth_spp,
-        ndf_psnr.iter().sum::<f64>() / ndf_psnr.len() as f64
+        cfg.e1_bins,
+        cfg.e5_truth_spp,
+        cfg.e5_truth_spp,
+        ndf_psnr.iter().sum::<f64>() / ndf_psnr.len() as f64,
+        live_psnr.iter().sum::<f64>() / live_psnr.len() as f64
     );
     let rows: Vec<Vec<String>> = METHODS
         .iter()
         .zip(&flicker)
-        .map(|(m, f)| vec![m.to_string(), sci(*f), num(f / flicker[2], 2)])
+        .map(|(m, f)| vec![m.to_string(), sci(*f), num(f / truth, 2)])
         .collect();
     md.push_str(&table(
         &["method", "flicker (mean abs change)", "× ground truth"].map(String::from),
@@ -215,8 +253,8 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
     ));
     let _ = writeln!(
         md,
-        "\n![E5 montage]({png})\n\n*Rows: direct 1-spp, NDF imposter (blend), ground \
-         truth. Columns: frame 0, frame 1 ({}° later), |frame 1 − frame 0| × {gain} \
+        "\n![E5 montage]({png})\n\n*Rows: direct 1-spp, NDF imposter (blend), live \
+         NDF, ground truth. Columns: frame 0, frame 1 ({}° later), |frame 1 − frame 0| × {gain} \
          (linear). {res}² magnified to about {} px.*\n",
         cfg.e5_step_deg, cfg.cell
     );

@@ -63,6 +63,8 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
         claims::DIRECT_FLICKERS,
         claims::NDF_STABLE,
         claims::MICRO_GEOMETRY_REPRODUCED,
+        claims::LIVE_BEATS_BAKED_OFF_GRID,
+        claims::LIVE_WITHIN_BINNING,
     ] {
         let c = report
             .claim(id)
@@ -73,7 +75,7 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
     assert!(report.all_hold());
 
     let md = std::fs::read_to_string(dir.join("REPORT.md")).expect("REPORT.md");
-    for e in ["E1", "E2", "E3", "E4", "E5", "E6", "E7"] {
+    for e in ["E1", "E2", "E3", "E4", "E5", "E6", "E7", "E8"] {
         assert!(md.contains(&format!("## {e} ")), "REPORT.md lacks {e}");
     }
     // Every image the report embeds exists and is a PNG.
@@ -84,7 +86,7 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
         assert_eq!(&bytes[1..4], b"PNG", "{name}");
         embedded += 1;
     }
-    assert_eq!(embedded, 7, "one montage per experiment E1–E7");
+    assert_eq!(embedded, 8, "one montage per experiment E1–E8");
 
     let csv = |n: &str| read_csv(&dir.join(n));
     let (h, rows) = csv("e1_scale_sweep.csv");
@@ -116,6 +118,17 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
     for n in ["e5_temporal.csv", "e6_radius_sweep.csv", "e7_lighting.csv"] {
         csv(n);
     }
+    // E8: four methods for each off-grid direction (baked ones blank under
+    // perspective), the live NDF's PSNR finite everywhere.
+    let (h, rows) = csv("e8_off_grid.csv");
+    let m = h.iter().position(|c| c == "method").expect("method column");
+    let live: Vec<&Vec<String>> = rows.iter().filter(|r| r[m] == "live NDF").collect();
+    assert_eq!(
+        live.len(),
+        10,
+        "4 directions and a perspective camera, 2 datasets"
+    );
+    assert_eq!(rows.len(), 4 * live.len());
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap())
             .expect("report.json parses");
