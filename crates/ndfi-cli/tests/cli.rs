@@ -257,3 +257,96 @@ fn ctrl_c_stops_a_bake_and_leaves_nothing() {
         "left a file behind: {e}"
     );
 }
+
+/// `render --method ndf` writes the live NDF of exactly the render camera,
+/// shaded: the same image as the library computes for those options, with
+/// sampling and shading timed apart; options that do not apply are refused.
+#[test]
+fn render_method_ndf_is_the_live_ndf_of_the_render_camera() {
+    use ndfi::math::Vec3;
+    use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
+    use ndfi::raycast::{Camera, Scene, ViewBasis};
+    use ndfi::shade::Lighting;
+    let dir = scratch("live-ndf");
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = dir.join("gas.mmpld");
+    let o = ndfi(&["gen", "gas", "-o", data.to_str().unwrap(), "--n", "3000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.join("live.exr");
+    let o = ndfi(&[
+        "render",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--method",
+        "ndf",
+        "--res",
+        "48",
+        "--height",
+        "40",
+        "--view",
+        "77,41",
+        "--bins",
+        "6",
+        "--spp",
+        "3",
+        "--light",
+        "20,30,1.5",
+        "--ambient",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("sampled in") && e.contains("shaded in"), "{e}");
+    let got = ndfi::image::read_image(&out).unwrap();
+    // The same computation through the library.
+    let set = ndfi::particles::read_path(&data, &Default::default()).unwrap();
+    let scene = Scene::new(&set);
+    let omega = ndfi::spec::parse_az_el("77,41").unwrap().direction();
+    let basis = ViewBasis::from_direction(omega, Vec3::Z);
+    let cam = Camera::ortho(scene.frame(), basis, 48, 40);
+    let live = LiveNdf::sample(
+        &scene,
+        &cam,
+        &LiveParams {
+            bins: 6,
+            spp: 3,
+            ..LiveParams::default()
+        },
+    );
+    let spec = ndfi::spec::ShadeSpec::parse_args(&["--light", "20,30,1.5", "--ambient", "0"])
+        .unwrap()
+        .0;
+    let lighting: Lighting = spec.lighting(&basis, ndfi::image::read_image).unwrap();
+    let glyph = spec.glyph();
+    let mut want = live.shade(48, 40, glyph.brdf(), &lighting, MipChoice::Auto);
+    spec.expose(&mut want);
+    assert_eq!((got.width, got.height), (48, 40));
+    assert!(
+        got.pixels == want.pixels,
+        "the CLI's image differs from the library's"
+    );
+    // The image is not trivially empty or uniform.
+    let distinct: std::collections::HashSet<[u32; 4]> =
+        got.pixels.iter().map(|p| p.map(f32::to_bits)).collect();
+    assert!(
+        distinct.len() > 20,
+        "only {} distinct pixels",
+        distinct.len()
+    );
+    let o = ndfi(&[
+        "render",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--method",
+        "ndf",
+        "--pyramid",
+        "1",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--pyramid"),
+        "{}",
+        stderr(&o)
+    );
+}
