@@ -314,11 +314,20 @@ impl LiveNdf {
         };
         let (block, rads): (usize, Vec<BinRadiance>) = match &self.blocks {
             None => (w.max(h) as usize, vec![radiance(self.cam.basis())]),
-            // Thousands of blocks: their radiances are most of a relight.
-            Some(b) => (
-                (PERSPECTIVE_BLOCK >> level) as usize,
-                b.bases.par_iter().map(radiance).collect(),
-            ),
+            Some(b) => {
+                // A level's blocks are level 0's, less a last partial row or
+                // column that its rounded-down sides lose.
+                let block = PERSPECTIVE_BLOCK >> level;
+                let (across, down) = (w.div_ceil(block) as usize, h.div_ceil(block) as usize);
+                let bases: Vec<&ViewBasis> = (0..down)
+                    .flat_map(|by| (0..across).map(move |bx| &b.bases[by * b.across + bx]))
+                    .collect();
+                // Thousands of blocks: their radiances are most of a relight.
+                (
+                    block as usize,
+                    bases.par_iter().map(|b| radiance(b)).collect(),
+                )
+            }
         };
         shade_blocks_into(
             &self.slices.levels[level],

@@ -338,19 +338,36 @@ fn live_ndfs_and_their_shading_are_bit_identical_on_one_and_two_threads() {
 }
 
 /// Shading at a coarser size picks mips by footprint; at a level's own size
-/// it is exactly that level shaded.
+/// it is exactly that level shaded. Odd sizes, so perspective levels lose
+/// partial blocks on the way down.
 #[test]
 fn shading_at_a_levels_size_is_that_level() {
     let set = random_spheres(800, 6);
     let scene = Scene::new(&set);
-    let cam = Camera::ortho(scene.frame(), ViewBasis::from_az_el(10.0, 60.0), 64, 48);
-    let live = LiveNdf::sample(&scene, &cam, &LiveParams::default());
+    let frame = scene.frame();
+    let b = ViewBasis::from_az_el(10.0, 60.0);
     let phong = Phong::normalized([0.5; 3], [0.5; 3], 20.0);
     let l = lighting();
-    for (level, &(w, h)) in live.level_sizes().iter().enumerate() {
-        let direct = live.shade_level(level, &phong, &l);
-        let auto = live.shade(w, h, &phong, &l, MipChoice::Auto);
-        assert_eq!(image_bits(&auto), image_bits(&direct), "level {level}");
+    for cam in [
+        Camera::ortho(frame, b, 64, 48),
+        Camera::perspective(frame, b, 2.5 * frame.radius, 40.0, 103, 77),
+    ] {
+        let live = LiveNdf::sample(&scene, &cam, &LiveParams::default());
+        for (level, &(w, h)) in live.level_sizes().iter().enumerate() {
+            let direct = live.shade_level(level, &phong, &l);
+            let auto = live.shade(w, h, &phong, &l, MipChoice::Auto);
+            assert_eq!(
+                image_bits(&auto),
+                image_bits(&direct),
+                "{cam:?} level {level}"
+            );
+        }
+        // Every in-between size too (resampled mixes of two levels).
+        let (w0, h0) = live.level_sizes()[0];
+        for k in 2..6 {
+            let img = live.shade(w0 * 2 / k, h0 * 2 / k, &phong, &l, MipChoice::Auto);
+            assert!(img.pixels.iter().flatten().all(|v| v.is_finite()));
+        }
     }
 }
 
