@@ -349,4 +349,22 @@ fn render_method_ndf_is_the_live_ndf_of_the_render_camera() {
         "{}",
         stderr(&o)
     );
+    // A size whose NDF would not fit is refused before anything is allocated.
+    let o = ndfi(&[
+        "render",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--method",
+        "ndf",
+        "--res",
+        "65536",
+        "--bins",
+        "64",
+    ]);
+    let e = stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("GiB") && !e.contains("panicked"),
+        "{e}"
+    );
 }

@@ -178,6 +178,19 @@ impl LiveNdf {
         }
     }
 
+    /// Bytes [`LiveNdf::new`] would allocate for `cam` (levels and
+    /// known-zero maps), saturating: callers refuse sizes above their limit
+    /// before allocating ([`crate::MAX_SLICE_BYTES`] for the CLI).
+    pub fn bytes_for(cam: &Camera, params: &LiveParams) -> u64 {
+        let b2 = (params.bins as u64).saturating_mul(params.bins as u64);
+        let sizes = Self::sizes_for(cam);
+        let (w, h) = (sizes[0].0 as u64, sizes[0].1 as u64);
+        sizes
+            .iter()
+            .map(|&(lw, lh)| (lw as u64 * lh as u64).saturating_mul(b2).saturating_mul(4))
+            .fold(w * h + (w / 2) * (h / 2), u64::saturating_add)
+    }
+
     /// Points this live NDF at another camera, unsampled, keeping its
     /// buffers when their sizes allow (an orbit: no allocation, and no page
     /// faults on memory the first round writes anyway). Every element is

@@ -397,6 +397,9 @@ fn the_cache_reuses_for_smaller_sizes_and_resamples_for_new_cameras() {
     assert!(!cache.serves(&cam, &LiveParams { bins: 4, ..p }));
     let (fresh, kept) = cache.prepare(&turned, &p);
     assert!(!kept && !fresh.converged() && fresh.spp_taken() == 0);
+    // The estimate is what is allocated.
+    let n = LiveNdf::new(&cam, &p);
+    assert_eq!(LiveNdf::bytes_for(&cam, &p), n.memory_bytes() as u64);
 }
 
 /// A live NDF pointed at another camera keeps its buffers, yet after each

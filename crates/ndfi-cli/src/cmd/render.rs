@@ -3,7 +3,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ndfi::image::{read_image, write_image, BitDepth};
-use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
+use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, MAX_SLICE_BYTES};
 use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
 use ndfi::volume::{
     render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
@@ -267,6 +267,19 @@ fn run_ndf(
         spp: args.spp.unwrap_or(LiveParams::default().spp),
         mapping: args.ndf.mapping,
     };
+    let bytes = LiveNdf::bytes_for(cam, &params);
+    if bytes > MAX_SLICE_BYTES {
+        bail!(
+            "a {}×{} live NDF with {}×{} bins needs {:.1} GiB, above the limit of {} GiB: \
+             lower --res or --bins",
+            cam.width(),
+            cam.height(),
+            params.bins,
+            params.bins,
+            bytes as f64 / (1u64 << 30) as f64,
+            MAX_SLICE_BYTES >> 30
+        );
+    }
     if matches!(args.shading.colors(set), ColorSource::Particles(_)) {
         eprintln!(
             "note: the live NDF carries no particle colour yet: it is shaded white-tinted \
