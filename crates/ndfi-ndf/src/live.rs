@@ -214,6 +214,19 @@ impl LiveNdf {
         live
     }
 
+    /// Whether this NDF can be shaded for `cam` with `params`: the same view
+    /// (direction, up, zoom, pan, projection) at a size no larger and of the
+    /// same aspect, so its mips cover the footprint (zooming out).
+    pub fn serves(&self, cam: &Camera, params: &LiveParams) -> bool {
+        let (cw, ch) = (self.cam.width(), self.cam.height());
+        let (w, h) = (cam.width(), cam.height());
+        self.params == *params
+            && cam.with_resolution(cw, ch) == self.cam
+            && w <= cw
+            && h <= ch
+            && w as u64 * ch as u64 == h as u64 * cw as u64
+    }
+
     /// Samples the next round; `false` once converged (nothing done).
     pub fn refine(&mut self, scene: &Scene) -> bool {
         if self.converged() {
@@ -411,17 +424,11 @@ impl LiveCache {
         LiveCache::default()
     }
 
-    /// Whether the cached NDF serves `cam` with `params`.
+    /// Whether the cached NDF [serves](LiveNdf::serves) `cam` with `params`.
     pub fn serves(&self, cam: &Camera, params: &LiveParams) -> bool {
-        self.live.as_ref().is_some_and(|live| {
-            let (cw, ch) = (live.cam.width(), live.cam.height());
-            let (w, h) = (cam.width(), cam.height());
-            live.params == *params
-                && cam.with_resolution(cw, ch) == live.cam
-                && w <= cw
-                && h <= ch
-                && w as u64 * ch as u64 == h as u64 * cw as u64
-        })
+        self.live
+            .as_ref()
+            .is_some_and(|live| live.serves(cam, params))
     }
 
     /// The live NDF for `cam`: the cached one when it [serves](Self::serves)

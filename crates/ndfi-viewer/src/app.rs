@@ -1,30 +1,34 @@
 //! The eframe application: panel, image area, inspector, scripted steps and
-//! the screenshot. All shading is CPU work from [`crate::frame`]; the GPU
-//! only draws the resulting texture.
+//! the screenshot. All sampling and shading is CPU work from
+//! [`crate::live`] and [`crate::frame`]; the GPU only draws the resulting
+//! texture.
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, ColorImage, Pos2, Rect, Sense, TextureHandle, TextureOptions};
 use ndfi::math::Image;
-use ndfi::ndf::{Imposter, MipChoice, ViewInterp};
+use ndfi::ndf::{view_camera, Imposter, MipChoice, ViewInterp};
+use ndfi::raycast::Camera;
 
-use crate::frame::{self, Direct, EnvCache, Inspected};
+use crate::frame::{self, EnvCache, Inspected};
+use crate::live::{self, LiveView, Work};
 use crate::script::{Show, Step, MAX_ZOOM, MIN_ZOOM};
 use ndfi::spec::{BrdfKind, Env};
 
-use crate::state::ViewState;
+use crate::state::{DataSource, ViewState};
 
 /// How the run is driven, from the command line.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     /// Scripted steps, one per frame from the first.
     pub script: Vec<Step>,
-    /// Write the imposter image here once the script is done and at least
-    /// `after_frames` frames were drawn, print the state line, then exit.
+    /// Write the NDF image here once the script is done, at least
+    /// `after_frames` frames were drawn and the image is final (the live
+    /// NDF converged), print the state line, then exit.
     pub screenshot: Option<PathBuf>,
     pub after_frames: u64,
     /// Keep the window open this long after the screenshot (for an outside
@@ -35,21 +39,65 @@ pub struct RunOptions {
     /// Largest shaded image side; beyond it the texture is magnified.
     pub max_res: u32,
     pub show: Option<Show>,
+    /// With an imposter and its particles: show the live NDF, refined,
+    /// while the camera rests (the panel's "live refine when resting").
+    pub live_refine: bool,
 }
 
-/// What was loaded: an imposter (and maybe its particles), or why not.
+/// The particles: their scene (inside the live view) and where they came
+/// from, for the printed `ndfi render` line.
+pub struct Particles {
+    pub live: LiveView,
+    pub data: DataSource,
+    /// Whether the scene is framed by the data's own bounding sphere, as
+    /// `ndfi render DATA` frames it (an imposter's frame may differ when
+    /// `--data` is not what it was baked from).
+    pub own_frame: bool,
+}
+
+/// What was loaded: an imposter, its particles, or both.
 pub struct Loaded {
-    pub imposter: Imposter,
-    pub direct: Option<Direct>,
+    pub imposter: Option<Imposter>,
+    pub particles: Option<Particles>,
 }
 
-/// Both images of one frame and the inputs that made them.
+/// Which NDF image a frame shows, and what decides it.
+#[derive(Clone, Debug, PartialEq)]
+enum Source {
+    /// The baked imposter shaded at `res²`.
+    Baked { res: u32 },
+    /// The live NDF of `cam` (its content at `version`).
+    Live { cam: Camera, version: u64 },
+}
+
+/// The images of one frame and the inputs that made them.
 struct Shown {
-    key: (ViewState, u32, Show),
-    imposter: Image,
+    /// State, image source, comparison mode, and the live-refine toggle.
+    key: (ViewState, Source, Show, bool),
+    /// What decided the direct image (it does not change as the NDF refines).
+    direct_key: Option<(ViewState, Camera)>,
+    /// The NDF image (baked or live), exposure applied.
+    main: Image,
     direct: Option<Image>,
     tex: TextureHandle,
     direct_tex: Option<TextureHandle>,
+    /// Size on screen in physical pixels (of the direct image too: it is
+    /// rendered with the NDF image's camera).
+    display: [f64; 2],
+    /// The image is final: no refinement will change it.
+    settled: bool,
+}
+
+/// One re-rendered frame for `--frame-times`.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameTime {
+    pub frame: u64,
+    /// What the frame did (`view`, `refine`, `exact`, `mips`, `reshade`, `baked`).
+    pub kind: &'static str,
+    pub render_ms: f64,
+    /// From this frame's start to the next one's (its whole cost,
+    /// egui and GL painting included).
+    pub interval_ms: Option<f64>,
 }
 
 pub struct ViewerApp {
@@ -57,16 +105,21 @@ pub struct ViewerApp {
     state: ViewState,
     show: Show,
     opts: RunOptions,
+    live_refine: bool,
     script: VecDeque<Step>,
     frame_no: u64,
     env: EnvCache,
     shown: Option<Shown>,
+    /// The live camera of the last frame (rest detection for the imposter
+    /// path's live refinement).
+    last_cam: Option<Camera>,
     inspected: Option<(Inspected, TextureHandle, TextureHandle)>,
     last_frame: Option<Instant>,
     interval_ms: f64,
     render_ms: f64,
-    times: Vec<(f64, f64)>,
+    times: Vec<FrameTime>,
     message: String,
+    frame_note_shown: bool,
     screenshot_done: Option<Instant>,
     exit_code: Arc<AtomicI32>,
 }
@@ -78,7 +131,7 @@ impl ViewerApp {
         opts: RunOptions,
         exit_code: Arc<AtomicI32>,
     ) -> Self {
-        let has_direct = matches!(&source, Ok(l) if l.direct.is_some());
+        let has_direct = matches!(&source, Ok(l) if l.particles.is_some());
         let show = match opts.show {
             Some(s) if has_direct => s,
             _ => Show::Imposter,
@@ -88,42 +141,122 @@ impl ViewerApp {
             state,
             show,
             script: opts.script.iter().cloned().collect(),
+            live_refine: opts.live_refine,
             opts,
             frame_no: 0,
             env: EnvCache::default(),
             shown: None,
+            last_cam: None,
             inspected: None,
             last_frame: None,
             interval_ms: 0.0,
             render_ms: 0.0,
             times: Vec::new(),
             message: String::new(),
+            frame_note_shown: false,
             screenshot_done: None,
             exit_code,
         }
     }
 
-    fn imposter_path(&self) -> PathBuf {
-        match &self.source {
-            Ok(l) => l.imposter.path().to_path_buf(),
-            Err(_) => PathBuf::new(),
+    /// The state line for the current image written to `out`: `ndfi
+    /// render --method ndf` for the live NDF, `ndfi shade` for an imposter.
+    fn command(&self, out: &Path) -> Option<String> {
+        let shown = self.shown.as_ref()?;
+        let loaded = self.source.as_ref().ok()?;
+        let (state, source, _, _) = &shown.key;
+        Some(match source {
+            Source::Live { cam, .. } => {
+                let p = loaded.particles.as_ref()?;
+                state.render_command(&p.data, out, cam, p.live.params())
+            }
+            Source::Baked { res } => {
+                state.shade_command(loaded.imposter.as_ref()?.path(), out, *res)
+            }
+        })
+    }
+
+    /// Which image this frame shows, after sampling what it needs: the live
+    /// NDF (a new view's first round, or the next round at rest) or the
+    /// imposter; with its size on screen in physical pixels. `bill`: the
+    /// billboard's side, `pane`: the pane's size, both in physical pixels.
+    fn choose(&mut self, bill: f64, pane: [f64; 2]) -> Option<(Source, Work, [f64; 2])> {
+        let Ok(loaded) = &mut self.source else {
+            return None;
+        };
+        let baked = loaded.imposter.as_ref().map(|imp| {
+            let level0 = imp.info().params.res;
+            Source::Baked {
+                res: frame::output_res(bill, level0, self.opts.max_res),
+            }
+        });
+        let square = [bill, bill];
+        let Some(p) = &mut loaded.particles else {
+            return baked.map(|b| (b, Work::None, square));
+        };
+        // --max-res, and the NDF's memory (which only huge --bins reach).
+        let max_res = live::max_side(self.opts.max_res, p.live.params());
+        let win = live::window(bill, pane, max_res);
+        let cam = live::camera(p.live.scene().frame(), self.state.view, &win);
+        let resting = self.last_cam == Some(cam);
+        self.last_cam = Some(cam);
+        let live = |p: &mut Particles| {
+            let work = p.live.update(&cam);
+            let src = Source::Live {
+                cam,
+                version: p.live.version(),
+            };
+            (src, work, win.display)
+        };
+        Some(match baked {
+            None => live(p),
+            // The imposter while the camera moves; the live NDF, refined, at rest.
+            Some(b) if self.live_refine && resting => {
+                let (src, work, display) = live(p);
+                if p.live.settled(&cam) {
+                    (src, work, display)
+                } else {
+                    (b, work, square)
+                }
+            }
+            Some(b) => (b, Work::None, square),
+        })
+    }
+
+    /// Whether the image shown can still change without input: the live
+    /// NDF refining, or the imposter path waiting to refine at rest.
+    fn refining(&self) -> bool {
+        match &self.shown {
+            Some(s) => !s.settled,
+            None => true,
         }
     }
 
-    /// The state line for the current image written to `out`.
-    fn command(&self, out: &std::path::Path) -> Option<String> {
-        let shown = self.shown.as_ref()?;
-        Some(
-            self.state
-                .shade_command(&self.imposter_path(), out, shown.key.1),
-        )
-    }
-
     /// Re-renders when anything that decides the images changed.
-    fn update_images(&mut self, ctx: &egui::Context, res: u32) {
+    fn update_images(
+        &mut self,
+        ctx: &egui::Context,
+        source: Source,
+        work: Work,
+        display: [f64; 2],
+    ) {
         let Ok(loaded) = &self.source else { return };
-        let key = (self.state.clone(), res, self.show);
+        let key = (self.state.clone(), source, self.show, self.live_refine);
+        let sample_ms = match &loaded.particles {
+            Some(p) if work != Work::None => p.live.sample_ms,
+            _ => 0.0,
+        };
         if self.shown.as_ref().is_some_and(|s| s.key == key) {
+            if sample_ms > 0.0 {
+                // Sampled beside the image shown (the next view's NDF).
+                self.record(
+                    work.name(),
+                    sample_ms,
+                    sample_ms,
+                    0.0,
+                    "beside the image shown",
+                );
+            }
             return;
         }
         let t0 = Instant::now();
@@ -134,17 +267,75 @@ impl ViewerApp {
                 return;
             }
         };
-        let imposter = frame::imposter_frame(&loaded.imposter, &self.state, &lighting, res);
-        let direct = match (&loaded.direct, self.show) {
-            (Some(d), Show::Direct | Show::Split) => Some(d.frame(&self.state, &lighting, res)),
+        let glyph = self.state.shade.glyph();
+        let old = self.shown.take();
+        let refining = self.live_refine && loaded.particles.is_some();
+        let (main, direct_cam, settled, kind) = match &key.1 {
+            Source::Baked { res } => {
+                let imp = loaded
+                    .imposter
+                    .as_ref()
+                    .expect("a baked source has an imposter");
+                let img = frame::imposter_frame(imp, &self.state, &lighting, *res);
+                let cam = view_camera(imp.info().frame, self.state.omega(), *res);
+                (img, cam, !refining, "baked")
+            }
+            Source::Live { cam, .. } => {
+                let p = loaded
+                    .particles
+                    .as_ref()
+                    .expect("a live source has particles");
+                let mut img = Image::new(cam.width(), cam.height(), [0.0; 4]);
+                p.live.shade_into(cam, &mut img, glyph.brdf(), &lighting);
+                self.state.shade.expose(&mut img);
+                let kind = match work {
+                    Work::None => "reshade",
+                    w => w.name(),
+                };
+                (img, *cam, p.live.settled(cam), kind)
+            }
+        };
+        let direct_key = match (&loaded.particles, self.show) {
+            (Some(_), Show::Direct | Show::Split) => Some((self.state.clone(), direct_cam)),
+            _ => None,
+        };
+        let (old_tex, old_direct) = match old {
+            Some(s) => (
+                Some(s.tex),
+                match (s.direct_key, s.direct, s.direct_tex) {
+                    (Some(k), Some(d), Some(t)) => Some((k, d, t)),
+                    _ => None,
+                },
+            ),
+            None => (None, None),
+        };
+        // The direct image of the same state and camera is kept, texture and all.
+        let (kept, direct_tex_old) = match old_direct {
+            Some((k, d, t)) if direct_key.as_ref() == Some(&k) => (Some((d, t)), None),
+            Some((_, _, t)) => (None, Some(t)),
+            None => (None, None),
+        };
+        let direct = match (&loaded.particles, &direct_key, &kept) {
+            (Some(p), Some(_), None) => Some(frame::direct_frame(
+                p.live.scene(),
+                &direct_cam,
+                &self.state,
+                &lighting,
+            )),
             _ => None,
         };
         let shade_ms = t0.elapsed().as_secs_f64() * 1e3;
         let upload = |img: &Image, old: Option<TextureHandle>, name: &str| {
-            let ci = ColorImage::from_rgba_unmultiplied(
-                [img.width as usize, img.height as usize],
-                &frame::to_rgba8(img),
-            );
+            use rayon::prelude::*;
+            let pixels: Vec<Color32> = img
+                .pixels
+                .par_iter()
+                .map(|p| {
+                    let [r, g, b, a] = frame::rgba8(p);
+                    Color32::from_rgba_unmultiplied(r, g, b, a)
+                })
+                .collect();
+            let ci = ColorImage::new([img.width as usize, img.height as usize], pixels);
             match old {
                 Some(mut t) => {
                     t.set(ci, TextureOptions::LINEAR);
@@ -153,36 +344,67 @@ impl ViewerApp {
                 None => ctx.load_texture(name, ci, TextureOptions::LINEAR),
             }
         };
-        let (old, old_direct) = match self.shown.take() {
-            Some(s) => (Some(s.tex), s.direct_tex),
-            None => (None, None),
+        let tex = upload(&main, old_tex, "image");
+        let (direct, direct_tex) = match (kept, direct) {
+            (Some((d, t)), _) => (Some(d), Some(t)),
+            (None, Some(d)) => {
+                let t = upload(&d, direct_tex_old, "direct");
+                (Some(d), Some(t))
+            }
+            (None, None) => (None, None),
         };
-        let tex = upload(&imposter, old, "imposter");
-        let direct_tex = direct.as_ref().map(|d| upload(d, old_direct, "direct"));
-        self.render_ms = t0.elapsed().as_secs_f64() * 1e3;
-        self.times.push((self.render_ms, self.interval_ms));
-        if self.opts.frame_times {
-            eprintln!(
-                "frame {} render {:.2} ms (shade {shade_ms:.2}, encode+upload {:.2}; {res}² imposter{}), frame interval {:.2} ms",
-                self.frame_no,
-                self.render_ms,
-                self.render_ms - shade_ms,
-                if direct.is_some() { " + direct" } else { "" },
-                self.interval_ms
-            );
-        }
+        let total = sample_ms + t0.elapsed().as_secs_f64() * 1e3;
+        let what = format!(
+            "{}×{} {}{}",
+            main.width,
+            main.height,
+            match key.1 {
+                Source::Baked { .. } => "imposter",
+                Source::Live { .. } => "live NDF",
+            },
+            if direct.is_some() { " + direct" } else { "" }
+        );
+        self.record(kind, total, sample_ms, shade_ms, &what);
         self.shown = Some(Shown {
             key,
-            imposter,
+            direct_key,
+            main,
             direct,
             tex,
             direct_tex,
+            display,
+            settled,
         });
     }
 
-    fn save_screenshot(&mut self, path: &std::path::Path) -> Result<String, String> {
+    /// Notes a frame's render time for `--frame-times` (and the panel).
+    fn record(
+        &mut self,
+        kind: &'static str,
+        total: f64,
+        sample_ms: f64,
+        shade_ms: f64,
+        what: &str,
+    ) {
+        self.render_ms = total;
+        self.times.push(FrameTime {
+            frame: self.frame_no,
+            kind,
+            render_ms: total,
+            interval_ms: None,
+        });
+        if self.opts.frame_times {
+            eprintln!(
+                "frame {} {kind}: render {total:.2} ms (sample {sample_ms:.2}, shade {shade_ms:.2}, encode+upload {:.2}; {what})",
+                self.frame_no,
+                (total - sample_ms - shade_ms).max(0.0),
+            );
+        }
+    }
+
+    fn save_screenshot(&mut self, path: &Path) -> Result<String, String> {
         let shown = self.shown.as_ref().ok_or("nothing rendered yet")?;
-        ndfi::image::write_image(path, &shown.imposter, ndfi::image::BitDepth::Eight)
+        ndfi::image::write_image(path, &shown.main, ndfi::image::BitDepth::Eight)
             .map_err(|e| e.to_string())?;
         if let Some(d) = &shown.direct {
             let dp = path.with_extension("direct.png");
@@ -190,17 +412,34 @@ impl ViewerApp {
                 .map_err(|e| e.to_string())?;
         }
         let cmd = self.command(path).ok_or("nothing rendered yet")?;
+        self.frame_note();
         println!("{cmd}");
         Ok(cmd)
     }
 
+    /// Once: a live line for an imposter's frame that is not the data's own.
+    fn frame_note(&mut self) {
+        let foreign =
+            matches!(&self.source, Ok(l) if l.particles.as_ref().is_some_and(|p| !p.own_frame));
+        let live = matches!(&self.shown, Some(s) if matches!(s.key.1, Source::Live { .. }));
+        if foreign && live && !self.frame_note_shown {
+            self.frame_note_shown = true;
+            eprintln!(
+                "ndfi-viewer: note: the live NDF is framed by the imposter's bounding sphere, \
+                 which is not the data's own; `ndfi render DATA` frames DATA by its own"
+            );
+        }
+    }
+
     fn panel(&mut self, ui: &mut egui::Ui) {
-        let has_direct = matches!(&self.source, Ok(l) if l.direct.is_some());
-        let levels = match &self.source {
-            Ok(l) => l.imposter.info().levels.len(),
-            Err(_) => 1,
+        let (has_direct, levels, has_imposter) = match &self.source {
+            Ok(l) => (
+                l.particles.is_some(),
+                l.imposter.as_ref().map_or(1, |i| i.info().levels.len()),
+                l.imposter.is_some(),
+            ),
+            Err(_) => (false, 1, false),
         };
-        let s = &mut self.state;
         ui.heading("ndfi viewer");
         let fps = if self.interval_ms > 0.0 {
             1e3 / self.interval_ms
@@ -211,9 +450,45 @@ impl ViewerApp {
             "render {:.1} ms · frame {:.1} ms ({fps:.0} fps)",
             self.render_ms, self.interval_ms
         ));
+        let live_ndf = match &self.source {
+            Ok(l) => l.particles.as_ref().and_then(|p| p.live.ndf()),
+            Err(_) => None,
+        };
         if let Some(sh) = &self.shown {
-            ui.label(format!("shaded at {0}×{0}", sh.key.1));
+            let (w, h) = (sh.main.width, sh.main.height);
+            match &sh.key.1 {
+                Source::Baked { .. } => ui.label(format!("imposter shaded at {w}×{h}")),
+                Source::Live { cam, .. } => ui.label(format!(
+                    "live NDF shaded at {w}×{h}{}",
+                    match live_ndf {
+                        Some(l) if l.camera() != cam => format!(
+                            " from the mips of {}×{}",
+                            l.camera().width(),
+                            l.camera().height()
+                        ),
+                        _ => String::new(),
+                    }
+                )),
+            };
         }
+        if let Some(l) = live_ndf {
+            let (done, all) = l.progress();
+            let p = l.params();
+            ui.label(format!(
+                "live: round {done}/{all}, {0}×{0} of {1}×{1} spp, {2}×{2} {3} bins, {4:.0} MiB{5}",
+                l.spp_taken(),
+                p.spp,
+                p.bins,
+                p.mapping.name(),
+                l.memory_bytes() as f64 / 1048576.0,
+                if l.converged() { "" } else { " · refining" }
+            ));
+        }
+        if has_imposter && has_direct {
+            ui.checkbox(&mut self.live_refine, "live refine when resting")
+                .on_hover_text("show the imposter while the camera moves, the live NDF of the view, refined, once it stops");
+        }
+        let s = &mut self.state;
         ui.separator();
         ui.label(format!(
             "view az {:.1}° el {:.1}° · zoom {:.3}",
@@ -284,32 +559,36 @@ impl ViewerApp {
             ui.label("background");
         });
         ui.separator();
-        let mut auto = s.mip == MipChoice::Auto;
-        ui.checkbox(&mut auto, "mip from footprint");
-        if auto {
-            s.mip = MipChoice::Auto;
-        } else {
-            let mut l = match s.mip {
-                MipChoice::Level(l) => l,
-                MipChoice::Auto => 0,
-            };
-            ui.add(egui::Slider::new(&mut l, 0..=levels - 1).text("mip level"));
-            s.mip = MipChoice::Level(l);
-        }
-        ui.horizontal(|ui| {
-            ui.label("views");
-            ui.selectable_value(&mut s.interp, ViewInterp::Nearest, "nearest");
-            ui.selectable_value(&mut s.interp, ViewInterp::Blend, "blend");
+        // Mip override and view interpolation are the imposter's; the live
+        // NDF is always shaded as `ndfi render --method ndf` shades it.
+        ui.add_enabled_ui(has_imposter, |ui| {
+            let mut auto = s.mip == MipChoice::Auto;
+            ui.checkbox(&mut auto, "mip from footprint");
+            if auto {
+                s.mip = MipChoice::Auto;
+            } else {
+                let mut l = match s.mip {
+                    MipChoice::Level(l) => l,
+                    MipChoice::Auto => 0,
+                };
+                ui.add(egui::Slider::new(&mut l, 0..=levels - 1).text("mip level"));
+                s.mip = MipChoice::Level(l);
+            }
+            ui.horizontal(|ui| {
+                ui.label("views");
+                ui.selectable_value(&mut s.interp, ViewInterp::Nearest, "nearest");
+                ui.selectable_value(&mut s.interp, ViewInterp::Blend, "blend");
+            });
         });
         ui.add_enabled_ui(has_direct, |ui| {
             ui.horizontal(|ui| {
-                ui.selectable_value(&mut self.show, Show::Imposter, "imposter");
+                ui.selectable_value(&mut self.show, Show::Imposter, "NDF");
                 ui.selectable_value(&mut self.show, Show::Direct, "direct 1-spp");
                 ui.selectable_value(&mut self.show, Show::Split, "split");
             });
         });
         if !has_direct {
-            ui.small("direct comparison: open particle data (--data)");
+            ui.small("direct comparison and live refinement: open the particles (--data)");
         }
         ui.separator();
         ui.horizontal(|ui| {
@@ -321,7 +600,8 @@ impl ViewerApp {
                 };
             }
             if ui.button("Print command").clicked() {
-                if let Some(cmd) = self.command(std::path::Path::new("view.png")) {
+                if let Some(cmd) = self.command(Path::new("view.png")) {
+                    self.frame_note();
                     println!("{cmd}");
                     ui.ctx().copy_text(cmd.clone());
                     self.message = cmd;
@@ -340,9 +620,16 @@ impl ViewerApp {
         let Some((p, ndf_tex, eff_tex)) = &self.inspected else {
             return;
         };
+        let (w, h) = p.level_size;
         ui.label(format!(
-            "pixel ({}, {}) of level {} ({}²), view {} (cell {},{})",
-            p.x, p.y, p.level, p.level_res, p.view, p.cell.0, p.cell.1
+            "pixel ({}, {}) of level {} ({w}×{h}), {}",
+            p.x,
+            p.y,
+            p.level,
+            match p.view {
+                Some((k, (i, j))) => format!("view {k} (cell {i},{j})"),
+                None => "live NDF".into(),
+            }
         ));
         ui.label(format!("coverage {:.4}", p.coverage));
         ui.horizontal(|ui| {
@@ -400,12 +687,18 @@ impl ViewerApp {
         let side = panes[0].width().min(panes[0].height()) as f64;
         let shown_px = side * self.state.zoom;
         let ppp = ui.ctx().pixels_per_point() as f64;
-        let level0 = match &self.source {
-            Ok(l) => l.imposter.info().params.res,
-            Err(_) => 1,
+        let pane_px = [
+            panes[0].width() as f64 * ppp,
+            panes[0].height() as f64 * ppp,
+        ];
+        let Some((source, work, display)) = self.choose(shown_px * ppp, pane_px) else {
+            return;
         };
-        let res = frame::output_res(shown_px * ppp, level0, self.opts.max_res);
-        self.update_images(ui.ctx(), res);
+        self.update_images(ui.ctx(), source, work, display);
+        if self.refining() || work != Work::None {
+            // Refine at rest: the frame after a camera change is the first one at rest.
+            ui.ctx().request_repaint();
+        }
         let Some(shown) = &self.shown else { return };
         let textures: Vec<&TextureHandle> = match self.show {
             Show::Imposter => vec![&shown.tex],
@@ -414,9 +707,16 @@ impl ViewerApp {
                 .chain(shown.direct_tex.iter())
                 .collect(),
         };
+        let size = egui::vec2(
+            (shown.display[0] / ppp) as f32,
+            (shown.display[1] / ppp) as f32,
+        );
         let mut billboards = Vec::new();
         for (pane, tex) in panes.iter().zip(textures) {
-            let rect = Rect::from_center_size(pane.center(), egui::Vec2::splat(shown_px as f32));
+            // On whole physical pixels, so a live image shows texel for pixel.
+            let snap = |v: f32| (v * ppp as f32).round() / ppp as f32;
+            let min = pane.center() - size / 2.0;
+            let rect = Rect::from_min_size(Pos2::new(snap(min.x), snap(min.y)), size);
             let painter = ui.painter().with_clip_rect(*pane);
             let uv = Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
             painter.image(tex.id(), rect, uv, Color32::WHITE);
@@ -428,15 +728,26 @@ impl ViewerApp {
             let (u, v) = ((p.x - r.min.x) / r.width(), (p.y - r.min.y) / r.height());
             Some((u as f64, v as f64))
         });
-        self.update_inspector(ui.ctx(), res, target);
+        self.update_inspector(ui.ctx(), target);
     }
 
-    fn update_inspector(&mut self, ctx: &egui::Context, res: u32, at: Option<(f64, f64)>) {
-        let (Ok(loaded), Some((u, v))) = (&self.source, at) else {
+    fn update_inspector(&mut self, ctx: &egui::Context, at: Option<(f64, f64)>) {
+        let (Ok(loaded), Some(shown), Some((u, v))) = (&self.source, &self.shown, at) else {
             return;
         };
         let glyph = self.state.shade.glyph();
-        let Some(p) = frame::inspect(&loaded.imposter, &self.state, res, u, v, glyph.brdf()) else {
+        let p = match &shown.key.1 {
+            Source::Baked { res } => loaded
+                .imposter
+                .as_ref()
+                .and_then(|imp| frame::inspect(imp, &self.state, *res, u, v, glyph.brdf())),
+            Source::Live { cam, .. } => loaded
+                .particles
+                .as_ref()
+                .and_then(|p| p.live.ndf())
+                .and_then(|l| frame::inspect_live(l, cam.width(), u, v, glyph.brdf())),
+        };
+        let Some(p) = p else {
             return;
         };
         if self.inspected.as_ref().is_some_and(|(q, _, _)| *q == p) {
@@ -473,7 +784,7 @@ impl ViewerApp {
     fn drive(&mut self, ctx: &egui::Context) {
         if let Some(step) = self.script.pop_front() {
             step.apply(&mut self.state, &mut self.show);
-            if !matches!(&self.source, Ok(l) if l.direct.is_some()) {
+            if !matches!(&self.source, Ok(l) if l.particles.is_some()) {
                 self.show = Show::Imposter;
             }
         }
@@ -493,13 +804,17 @@ impl ViewerApp {
         if !self.script.is_empty() || self.frame_no < self.opts.after_frames {
             return;
         }
-        let key_now = self.shown.as_ref().map(|s| s.key.0 == self.state);
+        // The image of the last step, final (the live NDF converged).
+        let key_now = self
+            .shown
+            .as_ref()
+            .map(|s| s.key.0 == self.state && s.settled);
         let code = match (&self.source, key_now) {
             (Err(e), _) => {
                 eprintln!("ndfi-viewer: {e}");
                 1
             }
-            // The image of the last step is drawn next frame.
+            // Drawn (or refined) in a later frame.
             (Ok(_), Some(false) | None) => return,
             (Ok(_), Some(true)) => match self.save_screenshot(&path) {
                 Ok(_) => 0,
@@ -513,30 +828,44 @@ impl ViewerApp {
         self.screenshot_done = Some(Instant::now());
     }
 
-    /// Render and frame-interval statistics for `--frame-times`.
-    pub fn summary(times: &[(f64, f64)]) -> Option<String> {
+    /// Render and frame-interval statistics for `--frame-times`: over all
+    /// re-rendered frames, then by what the frame did.
+    pub fn summary(times: &[FrameTime]) -> Option<String> {
         if times.is_empty() {
             return None;
         }
         let stat = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            (
-                mean,
-                v[v.len() / 2],
-                v[(v.len() * 95 / 100).min(v.len() - 1)],
-            )
+            let n = v.len().max(1);
+            let mean = v.iter().sum::<f64>() / n as f64;
+            let at = |q: usize| {
+                v.get((v.len() * q / 100).min(v.len().saturating_sub(1)))
+                    .copied()
+            };
+            (mean, at(50).unwrap_or(f64::NAN), at(95).unwrap_or(f64::NAN))
         };
         // The first frame pays for texture creation and window start.
         let rest = if times.len() > 1 { &times[1..] } else { times };
-        let (rm, r50, r95) = stat(rest.iter().map(|t| t.0).collect());
-        let (im, i50, _) = stat(rest.iter().map(|t| t.1).collect());
-        Some(format!(
-            "frames {}: render mean {rm:.2} ms, median {r50:.2}, p95 {r95:.2}; \
-             frame interval mean {im:.2} ms, median {i50:.2} ({:.1} fps)",
-            rest.len(),
-            1e3 / i50.max(1e-9)
-        ))
+        let line = |ts: &[&FrameTime]| {
+            let (rm, r50, r95) = stat(ts.iter().map(|t| t.render_ms).collect());
+            let (im, i50, _) = stat(ts.iter().filter_map(|t| t.interval_ms).collect());
+            format!(
+                "render mean {rm:.2} ms, median {r50:.2}, p95 {r95:.2}; \
+                 frame interval mean {im:.2} ms, median {i50:.2} ({:.1} fps)",
+                1e3 / i50.max(1e-9)
+            )
+        };
+        let all: Vec<&FrameTime> = rest.iter().collect();
+        let mut out = format!("frames {}: {}", all.len(), line(&all));
+        let mut kinds: Vec<&str> = rest.iter().map(|t| t.kind).collect();
+        kinds.dedup();
+        kinds.sort_unstable();
+        kinds.dedup();
+        for k in kinds {
+            let ts: Vec<&FrameTime> = rest.iter().filter(|t| t.kind == k).collect();
+            out += &format!("\n  {k} ({} frames): {}", ts.len(), line(&ts));
+        }
+        Some(out)
     }
 }
 
@@ -546,6 +875,12 @@ impl eframe::App for ViewerApp {
         let now = Instant::now();
         if let Some(t) = self.last_frame {
             self.interval_ms = (now - t).as_secs_f64() * 1e3;
+            // The interval that just ended is the last frame's whole cost.
+            if let Some(last) = self.times.last_mut() {
+                if last.frame + 1 == self.frame_no {
+                    last.interval_ms = Some(self.interval_ms);
+                }
+            }
         }
         self.last_frame = Some(now);
         self.drive(ui.ctx());

@@ -1,13 +1,14 @@
 //! The images the viewer shows, computed without any GUI: the imposter
 //! frame (exactly `render_imposter` + exposure, what `ndfi shade` writes),
-//! the direct 1-spp comparison, and the inspector's per-pixel histograms.
+//! the direct 1-spp comparison, the sRGB texture bytes, and the inspector's
+//! per-pixel histograms (of an imposter or of the live NDF).
 
 use std::path::Path;
 
+use ndfi::image::linear_to_srgb;
 use ndfi::math::{Image, Vec3};
-use ndfi::ndf::{levels_for, render_imposter, view_camera, Imposter, UP};
-use ndfi::particles::ParticleSet;
-use ndfi::raycast::{render, ColorSource, Scene, ViewBasis};
+use ndfi::ndf::{levels_for, render_imposter, Imposter, LiveNdf, MipChoice, UP};
+use ndfi::raycast::{render, Camera, ColorSource, Scene, ViewBasis};
 use ndfi::shade::{Brdf, EnvLight, Lighting};
 use ndfi::spec::Env;
 
@@ -58,56 +59,45 @@ pub fn imposter_frame(imp: &Imposter, s: &ViewState, lighting: &Lighting, res: u
     img
 }
 
-/// The particles themselves, one sample at each pixel centre, framed and
-/// lit like the imposter (tint white: the imposter carries no colour).
-pub struct Direct {
-    pub scene: Scene,
-    pub frame: ndfi::particles::BoundingSphere,
+/// The particles themselves, one sample at each pixel centre, seen by
+/// `cam` (the imposter's square or the live window) and lit like the NDF
+/// (tint white: the NDF carries no colour).
+pub fn direct_frame(scene: &Scene, cam: &Camera, s: &ViewState, lighting: &Lighting) -> Image {
+    let glyph = s.shade.glyph();
+    let mut img = render(scene, cam, 1, glyph.brdf(), lighting, ColorSource::White);
+    s.shade.expose(&mut img);
+    img
 }
 
-impl Direct {
-    /// Framed by the imposter's own bounding sphere, so both images align.
-    pub fn new(set: &ParticleSet, frame: ndfi::particles::BoundingSphere) -> Direct {
-        Direct {
-            scene: Scene::with_frame(set, frame),
-            frame,
-        }
-    }
-
-    pub fn frame(&self, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
-        let cam = view_camera(self.frame, s.omega(), res);
-        let glyph = s.shade.glyph();
-        let mut img = render(
-            &self.scene,
-            &cam,
-            1,
-            glyph.brdf(),
-            lighting,
-            ColorSource::White,
-        );
-        s.shade.expose(&mut img);
-        img
-    }
+/// One pixel as sRGB RGBA8, as `ndfi::image::write_image` quantises it
+/// (`to_srgb`'s per-channel expressions, then round half up), so the
+/// texture on screen and the PNG hold the same bytes.
+#[inline]
+pub fn rgba8(p: &[f32; 4]) -> [u8; 4] {
+    let q = |v: f32| (v * 255.0 + 0.5) as u8;
+    [
+        q(linear_to_srgb(p[0])),
+        q(linear_to_srgb(p[1])),
+        q(linear_to_srgb(p[2])),
+        q(p[3].clamp(0.0, 1.0)),
+    ]
 }
 
-/// sRGB RGBA8 as `ndfi::image::write_image` quantises it, so the texture on
-/// screen and the PNG hold the same bytes.
+/// [`rgba8`] of every pixel, on all cores.
 pub fn to_rgba8(img: &Image) -> Vec<u8> {
-    let s = ndfi::image::to_srgb(img);
-    s.pixels
-        .iter()
-        .flat_map(|p| p.map(|v| (v * 255.0 + 0.5) as u8))
-        .collect()
+    use rayon::prelude::*;
+    img.pixels.par_iter().flat_map_iter(rgba8).collect()
 }
 
-/// One imposter pixel under the cursor.
+/// One NDF pixel under the cursor (an imposter's or the live NDF's).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Inspected {
     pub level: usize,
-    pub level_res: u32,
-    /// File view index `k = j·V + i` and its cell.
-    pub view: usize,
-    pub cell: (u32, u32),
+    /// The level's `(width, height)`.
+    pub level_size: (u32, u32),
+    /// An imposter's file view index `k = j·V + i` and its cell; `None` for
+    /// the live NDF.
+    pub view: Option<(usize, (u32, u32))>,
     pub x: u32,
     pub y: u32,
     /// `B×B` bin densities, row `j` = `n_y` bin.
@@ -149,13 +139,46 @@ pub fn inspect(
     let effective = effective_image(&ndf, &info.normal_bins(), &basis, brdf);
     Some(Inspected {
         level,
-        level_res: w,
-        view,
-        cell,
+        level_size: (w, w),
+        view: Some((view, cell)),
         x: x as u32,
         y: y as u32,
         coverage: ndf.iter().sum(),
         bins: info.params.bins,
+        ndf,
+        effective,
+    })
+}
+
+/// The live NDF's pixel at fraction `(u, v)` of the shaded window, in the
+/// finest level that shading `out` pixels wide uses.
+pub fn inspect_live(
+    live: &LiveNdf,
+    out_width: u32,
+    u: f64,
+    v: f64,
+    brdf: &dyn Brdf,
+) -> Option<Inspected> {
+    let sizes = live.level_sizes();
+    let widths: Vec<u32> = sizes.iter().map(|s| s.0).collect();
+    let level = levels_for(&widths, out_width, MipChoice::Auto).first()?.0;
+    let (w, h) = sizes[level];
+    let (x, y) = ((u * w as f64).floor(), (v * h as f64).floor());
+    if !(0.0..w as f64).contains(&x) || !(0.0..h as f64).contains(&y) {
+        return None;
+    }
+    let b2 = live.normal_bins().len();
+    let at = (y as usize * w as usize + x as usize) * b2;
+    let ndf = live.level(level)?.get(at..at + b2)?.to_vec();
+    let effective = effective_image(&ndf, live.normal_bins(), live.camera().basis(), brdf);
+    Some(Inspected {
+        level,
+        level_size: (w, h),
+        view: None,
+        x: x as u32,
+        y: y as u32,
+        coverage: ndf.iter().sum(),
+        bins: live.params().bins,
         ndf,
         effective,
     })

@@ -1,11 +1,13 @@
-//! The ndfi desktop viewer: orbit, zoom, relight and inspect an
-//! NDF imposter, compare it with direct 1-spp rendering of the particles,
-//! and reproduce any view with the printed `ndfi shade` command line.
+//! The ndfi desktop viewer: orbit, zoom, relight and inspect the live NDF
+//! of the view (particle data) or a baked NDF imposter, compare it with
+//! direct 1-spp rendering of the particles, and reproduce any view with the
+//! printed `ndfi render --method ndf` or `ndfi shade` command line.
 //!
 //! Only this crate depends on the GUI stack; everything but [`app`] is plain
 //! computation that the tests call directly.
 
 pub mod app;
 pub mod frame;
+pub mod live;
 pub mod script;
 pub mod state;

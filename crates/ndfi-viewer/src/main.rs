@@ -1,35 +1,81 @@
-//! `ndfi-viewer IMP.ndf [options]` or `ndfi-viewer DATA --bake-res W …`.
+//! `ndfi-viewer DATA [options]` (the live NDF), `ndfi-viewer IMP.ndf
+//! [--data DATA]` or `ndfi-viewer DATA --bake-res W …` (an imposter).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Parser;
 use eframe::egui;
-use ndfi::ndf::{bake, BakeParams, MipChoice, ViewInterp};
-use ndfi::particles::{read_path, ReadOptions};
-use ndfi::spec::{parse_az_el, parse_interp, parse_mip, AzEl, ShadeSpec, VALUE_OPTIONS};
-use ndfi_viewer::app::{Loaded, RunOptions, ViewerApp};
-use ndfi_viewer::frame::{open_imposter, Direct};
+use ndfi::math::NormalMapping;
+use ndfi::ndf::{bake, BakeParams, LiveParams, MipChoice, ViewInterp};
+use ndfi::particles::{read_path, ParticleSet, RadiusRule};
+use ndfi::raycast::Scene;
+use ndfi::spec::{
+    parse_az_el, parse_interp, parse_mip, positive_f32, AzEl, ShadeSpec, VALUE_OPTIONS,
+};
+use ndfi_viewer::app::{Loaded, Particles, RunOptions, ViewerApp};
+use ndfi_viewer::frame::open_imposter;
+use ndfi_viewer::live::LiveView;
 use ndfi_viewer::script::{self, Show};
-use ndfi_viewer::state::{ViewState, DEFAULT_LIGHT};
+use ndfi_viewer::state::{DataSource, ViewState, DEFAULT_LIGHT};
 
-/// Interactive viewer for ndfi NDF imposters: drag to orbit, wheel to zoom,
-/// shift/ctrl-drag (or the sphere in the panel) to move the light, hover to
-/// inspect a pixel's normal distribution.
+/// Interactive viewer for particle data and ndfi NDF imposters: drag to
+/// orbit, wheel to zoom, shift/ctrl-drag (or the sphere in the panel) to move
+/// the light, hover to inspect a pixel's normal distribution.
+///
+/// Particle data opens in the live NDF: the NDF of exactly the view on
+/// screen, at the viewport's pixel size, sampled by the bake's own loop. A
+/// camera change samples one round (one sample a pixel) at once, and the
+/// NDF is refined one round a frame while the camera rests, up to
+/// --spp×--spp samples. Light, BRDF, environment, exposure and background
+/// changes only re-shade it; zooming out shades its mips (and resamples
+/// the exact size once the camera rests); zooming in past its size
+/// resamples. An imposter (`.ndf`, or particle data with --bake-res) is
+/// shaded as `ndfi shade` shades it.
 #[derive(Parser, Debug)]
 #[command(name = "ndfi-viewer", version, after_help = shading_help())]
 struct Args {
-    /// An imposter (`.ndf`), or particle data (MMPLD, LAMMPS dump, XYZ),
-    /// which is baked into a small imposter first.
+    /// Particle data (MMPLD, LAMMPS dump, XYZ; .gz allowed), shown as its
+    /// live NDF; or an imposter (`.ndf`).
     input: PathBuf,
-    /// Particle data for the direct 1-spp comparison, when INPUT is an imposter.
+    /// Particles of the imposter INPUT: the direct comparison, and the live
+    /// NDF while the camera rests (--live-refine).
     #[arg(long, value_name = "FILE")]
     data: Option<PathBuf>,
-    /// Bake side W when INPUT is particle data (default 128).
+
+    /// Live NDF: B×B normal bins per pixel.
+    #[arg(long, default_value_t = 8, value_name = "B", value_parser = clap::value_parser!(u32).range(1..=64))]
+    bins: u32,
+    /// Live NDF: S×S samples per pixel once converged (the first round
+    /// takes one).
+    #[arg(long, default_value_t = 4, value_name = "S", value_parser = clap::value_parser!(u32).range(1..=64))]
+    spp: u32,
+    /// Live NDF: normal-bin mapping.
+    #[arg(long, default_value = "equal-area", value_parser = mapping_parser())]
+    mapping: NormalMapping,
+    /// With an imposter and --data: show the live NDF, refined, while the
+    /// camera rests (on by default with --data; the panel's "live refine
+    /// when resting").
+    #[arg(long, value_name = "on|off", value_parser = on_off)]
+    live_refine: Option<bool>,
+
+    /// Frame (MMPLD) or timestep (LAMMPS, XYZ) to read, 0-based.
+    #[arg(long, value_name = "N")]
+    frame: Option<usize>,
+    /// Give every particle this radius (overrides the file).
+    #[arg(long, value_name = "R", value_parser = positive_f32)]
+    radius: Option<f32>,
+    /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
+    #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
+    radius_by_type: Option<TypeRadii>,
+
+    /// Bake INPUT (particle data) into an imposter of side W first, and view
+    /// that instead of the live NDF.
     #[arg(long, value_name = "W")]
     bake_res: Option<u32>,
     /// Bake view cells per side.
@@ -48,26 +94,30 @@ struct Args {
     /// Starting view direction, as `ndfi shade --view`.
     #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true, value_parser = parse_az_el, default_value = "30,20")]
     view: AzEl,
-    /// `auto` (from the footprint) or a level index.
+    /// Imposter: `auto` (from the footprint) or a level index.
     #[arg(long, default_value = "auto", value_parser = parse_mip)]
     mip: MipChoice,
+    /// Imposter: nearest view or a blend of four.
     #[arg(long, default_value = "blend", value_parser = parse_interp)]
     interp: ViewInterp,
     /// Billboard size relative to the image area.
     #[arg(long, default_value_t = 1.0)]
     zoom: f64,
-    /// imposter | direct | split (direct needs particle data).
+    /// imposter | direct | split (direct needs particle data; `imposter`
+    /// is the NDF image, live or baked).
     #[arg(long, value_parser = show)]
     show: Option<Show>,
 
     /// Scripted steps, one per frame: e.g. "orbit 20,10; zoom 2; light 45,30".
     #[arg(long, default_value = "")]
     script: String,
-    /// Write the shaded image (exactly what `ndfi shade` writes) here, print
-    /// the equivalent command line, and exit.
+    /// Write the NDF image here once it is final (the live NDF converged),
+    /// print the command line that writes it (`ndfi render --method ndf`,
+    /// or `ndfi shade` for an imposter), and exit.
     #[arg(long, value_name = "OUT.png")]
     screenshot: Option<PathBuf>,
-    /// Frames to draw before the screenshot (and after the script).
+    /// Frames to draw before the screenshot (and after the script); the
+    /// screenshot also waits for the live NDF to converge.
     #[arg(long, default_value_t = 3, value_name = "N")]
     after_frames: u64,
     /// Keep the window this long after the screenshot.
@@ -76,12 +126,37 @@ struct Args {
     /// Print every re-render's time to stderr and a summary at exit.
     #[arg(long)]
     frame_times: bool,
-    /// Largest shaded side; larger billboards magnify the texture.
+    /// Largest shaded side; larger billboards magnify the texture (the live
+    /// NDF's side is also kept to 2 GiB per NDF, which only huge --bins reach).
     #[arg(long, default_value_t = 1024, value_name = "N")]
     max_res: u32,
     /// Window inner size.
     #[arg(long, value_name = "WxH", value_parser = size, default_value = "1100x760")]
     size: [f32; 2],
+}
+
+/// `--radius-by-type` pairs (a newtype so clap takes the list as one value),
+/// parsed by the library's [`RadiusRule::parse_by_type`].
+#[derive(Clone, Debug)]
+struct TypeRadii(Vec<(u32, f32)>);
+
+fn parse_type_radii(s: &str) -> Result<TypeRadii, String> {
+    RadiusRule::parse_by_type(s).map(TypeRadii)
+}
+
+/// `--mapping`'s names and help, from [`NormalMapping`].
+fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
+    let values = NormalMapping::ALL.map(|m| PossibleValue::new(m.name()).help(m.help()));
+    PossibleValuesParser::new(values)
+        .map(|s| NormalMapping::from_name(&s).expect("the parser accepts only these names"))
+}
+
+fn on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err("expected on or off".into()),
+    }
 }
 
 fn show(s: &str) -> Result<Show, String> {
@@ -117,6 +192,24 @@ impl Args {
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("ndf") || e == "safetensors")
     }
+
+    /// A particle file with the input options.
+    fn data_source(&self, path: &Path) -> DataSource {
+        DataSource {
+            path: path.to_path_buf(),
+            frame: self.frame,
+            radius: self.radius,
+            radius_by_type: self.radius_by_type.clone().map(|t| t.0).unwrap_or_default(),
+        }
+    }
+
+    fn live_params(&self) -> LiveParams {
+        LiveParams {
+            bins: self.bins,
+            spp: self.spp,
+            mapping: self.mapping,
+        }
+    }
 }
 
 /// Removes the temporary bake when the viewer exits.
@@ -129,61 +222,118 @@ impl Drop for TempFile {
     }
 }
 
-/// Opens the imposter (baking it first from particle data) and the
-/// particles for the direct comparison; errors become the window's message.
+/// Reads particles with the input options; an empty file is an error.
+fn read(source: &DataSource) -> Result<ParticleSet, String> {
+    let t0 = Instant::now();
+    let set = read_path(&source.path, &source.read_options()).map_err(|e| e.to_string())?;
+    if set.is_empty() {
+        return Err(format!(
+            "{}: the file holds no particles",
+            source.path.display()
+        ));
+    }
+    eprintln!(
+        "read {} particles from {} in {:.2} s",
+        set.len(),
+        source.path.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(set)
+}
+
+/// The particles' scene, framed by `frame` (an imposter's) or their own
+/// bounding sphere.
+fn particles(
+    set: &ParticleSet,
+    data: DataSource,
+    frame: Option<ndfi::particles::BoundingSphere>,
+    params: LiveParams,
+) -> Particles {
+    let t0 = Instant::now();
+    let own = set.bounding_sphere();
+    let scene = Scene::with_frame(set, frame.unwrap_or(own));
+    eprintln!("scene built in {:.2} s", t0.elapsed().as_secs_f64());
+    Particles {
+        live: LiveView::new(scene, params),
+        data,
+        own_frame: frame.is_none_or(|f| f == own),
+    }
+}
+
+/// Opens the particles (live NDF), or the imposter (baking it first from
+/// particle data with --bake-res) and its particles; errors become the
+/// window's message.
 fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
-    let read = |p: &Path| read_path(p, &ReadOptions::default()).map_err(|e| e.to_string());
-    let (imposter, set) = if args.is_imposter() {
+    let params = args.live_params();
+    if args.is_imposter() {
         let imp = open_imposter(&args.input)?;
-        let set = args.data.as_deref().map(read).transpose()?;
-        (imp, set)
-    } else {
-        let set = read(&args.input)?;
-        let out = match &args.bake_out {
-            Some(p) => p.clone(),
-            None => {
-                let p =
-                    std::env::temp_dir().join(format!("ndfi-viewer-{}.ndf", std::process::id()));
-                temp.0 = Some(p.clone());
-                p
+        let particles = match &args.data {
+            Some(d) => {
+                let source = args.data_source(d);
+                let set = read(&source)?;
+                Some(particles(&set, source, Some(imp.info().frame), params))
             }
+            None => None,
         };
-        let params = BakeParams {
-            res: args.bake_res.unwrap_or(128),
-            views: args.bake_views,
-            bins: args.bake_bins,
-            spp: args.bake_spp,
-            source: args
-                .input
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            ..BakeParams::default()
-        };
-        // A live counter on a terminal; in logs, a line per quarter.
-        let tty = std::io::stderr().is_terminal();
-        let progress = |done: usize, total: usize| {
-            if tty {
-                eprint!("\rbaking {}: view {done}/{total}", args.input.display());
-                if done == total {
-                    eprintln!();
-                }
-            } else if (done * 4 / total) != ((done - 1) * 4 / total) {
-                eprintln!("baking {}: view {done}/{total}", args.input.display());
-            }
-        };
-        let summary = bake(&set, &params, &out, &progress).map_err(|e| e.to_string())?;
-        eprintln!(
-            "baked {} views at {}² in {:.1} s → {}",
-            summary.views,
-            params.res,
-            summary.seconds,
-            out.display()
-        );
-        (open_imposter(&out)?, Some(set))
+        return Ok(Loaded {
+            imposter: Some(imp),
+            particles,
+        });
+    }
+    let source = args.data_source(&args.input);
+    let set = read(&source)?;
+    let Some(res) = args.bake_res else {
+        return Ok(Loaded {
+            imposter: None,
+            particles: Some(particles(&set, source, None, params)),
+        });
     };
-    let direct = set.map(|s| Direct::new(&s, imposter.info().frame));
-    Ok(Loaded { imposter, direct })
+    let out = match &args.bake_out {
+        Some(p) => p.clone(),
+        None => {
+            let p = std::env::temp_dir().join(format!("ndfi-viewer-{}.ndf", std::process::id()));
+            temp.0 = Some(p.clone());
+            p
+        }
+    };
+    let bake_params = BakeParams {
+        res,
+        views: args.bake_views,
+        bins: args.bake_bins,
+        spp: args.bake_spp,
+        source: args
+            .input
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        ..BakeParams::default()
+    };
+    // A live counter on a terminal; in logs, a line per quarter.
+    let tty = std::io::stderr().is_terminal();
+    let progress = |done: usize, total: usize| {
+        if tty {
+            eprint!("\rbaking {}: view {done}/{total}", args.input.display());
+            if done == total {
+                eprintln!();
+            }
+        } else if (done * 4 / total) != ((done - 1) * 4 / total) {
+            eprintln!("baking {}: view {done}/{total}", args.input.display());
+        }
+    };
+    let summary = bake(&set, &bake_params, &out, &progress).map_err(|e| e.to_string())?;
+    eprintln!(
+        "baked {} views at {}² in {:.1} s → {}",
+        summary.views,
+        bake_params.res,
+        summary.seconds,
+        out.display()
+    );
+    let imp = open_imposter(&out)?;
+    let frame = imp.info().frame;
+    Ok(Loaded {
+        imposter: Some(imp),
+        particles: Some(particles(&set, source, Some(frame), params)),
+    })
 }
 
 /// The shading options are read by `ndfi::spec` itself (clap never sees
@@ -222,6 +372,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let reads = args.frame.is_some() || args.radius.is_some() || args.radius_by_type.is_some();
+    if args.is_imposter() && args.data.is_none() && reads {
+        eprintln!("ndfi-viewer: note: --frame, --radius and --radius-by-type apply to particle data (INPUT or --data)");
+    }
     let mut temp = TempFile(None);
     let source = load(&args, &mut temp);
     if let Err(e) = &source {
@@ -235,6 +389,9 @@ fn main() -> ExitCode {
         frame_times: args.frame_times,
         max_res: args.max_res.max(1),
         show: args.show,
+        // On by default for an imposter opened with its particles (--data);
+        // an imposter baked here (--bake-res) is viewed as it is.
+        live_refine: args.live_refine.unwrap_or(args.data.is_some()),
     };
     let exit = Arc::new(AtomicI32::new(0));
     let app = ViewerApp::new(source, args.state(shade), opts, exit.clone());

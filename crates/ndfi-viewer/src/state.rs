@@ -1,14 +1,61 @@
 //! What the viewer shows, as plain data: every value that decides the shaded
-//! image, and its exact `ndfi shade` command line.
+//! image, and its exact `ndfi shade` (imposter) or `ndfi render --method
+//! ndf` (live NDF) command line.
 //!
 //! The shading part is an [`ndfi::spec::ShadeSpec`], so its meanings and
-//! its printed options are exactly `ndfi shade`'s.
+//! its printed options are exactly those commands'.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use ndfi::ndf::{MipChoice, ViewInterp, UP};
-use ndfi::raycast::ViewBasis;
+use ndfi::ndf::{LiveParams, MipChoice, ViewInterp, UP};
+use ndfi::particles::{RadiusRule, ReadOptions};
+use ndfi::raycast::{Camera, ViewBasis};
 use ndfi::spec::{interp_arg, mip_arg, shell_quote, AzEl, Light, ShadeSpec};
+
+/// A particle file and how it is read: the options every particle-reading
+/// `ndfi` command takes (`--frame`, `--radius`, `--radius-by-type`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DataSource {
+    pub path: PathBuf,
+    /// `--frame N`, when given.
+    pub frame: Option<usize>,
+    pub radius: Option<f32>,
+    pub radius_by_type: Vec<(u32, f32)>,
+}
+
+impl DataSource {
+    /// What the readers take (`ndfi`'s `InputArgs::read_options`).
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            frame: self.frame.unwrap_or(0),
+            radius: RadiusRule {
+                global: self.radius,
+                by_type: self.radius_by_type.clone(),
+            },
+            ..Default::default()
+        }
+    }
+
+    /// The options given, as `ndfi` command-line words.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(r) = self.radius {
+            a.extend(["--radius".to_string(), r.to_string()]);
+        }
+        if !self.radius_by_type.is_empty() {
+            let pairs: Vec<String> = self
+                .radius_by_type
+                .iter()
+                .map(|(t, r)| format!("{t}:{r}"))
+                .collect();
+            a.extend(["--radius-by-type".to_string(), pairs.join(",")]);
+        }
+        if let Some(f) = self.frame {
+            a.extend(["--frame".to_string(), f.to_string()]);
+        }
+        a
+    }
+}
 
 /// Everything that decides the image (apart from its size).
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +147,54 @@ impl ViewState {
     }
 }
 
+impl ViewState {
+    /// The `ndfi render --method ndf` command line that writes the
+    /// converged live NDF of `cam` (this state's view, seen through the
+    /// viewer's window) shaded with this state to `out`: `--height` and
+    /// `--zoom` only where they are not the defaults (a square at zoom 1).
+    pub fn render_command(
+        &self,
+        data: &DataSource,
+        out: &Path,
+        cam: &Camera,
+        params: &LiveParams,
+    ) -> String {
+        let (w, h) = (cam.width(), cam.height());
+        let mut words: Vec<String> = vec![
+            "ndfi".into(),
+            "render".into(),
+            data.path.display().to_string(),
+            "--method".into(),
+            "ndf".into(),
+            "--res".into(),
+            w.to_string(),
+        ];
+        if h != w {
+            words.extend(["--height".into(), h.to_string()]);
+        }
+        if let Camera::Ortho(c) = cam {
+            if c.zoom != 1.0 {
+                words.extend(["--zoom".into(), c.zoom.to_string()]);
+            }
+        }
+        words.extend([
+            "--view".into(),
+            self.view.to_string(),
+            "--spp".into(),
+            params.spp.to_string(),
+            "--bins".into(),
+            params.bins.to_string(),
+            "--mapping".into(),
+            params.mapping.name().into(),
+        ]);
+        words.extend(self.shade.to_args());
+        words.extend(data.to_args());
+        words.extend(["-o".into(), out.display().to_string()]);
+        let quoted: Vec<String> = words.iter().map(|w| shell_quote(w)).collect();
+        quoted.join(" ")
+    }
+}
+
 fn wrap_deg(a: f64) -> f64 {
     let w = a.rem_euclid(360.0);
     if w > 180.0 {
@@ -139,5 +234,54 @@ mod tests {
         assert_eq!(ndfi::spec::parse_az_el(&at("--view")).unwrap(), s.view);
         assert_eq!(ndfi::spec::parse_mip(&at("--mip")).unwrap(), s.mip);
         assert!(cmd.ends_with("--mip 2 --interp blend"));
+    }
+
+    #[test]
+    fn render_command_carries_the_window_the_binning_and_the_input_options() {
+        let mut s = ViewState::default();
+        s.orbit(0.1, 1.0 / 3.0);
+        s.shade.exposure = 1.5;
+        let data = DataSource {
+            path: "dump 1.gz".into(),
+            frame: Some(2),
+            radius: Some(1.43),
+            radius_by_type: vec![(1, 1.43), (2, 0.7)],
+        };
+        let frame = ndfi::particles::BoundingSphere {
+            center: ndfi::math::Vec3::new(1.0, 2.0, 3.0),
+            radius: 4.0,
+        };
+        let params = LiveParams::default();
+        let win = crate::live::window(810.0, [540.0, 560.0], 1024);
+        let cam = crate::live::camera(frame, s.view, &win);
+        let cmd = s.render_command(&data, Path::new("o.png"), &cam, &params);
+        assert!(
+            cmd.starts_with(
+                "ndfi render 'dump 1.gz' --method ndf --res 540 --height 560 --zoom 1.5 --view "
+            ),
+            "{cmd}"
+        );
+        assert!(
+            cmd.ends_with(" --radius 1.43 --radius-by-type 1:1.43,2:0.7 --frame 2 -o o.png"),
+            "{cmd}"
+        );
+        assert!(cmd.contains(" --spp 4 --bins 8 --mapping equal-area --brdf lambert "));
+        let words: Vec<&str> = cmd.split(' ').collect();
+        let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
+        assert_eq!(shade, s.shade);
+        let at = |name: &str| rest[rest.iter().position(|w| w == name).unwrap() + 1].clone();
+        assert_eq!(ndfi::spec::parse_az_el(&at("--view")).unwrap(), s.view);
+        assert_eq!(
+            RadiusRule::parse_by_type(&at("--radius-by-type")).unwrap(),
+            data.radius_by_type
+        );
+        // A square that fits: neither --height nor --zoom.
+        let cam = crate::live::camera(
+            frame,
+            s.view,
+            &crate::live::window(300.0, [540.0, 560.0], 1024),
+        );
+        let cmd = s.render_command(&DataSource::default(), Path::new("o.png"), &cam, &params);
+        assert!(!cmd.contains("--height") && !cmd.contains("--zoom") && !cmd.contains("--radius"));
     }
 }

@@ -1,7 +1,11 @@
 //! The viewer under a real X server (Xvfb): a scripted orbit, zoom and
 //! relight must give a screenshot that equals `render_imposter` for the
-//! `ndfi shade` line the viewer prints, within 2/255 per sRGB channel; the
-//! window must really draw; a truncated imposter must give an error exit.
+//! `ndfi shade` line the viewer prints (an imposter), or the live NDF that
+//! `ndfi render --method ndf` computes for the printed line (particle
+//! data), within 2/255 per sRGB channel; relights of a converged live NDF
+//! only re-shade; `--radius`, `--radius-by-type` and `--frame` are read and
+//! carried; the window must really draw; a truncated imposter must give an
+//! error exit.
 //!
 //! Without `DISPLAY` each test starts its own Xvfb, which picks a free
 //! display. Without Xvfb it fails
@@ -14,10 +18,11 @@ use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
 use ndfi::image::read_image;
-use ndfi::math::{Image, Vec3};
-use ndfi::ndf::{bake, render_imposter, BakeParams};
+use ndfi::math::{Image, NormalMapping, Vec3};
+use ndfi::ndf::{bake, render_imposter, BakeParams, LiveNdf, LiveParams, MipChoice};
 use ndfi::particles::synth::SynthKind;
-use ndfi::raycast::ViewBasis;
+use ndfi::particles::{read_path, RadiusRule, ReadOptions};
+use ndfi::raycast::{Camera, Scene, ViewBasis};
 use ndfi::spec::{parse_az_el, parse_interp, parse_mip, ShadeSpec};
 
 /// Largest allowed difference per sRGB 8-bit channel. The screenshot is the
@@ -325,4 +330,334 @@ fn truncated_imposter_is_an_error_exit_not_a_panic() {
         "{stderr}"
     );
     assert!(!shot.exists(), "a screenshot was written for a broken file");
+}
+
+/// A small particle file: the checkered sphere shell written as MMPLD.
+fn checker_data(dir: &Path) -> PathBuf {
+    let set = SynthKind::parse("sphere-checker", 4000)
+        .unwrap()
+        .generate(3);
+    let out = dir.join("checker.mmpld");
+    ndfi::particles::mmpld::write(&out, &set, &Default::default()).unwrap();
+    out
+}
+
+/// The value after `--name`, if the line has one.
+fn opt_maybe<'a>(line: &'a str, name: &str) -> Option<&'a str> {
+    let mut it = line.split_whitespace();
+    it.find(|t| *t == name).and_then(|_| it.next())
+}
+
+/// Renders what `ndfi render --method ndf` writes for `line`, as its
+/// `run_ndf` does: the particles read with the line's `--frame`,
+/// `--radius` and `--radius-by-type`, `Scene::new`, the orthographic camera
+/// of `--res`/`--height`/`--zoom`/`--view` (`--up` +z, no pan),
+/// `LiveNdf::sample`, shaded at its own size with `MipChoice::Auto`, then
+/// the spec's exposure.
+fn render_ndf_line(line: &str) -> Image {
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
+    assert_eq!(&rest[..2], ["ndfi", "render"], "{line}");
+    let rest = rest.join(" ");
+    assert_eq!(opt(&rest, "--method"), "ndf");
+    let data = PathBuf::from(&rest.split_whitespace().nth(2).unwrap());
+    let width: u32 = opt(&rest, "--res").parse().unwrap();
+    let height: u32 = opt_maybe(&rest, "--height").map_or(width, |h| h.parse().unwrap());
+    let zoom: f64 = opt_maybe(&rest, "--zoom").map_or(1.0, |z| z.parse().unwrap());
+    let view = parse_az_el(opt(&rest, "--view")).unwrap();
+    let params = LiveParams {
+        bins: opt(&rest, "--bins").parse().unwrap(),
+        spp: opt(&rest, "--spp").parse().unwrap(),
+        mapping: NormalMapping::from_name(opt(&rest, "--mapping")).unwrap(),
+    };
+    let read = ReadOptions {
+        frame: opt_maybe(&rest, "--frame").map_or(0, |f| f.parse().unwrap()),
+        radius: RadiusRule {
+            global: opt_maybe(&rest, "--radius").map(|r| r.parse().unwrap()),
+            by_type: opt_maybe(&rest, "--radius-by-type")
+                .map(|t| RadiusRule::parse_by_type(t).unwrap())
+                .unwrap_or_default(),
+        },
+        ..Default::default()
+    };
+    let set = read_path(&data, &read).unwrap();
+    let scene = Scene::new(&set);
+    let mut cam = Camera::ortho(
+        scene.frame(),
+        ViewBasis::from_direction(view.direction(), Vec3::Z),
+        width,
+        height,
+    );
+    if let Camera::Ortho(c) = &mut cam {
+        c.zoom = zoom;
+    }
+    let live = LiveNdf::sample(&scene, &cam, &params);
+    let lighting = shade.lighting(cam.basis(), read_image).unwrap();
+    let glyph = shade.glyph();
+    let mut img = live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto);
+    shade.expose(&mut img);
+    img
+}
+
+/// Runs the viewer to its screenshot; its state line (starting `prefix`),
+/// the screenshot and stderr. With `screen`, the viewer lingers and the
+/// real screen is captured there meanwhile (`false` when it could not be).
+fn screenshot_run(
+    disp: &str,
+    dir: &Path,
+    name: &str,
+    args: &[&str],
+    prefix: &str,
+    screen: Option<&Path>,
+) -> (String, image::RgbaImage, String, bool) {
+    let shot = dir.join(format!("{name}.png"));
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(["--screenshot", shot.to_str().unwrap()]);
+    if screen.is_some() {
+        all.extend(["--linger-ms", "2500"]);
+    }
+    let child = viewer(disp, &all);
+    let mut captured = false;
+    if let Some(screen) = screen {
+        let start = Instant::now();
+        while !shot.exists() {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no screenshot written"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+        captured = have("import")
+            && Command::new("import")
+                .args(["-display", disp, "-window", "root"])
+                .arg(screen)
+                .status()
+                .is_ok_and(|s| s.success());
+    }
+    let out = finish(child, Duration::from_secs(60));
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "viewer failed: {stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no `{prefix}` line in {stdout}"))
+        .to_string();
+    assert_eq!(opt(&line, "-o"), shot.to_str().unwrap());
+    let png = image::open(&shot).unwrap().to_rgba8();
+    (line, png, stderr, captured)
+}
+
+/// Where `img` appears in `screen` texel for pixel (RGB), if anywhere.
+fn find_on_screen(screen: &image::RgbImage, img: &image::RgbaImage) -> Option<(u32, u32)> {
+    let (w, h) = img.dimensions();
+    let (sw, sh) = screen.dimensions();
+    if w > sw || h > sh {
+        return None;
+    }
+    let same = |x0: u32, y0: u32| {
+        (0..h).all(|y| {
+            (0..w).all(|x| screen.get_pixel(x0 + x, y0 + y).0 == img.get_pixel(x, y).0[..3])
+        })
+    };
+    (0..=sh - h)
+        .flat_map(|y| (0..=sw - w).map(move |x| (x, y)))
+        .find(|&(x, y)| same(x, y))
+}
+
+#[test]
+fn live_screenshot_matches_the_printed_render_line_and_relights_only_reshade() {
+    let Some((disp, _server)) = display("live") else {
+        return;
+    };
+    let dir = work_dir("live");
+    let data = checker_data(&dir);
+    // Orbit, rest until converged, relight and change the BRDF (each only
+    // re-shades), then zoom in past the pane (a new, non-square view).
+    let script = "orbit 20,10; orbit 1,0*3; wait*4; light 45,30,1.5; brdf ggx; \
+                  roughness 0.25; env cube; exposure -0.5; zoom 1.5";
+    let screen = dir.join("screen.png");
+    let (line, png, stderr, captured) = screenshot_run(
+        &disp,
+        &dir,
+        "live",
+        &[
+            data.to_str().unwrap(),
+            "--spp",
+            "2",
+            "--bins",
+            "4",
+            "--mapping",
+            "disc",
+            "--script",
+            script,
+            "--frame-times",
+        ],
+        "ndfi render ",
+        Some(&screen),
+    );
+    assert_eq!(opt(&line, "--method"), "ndf");
+    assert_eq!(floats(opt(&line, "--view")), vec![53.0, 30.0]);
+    assert_eq!(floats(opt(&line, "--light")), vec![45.0, 30.0, 1.5]);
+    assert_eq!(
+        (
+            opt(&line, "--spp"),
+            opt(&line, "--bins"),
+            opt(&line, "--mapping")
+        ),
+        ("2", "4", "disc")
+    );
+    assert_eq!((opt(&line, "--brdf"), opt(&line, "--env")), ("ggx", "cube"));
+    // Zoom 1.5 makes the ~540-point billboard wider than the pane: the
+    // visible part, at the zoom that keeps its scale.
+    let zoom: f64 = opt(&line, "--zoom").parse().unwrap();
+    assert!((1.4..1.6).contains(&zoom), "zoom {zoom}");
+    assert_ne!(opt(&line, "--res"), opt(&line, "--height"));
+
+    let expected = render_ndf_line(&line);
+    let d = max_diff(&png, &expected);
+    assert!(
+        d <= TOLERANCE,
+        "screenshot differs from the render line by {d}/255"
+    );
+    // Negative control: the unorbited view is far outside the tolerance.
+    let before = line.replace("--view 53,30", "--view 30,20");
+    assert!(max_diff(&png, &render_ndf_line(&before)) > 20);
+
+    // The light, BRDF, roughness, environment and exposure steps came after
+    // convergence: five frames in a row that only re-shaded.
+    let kinds: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("frame "))
+        .map(|l| l.split_whitespace().nth(2).unwrap().trim_end_matches(':'))
+        .collect();
+    let run = kinds.windows(5).any(|w| w.iter().all(|k| *k == "reshade"));
+    assert!(run, "no five re-shades in a row: {kinds:?}");
+    for l in stderr.lines().filter(|l| l.contains(" reshade: ")) {
+        assert!(l.contains("(sample 0.00,"), "a re-shade sampled: {l}");
+    }
+    assert!(kinds.contains(&"refine"), "{kinds:?}");
+
+    // The window shows the shaded image texel for pixel: shaded at the
+    // viewport's own size, not magnified.
+    if captured {
+        let screen = image::open(&screen).unwrap().to_rgb8();
+        assert!(
+            find_on_screen(&screen, &png).is_some(),
+            "the screenshot does not appear unscaled on the screen"
+        );
+    } else if std::env::var_os("CI").is_some() {
+        panic!("imagemagick `import` is needed for the screen capture in CI");
+    } else {
+        eprintln!("screen capture SKIPPED: no `import`");
+    }
+}
+
+/// A LAMMPS dump with atom types and two timesteps: a 6×6×6 cube of atoms,
+/// types alternating, the second timestep sheared.
+fn typed_dump(dir: &Path) -> PathBuf {
+    let mut text = String::new();
+    for (step, shear) in [(0, 0.0), (100, 0.6)] {
+        text += &format!(
+            "ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n216\n\
+             ITEM: BOX BOUNDS pp pp pp\n0 10\n0 10\n0 10\nITEM: ATOMS id type x y z\n"
+        );
+        let mut id = 0;
+        for k in 0..6 {
+            for j in 0..6 {
+                for i in 0..6 {
+                    id += 1;
+                    let t = 1 + (i + j + k) % 2;
+                    let (x, y, z) = (i as f64 * 1.5, j as f64 * 1.5, k as f64 * 1.5);
+                    text += &format!("{id} {t} {} {y} {z}\n", x + shear * z);
+                }
+            }
+        }
+    }
+    let p = dir.join("cube.dump");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn input_options_are_accepted_carried_and_change_the_picture() {
+    let Some((disp, _server)) = display("input") else {
+        return;
+    };
+    let dir = work_dir("input");
+    let dump = typed_dump(&dir);
+    let common = ["--spp", "2", "--bins", "4", "--script", "orbit 15,5"];
+    // --radius: carried by the line, and the picture is not the default one.
+    let mut args = vec![dump.to_str().unwrap(), "--radius", "0.3"];
+    args.extend(common);
+    let (line, png, _, _) = screenshot_run(&disp, &dir, "radius", &args, "ndfi render ", None);
+    assert_eq!(opt(&line, "--radius"), "0.3");
+    let d = max_diff(&png, &render_ndf_line(&line));
+    assert!(d <= TOLERANCE, "--radius screenshot differs by {d}/255");
+    let without = line.replace(" --radius 0.3", "");
+    assert!(max_diff(&png, &render_ndf_line(&without)) > 20);
+
+    // --radius-by-type and --frame: the second timestep, radii by type.
+    let mut args = vec![
+        dump.to_str().unwrap(),
+        "--radius-by-type",
+        "1:0.7,2:0.35",
+        "--frame",
+        "1",
+    ];
+    args.extend(common);
+    let (line, png, _, _) = screenshot_run(&disp, &dir, "by-type", &args, "ndfi render ", None);
+    assert_eq!(opt(&line, "--radius-by-type"), "1:0.7,2:0.35");
+    assert_eq!(opt(&line, "--frame"), "1");
+    let d = max_diff(&png, &render_ndf_line(&line));
+    assert!(
+        d <= TOLERANCE,
+        "--radius-by-type screenshot differs by {d}/255"
+    );
+    let frame0 = line.replace(" --frame 1", " --frame 0");
+    assert!(max_diff(&png, &render_ndf_line(&frame0)) > 20);
+}
+
+#[test]
+fn baked_imposter_with_data_refines_live_at_rest_unless_turned_off() {
+    let Some((disp, _server)) = display("baked") else {
+        return;
+    };
+    let dir = work_dir("baked");
+    let data = checker_data(&dir);
+    // Baked from the file's own particles, so its frame is the data's.
+    let set = read_path(&data, &ReadOptions::default()).unwrap();
+    let imp = dir.join("checker.ndf");
+    let params = BakeParams {
+        res: 32,
+        views: 4,
+        bins: 4,
+        spp: 2,
+        ..BakeParams::default()
+    };
+    bake(&set, &params, &imp, &|_, _| {}).unwrap();
+    let args = [
+        imp.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+        "--spp",
+        "2",
+        "--bins",
+        "4",
+        "--script",
+        "orbit 10,5; brdf phong",
+    ];
+    // On by default with --data: the live NDF once the camera rests.
+    let (line, png, _, _) = screenshot_run(&disp, &dir, "refined", &args, "ndfi render ", None);
+    assert_eq!(floats(opt(&line, "--view")), vec![40.0, 25.0]);
+    let d = max_diff(&png, &render_ndf_line(&line));
+    assert!(d <= TOLERANCE, "refined screenshot differs by {d}/255");
+    // Off: the imposter, as `ndfi shade` shades it.
+    let mut off = args.to_vec();
+    off.extend(["--live-refine", "off"]);
+    let (line, png, _, _) = screenshot_run(&disp, &dir, "baked", &off, "ndfi shade ", None);
+    let imp = ndfi::ndf::Imposter::open(&imp).unwrap();
+    let d = max_diff(&png, &render_line(&imp, &line));
+    assert!(d <= TOLERANCE, "imposter screenshot differs by {d}/255");
 }
