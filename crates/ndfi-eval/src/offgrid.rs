@@ -39,16 +39,7 @@ const METHODS: [&str; 4] = ["baked nearest", "baked blend", "live NDF", "direct 
 /// A seeded direction at least `min_deg` from every baked one.
 fn between_views(rng: &mut SplitMix64, baked: &[Vec3], min_deg: f64) -> Vec3 {
     loop {
-        let v = Vec3::new(
-            rng.next_f64() * 2.0 - 1.0,
-            rng.next_f64() * 2.0 - 1.0,
-            rng.next_f64() * 2.0 - 1.0,
-        );
-        let l = v.dot(v).sqrt();
-        if !(0.1..=1.0).contains(&l) {
-            continue;
-        }
-        let v = v * (1.0 / l);
+        let v = rng.next_unit_vector();
         let nearest = baked
             .iter()
             .map(|b| b.dot(v).clamp(-1.0, 1.0).acos().to_degrees())

@@ -43,11 +43,44 @@ impl SplitMix64 {
     pub fn next_f32(&mut self) -> f32 {
         (self.next_u64() >> 40) as f32 * (1.0 / (1u32 << 24) as f32)
     }
+    /// A direction uniform on the unit sphere (rejection from the cube,
+    /// discarding points too near the centre to normalise well).
+    pub fn next_unit_vector(&mut self) -> crate::Vec3 {
+        loop {
+            let v = crate::Vec3::new(
+                self.next_f64() * 2.0 - 1.0,
+                self.next_f64() * 2.0 - 1.0,
+                self.next_f64() * 2.0 - 1.0,
+            );
+            let l = v.dot(v).sqrt();
+            if (0.1..=1.0).contains(&l) {
+                return v * (1.0 / l);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unit_vectors_are_unit_and_cover_every_octant() {
+        let mut r = SplitMix64::new(7);
+        let mut octants = [0u32; 8];
+        for _ in 0..4000 {
+            let v = r.next_unit_vector();
+            assert!((v.dot(v) - 1.0).abs() < 1e-12);
+            octants[(v.x > 0.0) as usize
+                | ((v.y > 0.0) as usize) << 1
+                | ((v.z > 0.0) as usize) << 2] += 1;
+        }
+        // Uniform: 500 each; far below 400 or above 600 would be a bias.
+        assert!(
+            octants.iter().all(|&n| (400..600).contains(&n)),
+            "{octants:?}"
+        );
+    }
 
     #[test]
     fn known_first_value() {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{bake_open, random_spheres};
+use common::{bake_open, random_spheres, rmse};
 use ndfi_math::{Image, NormalBins, NormalMapping, SplitMix64, Vec3, ViewGrid};
 use ndfi_ndf::{view_camera, BakeParams, LiveNdf, LiveParams, MipChoice};
 use ndfi_particles::synth::SynthKind;
@@ -21,17 +21,6 @@ fn image_bits(img: &Image) -> Vec<u32> {
     img.pixels.iter().flatten().map(|x| x.to_bits()).collect()
 }
 
-fn rmse(a: &Image, b: &Image) -> f64 {
-    let n = (a.pixels.len() * 3) as f64;
-    let s: f64 = a
-        .pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
-        .sum();
-    (s / n).sqrt()
-}
-
 fn lighting() -> Lighting {
     Lighting::new(
         vec![
@@ -41,21 +30,6 @@ fn lighting() -> Lighting {
         [0.05; 3],
         [0.1, 0.15, 0.2, 1.0],
     )
-}
-
-/// A direction between baked views: a seeded random unit vector.
-fn random_direction(rng: &mut SplitMix64) -> Vec3 {
-    loop {
-        let v = Vec3::new(
-            rng.next_f64() * 2.0 - 1.0,
-            rng.next_f64() * 2.0 - 1.0,
-            rng.next_f64() * 2.0 - 1.0,
-        );
-        let l = v.dot(v).sqrt();
-        if l > 0.1 && l <= 1.0 {
-            return v * (1.0 / l);
-        }
-    }
 }
 
 #[test]
@@ -220,11 +194,11 @@ fn off_grid_live_shading_converges_to_the_ground_truth_as_bins_grow() {
     let mut rng = SplitMix64::new(2024);
     let mut cams: Vec<Camera> = (0..4)
         .map(|_| {
-            let basis = ViewBasis::from_direction(random_direction(&mut rng), Vec3::Z);
+            let basis = ViewBasis::from_direction(rng.next_unit_vector(), Vec3::Z);
             Camera::ortho(frame, basis, res, res)
         })
         .collect();
-    let basis = ViewBasis::from_direction(random_direction(&mut rng), Vec3::Z);
+    let basis = ViewBasis::from_direction(rng.next_unit_vector(), Vec3::Z);
     cams.push(Camera::perspective(
         frame,
         basis,

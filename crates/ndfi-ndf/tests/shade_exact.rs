@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{bake_open, random_spheres, scratch};
+use common::{bake_open, random_spheres, rmse, scratch};
 use ndfi_math::{Image, NormalMapping, Vec3};
 use ndfi_ndf::{
     effective_brdf, render_imposter, render_imposter_into, shade_effective, shade_view,
@@ -73,17 +73,6 @@ fn max_abs_diff(a: &Image, b: &Image) -> f32 {
         .zip(&b.pixels)
         .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs()))
         .fold(0.0, f32::max)
-}
-
-/// RMSE over RGB of linear floats.
-fn rmse(a: &Image, b: &Image) -> f64 {
-    let s: f64 = a
-        .pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
-        .sum();
-    (s / (3 * a.pixels.len()) as f64).sqrt()
 }
 
 #[test]

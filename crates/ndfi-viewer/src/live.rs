@@ -357,14 +357,18 @@ mod tests {
         let v = lv.version();
         assert_eq!(lv.update(&b), Work::None);
         assert_eq!(lv.version(), v, "a converged NDF is never resampled");
-        let one_shot = LiveNdf::sample(lv.scene(), &b, lv.params());
-        let bits: Vec<u32> = one_shot
+        assert_eq!(level0(&lv), one_shot_level0(&lv, &b));
+    }
+
+    /// Level 0 of the one-shot NDF of `cam`, as bits.
+    fn one_shot_level0(lv: &LiveView, cam: &Camera) -> Vec<u32> {
+        let one_shot = LiveNdf::sample(lv.scene(), cam, lv.params());
+        one_shot
             .level(0)
             .unwrap()
             .iter()
             .map(|v| v.to_bits())
-            .collect();
-        assert_eq!(level0(&lv), bits);
+            .collect()
     }
 
     #[test]
@@ -402,14 +406,7 @@ mod tests {
         }
         assert_eq!(rounds, 3);
         assert!(lv.settled(&s));
-        let one_shot = LiveNdf::sample(lv.scene(), &s, lv.params());
-        let bits: Vec<u32> = one_shot
-            .level(0)
-            .unwrap()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect();
-        assert_eq!(level0(&lv), bits);
+        assert_eq!(level0(&lv), one_shot_level0(&lv, &s));
         // Zooming back in past the held size resamples at the new size.
         assert_eq!(lv.update(&b), Work::NewView);
         assert_eq!(lv.ndf().unwrap().camera(), &b);

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use ndfi_math::SplitMix64;
+use ndfi_math::{Image, SplitMix64};
 use ndfi_ndf::{bake, BakeParams, Imposter};
 use ndfi_particles::ParticleSet;
 
@@ -36,4 +36,15 @@ pub fn bake_open(set: &ParticleSet, params: &BakeParams, name: &str) -> Imposter
     let out = scratch(name);
     bake(set, params, &out, &|_, _| {}).unwrap();
     Imposter::open(&out).unwrap()
+}
+
+/// RMSE over RGB of linear floats.
+pub fn rmse(a: &Image, b: &Image) -> f64 {
+    let s: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
+        .sum();
+    (s / (3 * a.pixels.len()) as f64).sqrt()
 }
