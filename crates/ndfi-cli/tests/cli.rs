@@ -60,6 +60,7 @@ fn demo_writes_images_numbers_and_an_imposter() {
         "ndf.png",
         "ground_truth.png",
         "montage.png",
+        "off_grid.png",
         "results.txt",
     ] {
         assert!(out.join(f).is_file(), "demo did not write {f}");
@@ -68,6 +69,20 @@ fn demo_writes_images_numbers_and_an_imposter() {
     assert!(results.contains("round trip bit-exact"), "{results}");
     assert!(
         results.contains("direct 1-spp") && results.contains("NDF imposter"),
+        "{results}"
+    );
+    // Off the grid the live NDF beats the baked imposter's nearest view.
+    let psnr_of = |name: &str| -> f64 {
+        let line = results.lines().find(|l| l.starts_with(name)).unwrap();
+        line[name.len()..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(
+        psnr_of("live NDF") > psnr_of("baked nearest") + 3.0,
         "{results}"
     );
     // The imposter it wrote is a valid one.

@@ -125,7 +125,7 @@ pub(crate) fn baseline_volume(set: &ParticleSet, grid: u32) -> Result<Volume> {
 
 /// The glossy material of the evaluation: energy-normalised Phong, 60%
 /// diffuse, 40% specular, shininess 20 (the highlight is what aliases).
-pub(crate) fn glossy() -> Phong {
+pub fn glossy() -> Phong {
     Phong::normalized([0.6; 3], [0.4; 3], 20.0)
 }
 

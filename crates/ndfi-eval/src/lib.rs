@@ -31,7 +31,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-pub use bench::{key_lighting, macro_comparison, MacroComparison, MacroSetup};
+pub use bench::{glossy, key_lighting, macro_comparison, MacroComparison, MacroSetup};
 pub use error::{EvalError, Result};
 
 use config::Config;

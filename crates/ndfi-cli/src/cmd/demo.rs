@@ -4,16 +4,22 @@
 //! their error figures.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ndfi::image::{montage, write_image, BitDepth};
-use ndfi::ndf::{bake, BakeParams, Imposter};
+use ndfi::metrics::compare;
+use ndfi::ndf::{
+    bake, render_imposter, view_camera, BakeParams, Imposter, LiveNdf, LiveParams, MipChoice,
+    ViewInterp,
+};
 use ndfi::particles::mmpld::{self, WriteOptions};
 use ndfi::particles::synth::{SynthKind, NAMES};
-use ndfi::particles::{read_path, ReadOptions};
-use ndfi_eval::{macro_comparison, MacroSetup};
+use ndfi::particles::{read_path, ParticleSet, ReadOptions};
+use ndfi::raycast::{render, ColorSource, Scene};
+use ndfi::shade::az_el_direction;
+use ndfi_eval::{glossy, key_lighting, macro_comparison, MacroSetup};
 
 use crate::cmd::compare::psnr_text;
 use crate::cmd::info::{describe, describe_imposter, scale_name};
@@ -175,6 +181,7 @@ pub fn run(args: Args) -> Result<()> {
             c.rmse_linear
         );
     }
+    off_grid(&args, &set, &imp_path, &mut report)?;
     let _ = writeln!(
         report,
         "total {:.1} s; outputs in {}",
@@ -183,5 +190,84 @@ pub fn run(args: Args) -> Result<()> {
     );
     print!("\n{report}");
     std::fs::write(args.out.join("results.txt"), &report)?;
+    Ok(())
+}
+
+/// Between baked views: the viewer's opening direction (30°, 20°), which no
+/// view of the demo's 4×4 grid holds. The baked imposter shows its nearest
+/// view's geometry there; the live NDF of exactly that camera is compared
+/// with the ground truth of its own samples (`off_grid.png`).
+fn off_grid(args: &Args, set: &ParticleSet, imp_path: &Path, report: &mut String) -> Result<()> {
+    let eprint_step = |s: &str| eprintln!("[demo] {s}");
+    eprint_step("off the view grid: baked nearest, live NDF and ground truth at 30°, 20°");
+    let imp = Imposter::open(imp_path)?;
+    let p = &imp.info().params;
+    let scene = Scene::new(set);
+    let omega = az_el_direction(30.0, 20.0);
+    let nearest_deg = imp
+        .info()
+        .view_grid()
+        .directions()
+        .iter()
+        .map(|d| d.dot(omega).clamp(-1.0, 1.0).acos().to_degrees())
+        .fold(f64::INFINITY, f64::min);
+    let cam = view_camera(scene.frame(), omega, p.res);
+    let (brdf, lighting) = (glossy(), key_lighting(omega, 50.0));
+    let baked = render_imposter(
+        &imp,
+        omega,
+        p.res,
+        &brdf,
+        &lighting,
+        MipChoice::Auto,
+        ViewInterp::Nearest,
+    );
+    let t0 = Instant::now();
+    let live = LiveNdf::sample(
+        &scene,
+        &cam,
+        &LiveParams {
+            bins: p.bins,
+            spp: p.spp,
+            mapping: p.mapping,
+        },
+    );
+    let t_sample = t0.elapsed();
+    let live_img = live.shade(p.res, p.res, &brdf, &lighting, MipChoice::Auto);
+    let truth = render(&scene, &cam, p.spp, &brdf, &lighting, ColorSource::White);
+    for (name, img) in [
+        ("off_grid_baked.png", &baked),
+        ("off_grid_live.png", &live_img),
+        ("off_grid_truth.png", &truth),
+    ] {
+        write_image(&args.out.join(name), img, BitDepth::Eight)?;
+    }
+    let side = montage(&[vec![&baked, &live_img, &truth]], 4, [1.0; 4]);
+    write_image(&args.out.join("off_grid.png"), &side, BitDepth::Eight)?;
+    let _ = writeln!(
+        report,
+        "off the view grid (30°, 20°: {nearest_deg:.1}° from the nearest baked view), {}², \
+         against the ground truth of the same {}×{} samples; live NDF sampled in {:.3} s",
+        p.res,
+        p.spp,
+        p.spp,
+        t_sample.as_secs_f64()
+    );
+    let _ = writeln!(
+        report,
+        "off_grid.png, left to right: baked imposter (nearest view) | live NDF | ground truth"
+    );
+    for (name, img) in [("baked nearest", &baked), ("live NDF", &live_img)] {
+        let c = compare(&truth, img)?;
+        let _ = writeln!(
+            report,
+            "{:<22} {:>10} {:>8.4} {:>8.4} {:>10.5}",
+            name,
+            psnr_text(c.psnr_srgb),
+            c.ssim_srgb,
+            c.flip_mean,
+            c.rmse_linear
+        );
+    }
     Ok(())
 }
