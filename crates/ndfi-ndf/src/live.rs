@@ -149,8 +149,13 @@ impl LiveNdf {
     /// If `params.bins` or `params.spp` is 0 or the bins are too many (the
     /// CLI checks its options first).
     pub fn new(cam: &Camera, params: &LiveParams) -> LiveNdf {
+        Self::with_bins(cam, params, NormalBins::new(params.mapping, params.bins))
+    }
+
+    /// [`Self::new`] with the bins already made (equal-area bins take a few
+    /// milliseconds to build: a new size of the same binning keeps them).
+    fn with_bins(cam: &Camera, params: &LiveParams, bins: NormalBins) -> LiveNdf {
         assert!(params.spp >= 1, "at least one sample per side");
-        let bins = NormalBins::new(params.mapping, params.bins);
         let sizes = Self::sizes_for(cam);
         LiveNdf {
             cam: *cam,
@@ -198,7 +203,9 @@ impl LiveNdf {
     pub fn retarget(&mut self, cam: &Camera) {
         let sizes = Self::sizes_for(cam);
         if sizes != self.sizes {
-            *self = LiveNdf::new(cam, &self.params);
+            // New buffers; the bins stay.
+            let bins = self.bins.clone();
+            *self = LiveNdf::with_bins(cam, &self.params, bins);
             return;
         }
         self.cam = *cam;

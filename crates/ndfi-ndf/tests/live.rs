@@ -385,8 +385,15 @@ fn a_retargeted_live_ndf_equals_a_fresh_one() {
     let scene = Scene::new(&set);
     let frame = scene.frame();
     let p = LiveParams::default();
-    let views = [(10.0, 5.0), (100.0, 60.0), (250.0, -40.0)];
-    let cam = |(az, el): (f64, f64)| Camera::ortho(frame, ViewBasis::from_az_el(az, el), 40, 40);
+    // The last one another size: new buffers, the same bins.
+    let views = [
+        (10.0, 5.0, 40),
+        (100.0, 60.0, 40),
+        (250.0, -40.0, 40),
+        (300.0, 10.0, 31),
+    ];
+    let cam =
+        |(az, el, w): (f64, f64, u32)| Camera::ortho(frame, ViewBasis::from_az_el(az, el), w, w);
     let mut reused = LiveNdf::sample(&scene, &cam(views[0]), &p);
     for &v in &views[1..] {
         reused.retarget(&cam(v));
