@@ -243,7 +243,7 @@ impl ShadingArgs {
     }
 
     pub fn colors<'a>(&self, set: &'a ParticleSet) -> ColorSource<'a> {
-        if self.no_colors || (set.color.is_none() && set.lists.iter().all(|l| l.color.is_none())) {
+        if self.no_colors || !set.has_colors() {
             ColorSource::White
         } else {
             ColorSource::Particles(set)

@@ -383,3 +383,56 @@ fn render_method_ndf_is_the_live_ndf_of_the_render_camera() {
         "{e}"
     );
 }
+
+/// A file with per-particle colours: `render --method ndf` carries them
+/// through the NDF (per-bin albedo sums) and matches the coloured ground
+/// truth of the same samples; `--no-colors` drops them.
+#[test]
+fn render_method_ndf_carries_the_files_colours() {
+    let data = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/mmpld-public/testspheres_old.mmpld"
+    ));
+    assert!(
+        data.is_file(),
+        "the public sample {} is missing",
+        data.display()
+    );
+    let dir = scratch("live-colour");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "render",
+            data.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(["--res", "96", "--view", "30,20"]);
+        args.extend(extra);
+        let o = ndfi(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        ndfi::image::read_image(&out).unwrap()
+    };
+    let truth = run("truth.exr", &["--spp", "4"]);
+    let live = run("live.exr", &["--method", "ndf", "--bins", "16"]);
+    let grey = run(
+        "grey.exr",
+        &["--method", "ndf", "--bins", "16", "--no-colors"],
+    );
+    let rmse = |a: &ndfi::math::Image, b: &ndfi::math::Image| {
+        let s: f64 = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
+            .sum();
+        (s / (3 * a.pixels.len()) as f64).sqrt()
+    };
+    let (coloured, dropped) = (
+        -20.0 * rmse(&live, &truth).log10(),
+        -20.0 * rmse(&grey, &truth).log10(),
+    );
+    assert!(coloured >= 35.0, "coloured live NDF {coloured:.1} dB");
+    assert!(dropped < coloured - 10.0, "without colours {dropped:.1} dB");
+}

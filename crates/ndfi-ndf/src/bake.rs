@@ -67,7 +67,7 @@ pub fn bake_view(
 ) -> u64 {
     let (w, h) = (cam.width() as usize, cam.height() as usize);
     let mut unknown = [vec![false; w * h], vec![false; (w / 2) * (h / 2)]];
-    bake_sampled(&scene.sampler(cam, spp), bins, levels, &mut unknown)
+    bake_sampled(&scene.sampler(cam, spp), bins, levels, &mut unknown, None)
 }
 
 /// What the per-view loop samples: a prepared view whose hits arrive as
@@ -75,6 +75,9 @@ pub fn bake_view(
 /// live NDF's perspective sampler that expresses them per block).
 /// Where [`ViewSamples::view_normals`] hands each pixel's normals.
 pub(crate) type NormalSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]]) + 'a;
+/// Where [`ViewSamples::view_samples`] hands each pixel's normals and
+/// particle indices.
+pub(crate) type SampleSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]], &[u32]) + 'a;
 
 pub(crate) trait ViewSamples: Sync {
     fn camera(&self) -> &Camera;
@@ -82,6 +85,8 @@ pub(crate) trait ViewSamples: Sync {
     fn spp(&self) -> u32;
     fn band_pixels(&self) -> u32;
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>);
+    /// [`Self::view_normals`] with each hit's particle index.
+    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>);
 }
 
 impl ViewSamples for Sampler<'_> {
@@ -96,6 +101,9 @@ impl ViewSamples for Sampler<'_> {
     }
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
         Sampler::view_normals(self, rows, &mut |x, y, n| sink(x, y, n))
+    }
+    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
+        Sampler::view_samples(self, rows, &mut |x, y, n, i| sink(x, y, n, i))
     }
 }
 
@@ -142,6 +150,7 @@ pub(crate) fn bake_sampled(
     bins: &NormalBins,
     levels: &mut [Vec<f32>],
     zero: &mut [Vec<bool>; 2],
+    color: Option<ColorLevels<'_>>,
 ) -> u64 {
     let cam = sampler.camera();
     let (w, h, spp) = (cam.width() as usize, cam.height() as usize, sampler.spp());
@@ -162,6 +171,7 @@ pub(crate) fn bake_sampled(
     let band = (sampler.band_pixels() as usize).next_multiple_of(2);
     let s2 = (spp * spp) as f32;
     assert!(zero[0].len() == w * h && zero[1].len() == (w / 2) * (h / 2));
+    let n_levels = levels.len();
     let (level0, coarser) = levels.split_first_mut().expect("level 0");
     // Level-1 rows of each band (none past the last whole pair, nor at W 1).
     let (w1, bands) = (w / 2, h.div_ceil(band));
@@ -180,70 +190,148 @@ pub(crate) fn bake_sampled(
     } else {
         row_runs(&mut [][..], bands, band / 2, w1)
     };
+    // Colour: `3·B²` values a pixel (channel-major), the same bands; none
+    // without colour.
+    let c2 = 3 * b2;
+    let (albedo, mut color_levels) = match color {
+        Some(c) => {
+            assert!(
+                c.levels.len() == n_levels
+                    && c.levels
+                        .iter()
+                        .zip(&sizes)
+                        .all(|(c, &(lw, lh))| c.len() == lw as usize * lh as usize * c2),
+                "colour level lengths"
+            );
+            (Some(c.albedo), Some(c.levels))
+        }
+        None => (None, None),
+    };
+    let (color0, color1) = match color_levels.as_deref_mut() {
+        Some([c0, c1, ..]) => (
+            row_runs(c0, bands, band, w * c2),
+            row_runs(c1, bands, band / 2, w1 * c2),
+        ),
+        Some([c0]) => (
+            row_runs(c0, bands, band, w * c2),
+            row_runs(&mut [][..], bands, band / 2, w1 * c2),
+        ),
+        _ => (
+            row_runs(&mut [][..], bands, band, w * c2),
+            row_runs(&mut [][..], bands, band / 2, w1 * c2),
+        ),
+    };
     let hits = level0
         .par_chunks_mut(band * w * b2)
         .zip(zero0.par_chunks_mut(band * w))
         .zip(level1)
         .zip(zero1)
+        .zip(color0)
+        .zip(color1)
         .enumerate()
-        .map(|(band_index, (((chunk, zero0), level1), zero1))| {
-            let y0 = (band_index * band) as u32;
-            let pixels = chunk.len() / b2;
-            let y1 = y0 + (pixels / w) as u32;
-            let mut counts = vec![0u32; b2];
-            let mut sample_bins = vec![0u32; (spp * spp) as usize];
-            let (mut hits, mut seen) = (0u64, 0usize);
-            sampler.view_normals(y0..y1, &mut |x, y, samples| {
-                let p = (y - y0) as usize * w + x as usize;
-                let at = p * b2;
-                seen += 1;
-                if samples.is_empty() {
-                    // Most pixels of a sparse view: no bins to count, and
-                    // mostly zeros already.
-                    if !zero0[p] {
-                        chunk[at..at + b2].fill(0.0);
-                        zero0[p] = true;
+        .map(
+            |(band_index, (((((chunk, zero0), level1), zero1), color0), color1))| {
+                let y0 = (band_index * band) as u32;
+                let pixels = chunk.len() / b2;
+                let y1 = y0 + (pixels / w) as u32;
+                let mut counts = vec![0u32; b2];
+                let mut sums = vec![0.0f32; if albedo.is_some() { c2 } else { 0 }];
+                let mut sample_bins = vec![0u32; (spp * spp) as usize];
+                let (mut hits, mut seen) = (0u64, 0usize);
+                let mut pixel = |x: u32, y: u32, samples: &[[f32; 2]], ids: &[u32]| {
+                    let p = (y - y0) as usize * w + x as usize;
+                    let at = p * b2;
+                    seen += 1;
+                    if samples.is_empty() {
+                        // Most pixels of a sparse view: no bins to count, and
+                        // mostly zeros already.
+                        if !zero0[p] {
+                            chunk[at..at + b2].fill(0.0);
+                            if albedo.is_some() {
+                                color0[p * c2..(p + 1) * c2].fill(0.0);
+                            }
+                            zero0[p] = true;
+                        }
+                        return;
                     }
-                    return;
-                }
-                zero0[p] = false;
-                let sample_bins = &mut sample_bins[..samples.len()];
-                bins.bin_planes(samples, sample_bins);
-                counts.fill(0);
-                for &b in sample_bins.iter() {
-                    counts[b as usize] += 1;
-                }
-                hits += samples.len() as u64;
-                for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
-                    *dst = c as f32 / s2;
-                }
-            });
-            // A skipped pixel would keep an earlier view's values.
-            assert_eq!(seen, pixels, "the sampler hands every pixel once");
-            // Level 1: a pixel over four empty ones is zero (and mostly was).
-            for q in 0..zero1.len() {
-                let p = q / w1 * 2 * w + q % w1 * 2;
-                let out = &mut level1[q * b2..(q + 1) * b2];
-                if zero0[p] & zero0[p + 1] & zero0[p + w] & zero0[p + w + 1] {
-                    if !zero1[q] {
-                        out.fill(0.0);
-                        zero1[q] = true;
+                    zero0[p] = false;
+                    let sample_bins = &mut sample_bins[..samples.len()];
+                    bins.bin_planes(samples, sample_bins);
+                    counts.fill(0);
+                    for &b in sample_bins.iter() {
+                        counts[b as usize] += 1;
                     }
-                    continue;
+                    hits += samples.len() as u64;
+                    for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
+                        *dst = c as f32 / s2;
+                    }
+                    if let Some(albedo) = albedo {
+                        // Premultiplied: each sample's albedo in its bin, over S².
+                        sums.fill(0.0);
+                        for (&b, &id) in sample_bins.iter().zip(ids) {
+                            let a = albedo[id as usize];
+                            for (c, v) in a.iter().enumerate() {
+                                sums[c * b2 + b as usize] += v;
+                            }
+                        }
+                        for (dst, &v) in color0[p * c2..(p + 1) * c2].iter_mut().zip(&sums) {
+                            *dst = v / s2;
+                        }
+                    }
+                };
+                if albedo.is_some() {
+                    sampler.view_samples(y0..y1, &mut pixel);
+                } else {
+                    sampler.view_normals(y0..y1, &mut |x, y, s| pixel(x, y, s, &[]));
                 }
-                let px = |p: usize| &chunk[p * b2..(p + 1) * b2];
-                mean4(px(p), px(p + 1), px(p + w), px(p + w + 1), out);
-                zero1[q] = false;
-            }
-            hits
-        })
+                // A skipped pixel would keep an earlier view's values.
+                assert_eq!(seen, pixels, "the sampler hands every pixel once");
+                // Level 1: a pixel over four empty ones is zero (and mostly was).
+                for q in 0..zero1.len() {
+                    let p = q / w1 * 2 * w + q % w1 * 2;
+                    let out = &mut level1[q * b2..(q + 1) * b2];
+                    let colored = albedo.is_some();
+                    if zero0[p] & zero0[p + 1] & zero0[p + w] & zero0[p + w + 1] {
+                        if !zero1[q] {
+                            out.fill(0.0);
+                            if colored {
+                                color1[q * c2..(q + 1) * c2].fill(0.0);
+                            }
+                            zero1[q] = true;
+                        }
+                        continue;
+                    }
+                    let px = |p: usize| &chunk[p * b2..(p + 1) * b2];
+                    mean4(px(p), px(p + 1), px(p + w), px(p + w + 1), out);
+                    if colored {
+                        let cx = |p: usize| &color0[p * c2..(p + 1) * c2];
+                        let out = &mut color1[q * c2..(q + 1) * c2];
+                        mean4(cx(p), cx(p + 1), cx(p + w), cx(p + w + 1), out);
+                    }
+                    zero1[q] = false;
+                }
+                hits
+            },
+        )
         .sum();
     for l in 2..levels.len() {
-        let (fine, coarse) = levels.split_at_mut(l);
         let (fw, fh) = sizes[l - 1];
+        let (fine, coarse) = levels.split_at_mut(l);
         downsample_rect_into(&fine[l - 1], fw as usize, fh as usize, b2, &mut coarse[0]);
+        if let Some(cl) = color_levels.as_deref_mut() {
+            let (fine, coarse) = cl.split_at_mut(l);
+            downsample_rect_into(&fine[l - 1], fw as usize, fh as usize, c2, &mut coarse[0]);
+        }
     }
     hits
+}
+
+/// The colour half of a coloured view: each particle's linear albedo (by
+/// particle index) and the `[H_l, W_l, 3, B²]` levels the premultiplied
+/// per-bin sums go to (docs/design.md §3.9).
+pub(crate) struct ColorLevels<'a> {
+    pub albedo: &'a [[f32; 3]],
+    pub levels: &'a mut [Vec<f32>],
 }
 
 /// One mip step of a `[w, w, B², …]` slice: pixel `(x, y)` of the result is
@@ -382,7 +470,7 @@ pub fn bake_views(
                 let sampler = next.take().expect("prepared");
                 let ViewSlices { levels, zero } = &mut set;
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&sampler, &bins, levels, zero),
+                    || bake_sampled(&sampler, &bins, levels, zero, None),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);

@@ -20,10 +20,15 @@
 
 use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
 use ndfi_raycast::{Camera, Hit, Sampler, Scene, Strata, ViewBasis};
-use ndfi_shade::{bin_radiance, shade_blocks_into, BinRadiance, Brdf, Lighting};
+use ndfi_shade::{
+    bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, BinRadiance,
+    Brdf, Lighting,
+};
 use rayon::prelude::*;
 
-use crate::bake::{bake_sampled, NormalSink, ViewSamples, ViewSlices};
+use std::sync::Arc;
+
+use crate::bake::{bake_sampled, ColorLevels, NormalSink, SampleSink, ViewSamples, ViewSlices};
 use crate::layout::level_sizes;
 use crate::render::{accumulate_resampled, levels_for, MipChoice};
 
@@ -69,7 +74,13 @@ pub struct LiveNdf {
     hits: u64,
     /// Perspective: the basis of every block, row-major.
     blocks: Option<Blocks>,
+    /// Colour: every particle's linear albedo, and the `[H_l, W_l, 3, B²]`
+    /// premultiplied sums of each level.
+    color: Option<Colour>,
 }
+
+/// Every particle's albedo, and the colour sums of each level.
+type Colour = (Arc<[[f32; 3]]>, Vec<Vec<f32>>);
 
 /// The per-block bases of a perspective live NDF.
 struct Blocks {
@@ -127,16 +138,22 @@ impl ViewSamples for BlockNormals<'_, '_> {
         self.sampler.band_pixels()
     }
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
-        let mut normals = Vec::with_capacity((self.spp() * self.spp()) as usize);
+        self.view_samples(rows, &mut |x, y, n, _| sink(x, y, n))
+    }
+    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
+        let n = (self.spp() * self.spp()) as usize;
+        let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
         self.sampler
             .trace_rows(rows, &mut |x, y, hits: &[Option<Hit>]| {
                 let basis = self.blocks.of(x, y);
                 normals.clear();
-                normals.extend(hits.iter().flatten().map(|h| {
+                ids.clear();
+                for h in hits.iter().flatten() {
                     let n = basis.to_view(h.normal);
-                    [n.x as f32, n.y as f32]
-                }));
-                sink(x, y, &normals);
+                    normals.push([n.x as f32, n.y as f32]);
+                    ids.push(h.particle);
+                }
+                sink(x, y, &normals, &ids);
             })
     }
 }
@@ -167,7 +184,36 @@ impl LiveNdf {
             done: 0,
             hits: 0,
             blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
+            color: None,
         }
+    }
+
+    /// This NDF with colour (docs/design.md §3.9): per bin, the sum of the
+    /// linear albedos of its samples over the samples taken, beside the
+    /// counts; `albedo[i]` is particle `i`'s (the scene's set's order).
+    /// Shading then tints each bin's diffuse part by its colour and keeps
+    /// highlights white. Unsampled (call [`Self::refine`]).
+    pub fn with_albedo(mut self, albedo: Arc<[[f32; 3]]>) -> LiveNdf {
+        let levels = self
+            .slices
+            .levels
+            .iter()
+            .map(|l| vec![0.0; 3 * l.len()])
+            .collect();
+        self.color = Some((albedo, levels));
+        self.done = 0;
+        self
+    }
+
+    /// Whether this NDF carries colour.
+    pub fn is_colored(&self) -> bool {
+        self.color.is_some()
+    }
+
+    /// Level `l`'s colour sums, `[H_l, W_l, 3, B²]` row-major (channel-major
+    /// within a pixel); `None` without colour.
+    pub fn level_color(&self, l: usize) -> Option<&[f32]> {
+        self.color.as_ref()?.1.get(l).map(Vec::as_slice)
     }
 
     /// `(width, height)` of the levels a live NDF of `cam` keeps.
@@ -186,13 +232,19 @@ impl LiveNdf {
     /// Bytes [`LiveNdf::new`] would allocate for `cam` (levels and
     /// known-zero maps), saturating: callers refuse sizes above their limit
     /// before allocating ([`crate::MAX_SLICE_BYTES`] for the CLI).
-    pub fn bytes_for(cam: &Camera, params: &LiveParams) -> u64 {
+    pub fn bytes_for(cam: &Camera, params: &LiveParams, colored: bool) -> u64 {
+        // Colour adds three sums to each count.
+        let per_bin = if colored { 16 } else { 4 };
         let b2 = (params.bins as u64).saturating_mul(params.bins as u64);
         let sizes = Self::sizes_for(cam);
         let (w, h) = (sizes[0].0 as u64, sizes[0].1 as u64);
         sizes
             .iter()
-            .map(|&(lw, lh)| (lw as u64 * lh as u64).saturating_mul(b2).saturating_mul(4))
+            .map(|&(lw, lh)| {
+                (lw as u64 * lh as u64)
+                    .saturating_mul(b2)
+                    .saturating_mul(per_bin)
+            })
             .fold(w * h + (w / 2) * (h / 2), u64::saturating_add)
     }
 
@@ -203,9 +255,13 @@ impl LiveNdf {
     pub fn retarget(&mut self, cam: &Camera) {
         let sizes = Self::sizes_for(cam);
         if sizes != self.sizes {
-            // New buffers; the bins stay.
-            let bins = self.bins.clone();
-            *self = LiveNdf::with_bins(cam, &self.params, bins);
+            // New buffers; the bins and the albedos stay.
+            let albedo = self.color.take().map(|c| c.0);
+            let fresh = LiveNdf::with_bins(cam, &self.params, self.bins.clone());
+            *self = match albedo {
+                Some(a) => fresh.with_albedo(a),
+                None => fresh,
+            };
             return;
         }
         self.cam = *cam;
@@ -217,8 +273,14 @@ impl LiveNdf {
     /// The converged live NDF of `cam` in one pass over every stratum.
     pub fn sample(scene: &Scene, cam: &Camera, params: &LiveParams) -> LiveNdf {
         let mut live = LiveNdf::new(cam, params);
-        live.sample_round(scene, live.rounds.len() - 1);
+        live.converge(scene);
         live
+    }
+
+    /// Samples the last round at once (every stratum, one pass), whatever
+    /// was sampled before.
+    pub fn converge(&mut self, scene: &Scene) {
+        self.sample_round(scene, self.rounds.len() - 1);
     }
 
     /// Whether this NDF can be shaded for `cam` with `params`: the same view
@@ -246,8 +308,12 @@ impl LiveNdf {
     fn sample_round(&mut self, scene: &Scene, round: usize) {
         let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
         let ViewSlices { levels, zero } = &mut self.slices;
+        let color = self
+            .color
+            .as_mut()
+            .map(|(albedo, levels)| ColorLevels { albedo, levels });
         self.hits = match &self.blocks {
-            None => bake_sampled(&sampler, &self.bins, levels, zero),
+            None => bake_sampled(&sampler, &self.bins, levels, zero, color),
             Some(blocks) => bake_sampled(
                 &BlockNormals {
                     sampler: &sampler,
@@ -256,6 +322,7 @@ impl LiveNdf {
                 &self.bins,
                 levels,
                 zero,
+                color,
             ),
         };
         self.done = round + 1;
@@ -318,6 +385,9 @@ impl LiveNdf {
                 .blocks
                 .as_ref()
                 .map_or(0, |b| b.bases.len() * std::mem::size_of::<ViewBasis>())
+            + self.color.as_ref().map_or(0, |(_, levels)| {
+                levels.iter().map(|l| l.len() * 4).sum::<usize>()
+            })
     }
 
     /// Shades level `level` at its own size with white tint.
@@ -336,41 +406,55 @@ impl LiveNdf {
         out: &mut [[f32; 4]],
     ) {
         let (w, h) = self.sizes[level];
-        let radiance = |b: &ViewBasis| {
-            bin_radiance(
-                &self.bins,
-                [b.right, b.up, b.omega],
-                brdf,
-                lighting,
-                [1.0; 3],
-            )
-        };
-        let (block, rads): (usize, Vec<BinRadiance>) = match &self.blocks {
-            None => (w.max(h) as usize, vec![radiance(self.cam.basis())]),
+        // The blocks and their bases: the whole level in one block for an
+        // orthographic view; a level's blocks are level 0's, less a last
+        // partial row or column its rounded-down sides lose.
+        let (block, bases): (u32, Vec<&ViewBasis>) = match &self.blocks {
+            None => (w.max(h), vec![self.cam.basis()]),
             Some(b) => {
-                // A level's blocks are level 0's, less a last partial row or
-                // column that its rounded-down sides lose.
                 let block = PERSPECTIVE_BLOCK >> level;
                 let (across, down) = (w.div_ceil(block) as usize, h.div_ceil(block) as usize);
-                let bases: Vec<&ViewBasis> = (0..down)
+                let bases = (0..down)
                     .flat_map(|by| (0..across).map(move |bx| &b.bases[by * b.across + bx]))
                     .collect();
-                // Thousands of blocks: their radiances are most of a relight.
-                (
-                    block as usize,
-                    bases.par_iter().map(|b| radiance(b)).collect(),
-                )
+                (block, bases)
             }
         };
-        shade_blocks_into(
-            &self.slices.levels[level],
-            w as usize,
-            h as usize,
-            block,
-            &rads,
-            lighting.background,
-            out,
-        );
+        let frame = |b: &ViewBasis| [b.right, b.up, b.omega];
+        // Thousands of perspective blocks: their radiances are most of a relight.
+        match &self.color {
+            None => {
+                let rads: Vec<BinRadiance> = bases
+                    .par_iter()
+                    .map(|b| bin_radiance(&self.bins, frame(b), brdf, lighting, [1.0; 3]))
+                    .collect();
+                shade_blocks_into(
+                    &self.slices.levels[level],
+                    w as usize,
+                    h as usize,
+                    block as usize,
+                    &rads,
+                    lighting.background,
+                    out,
+                );
+            }
+            Some((_, color)) => {
+                let rads: Vec<(BinRadiance, BinRadiance)> = bases
+                    .par_iter()
+                    .map(|b| bin_radiance_parts(&self.bins, frame(b), brdf, lighting))
+                    .collect();
+                shade_colored_blocks_into(
+                    &self.slices.levels[level],
+                    &color[level],
+                    w as usize,
+                    h as usize,
+                    block as usize,
+                    &rads,
+                    lighting.background,
+                    out,
+                );
+            }
+        }
     }
 
     /// Shades the live NDF into `out`, whose size is the output's: levels

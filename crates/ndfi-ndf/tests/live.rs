@@ -373,7 +373,10 @@ fn the_cache_reuses_for_smaller_sizes_and_resamples_for_new_cameras() {
     assert!(!kept && !fresh.converged() && fresh.spp_taken() == 0);
     // The estimate is what is allocated.
     let n = LiveNdf::new(&cam, &p);
-    assert_eq!(LiveNdf::bytes_for(&cam, &p), n.memory_bytes() as u64);
+    assert_eq!(LiveNdf::bytes_for(&cam, &p, false), n.memory_bytes() as u64);
+    let albedo: std::sync::Arc<[[f32; 3]]> = vec![[0.5; 3]; set.len()].into();
+    let c = LiveNdf::new(&cam, &p).with_albedo(albedo);
+    assert_eq!(LiveNdf::bytes_for(&cam, &p, true), c.memory_bytes() as u64);
 }
 
 /// A live NDF pointed at another camera keeps its buffers, yet after each
@@ -410,4 +413,154 @@ fn a_retargeted_live_ndf_equals_a_fresh_one() {
         }
         assert!(reused.converged());
     }
+}
+
+/// A V-grooved plane seen from above at macro scale: particles on the
+/// facets facing +x are red, those facing −x blue, so inside a pixel colour
+/// correlates with the normal. Returns the set and each particle's albedo.
+fn grooved_plane() -> (ParticleSet, Vec<[f32; 3]>) {
+    let (period, r, step) = (1.0f32, 0.04f32, 0.07f32);
+    let slope = 35f32.to_radians().tan();
+    let mut pos = Vec::new();
+    let mut albedo = Vec::new();
+    let mut x = -8.0f32;
+    while x < 8.0 {
+        let t = (x + 8.0).rem_euclid(period) / period;
+        // Rising on the first half (facing −x), falling on the second (+x).
+        let z = if t < 0.5 { t } else { 1.0 - t } * period * slope;
+        let facing_plus_x = t >= 0.5;
+        let mut y = -8.0f32;
+        while y < 8.0 {
+            pos.push([x, y, z]);
+            albedo.push(if facing_plus_x {
+                [0.9, 0.1, 0.1]
+            } else {
+                [0.1, 0.2, 0.9]
+            });
+            y += step;
+        }
+        // Along the facet, not the axis: the same spacing on the slope.
+        x += step * (1.0 / (1.0 + slope * slope)).sqrt();
+    }
+    let mut set = ParticleSet::from_positions(&pos, r);
+    set.color = Some(albedo.iter().map(|a| [a[0], a[1], a[2], 1.0]).collect());
+    (set, albedo)
+}
+
+/// Colour through the NDF (docs/design.md §3.9): per-bin albedo sums shade
+/// like the coloured ground truth; a per-pixel mean colour does not.
+#[test]
+fn colour_sums_follow_the_normal_inside_a_pixel_and_a_mean_colour_does_not() {
+    let (set, albedo) = grooved_plane();
+    let scene = Scene::new(&set);
+    // From above, a light grazing from +x: the +x (red) facets are lit.
+    let cam = Camera::ortho(scene.frame(), ViewBasis::from_az_el(0.0, 90.0), 32, 32);
+    let ppp = set.particles_per_pixel(32);
+    eprintln!("{ppp:.0} particles per pixel");
+    assert!(ppp >= 30.0, "macro scale: {ppp} particles per pixel");
+    let lighting = Lighting::new(
+        vec![DirectionalLight::from_az_el(0.0, 25.0, [3.0; 3])],
+        [0.0; 3],
+        [0.0; 4],
+    );
+    let lambert = Lambert { albedo: [1.0; 3] };
+    let spp = 4;
+    let truth = render(
+        &scene,
+        &cam,
+        spp,
+        &lambert,
+        &lighting,
+        ColorSource::Particles(&set),
+    );
+    let params = LiveParams {
+        bins: 8,
+        spp,
+        mapping: NormalMapping::EqualArea,
+    };
+    let mut live = LiveNdf::new(&cam, &params).with_albedo(albedo.into());
+    live.converge(&scene);
+    assert!(live.is_colored());
+    let colored = live.shade(32, 32, &lambert, &lighting, MipChoice::Auto);
+    let psnr = |img: &Image| -20.0 * rmse(img, &truth).log10();
+    // The negative control: the uncoloured NDF's shading times each pixel's
+    // mean albedo (colour sums over coverage), the ratio a file must not store.
+    let white =
+        LiveNdf::sample(&scene, &cam, &params).shade(32, 32, &lambert, &lighting, MipChoice::Auto);
+    let b2 = (params.bins * params.bins) as usize;
+    let (counts, sums) = (live.level(0).unwrap(), live.level_color(0).unwrap());
+    let mut mean_colour = white.clone();
+    for (p, px) in mean_colour.pixels.iter_mut().enumerate() {
+        let cov: f32 = counts[p * b2..(p + 1) * b2].iter().sum();
+        for c in 0..3 {
+            let s: f32 = sums[(3 * p + c) * b2..(3 * p + c + 1) * b2].iter().sum();
+            px[c] *= if cov > 0.0 { s / cov } else { 0.0 };
+        }
+    }
+    let (good, bad) = (psnr(&colored), psnr(&mean_colour));
+    eprintln!(
+        "coloured NDF {good:.1} dB, per-pixel mean colour {bad:.1} dB vs the coloured ground truth"
+    );
+    assert!(good >= 35.0, "coloured NDF {good:.1} dB");
+    assert!(
+        bad < good - 6.0,
+        "the mean colour ({bad:.1} dB) should fail where the sums ({good:.1} dB) hold"
+    );
+}
+
+/// Coloured levels are the 2×2 means of the level above, so shading a
+/// level equals box-downsampling the shaded level 0; white albedo shades
+/// as no colour; one and two threads agree.
+#[test]
+fn coloured_live_ndfs_mip_exactly_reduce_to_white_and_ignore_threads() {
+    let (set, albedo) = grooved_plane();
+    let scene = Scene::new(&set);
+    let frame = scene.frame();
+    let cam = Camera::ortho(frame, ViewBasis::from_az_el(20.0, 70.0), 64, 64);
+    let p = LiveParams::default();
+    let phong = Phong::normalized([0.6; 3], [0.4; 3], 20.0);
+    let l = lighting();
+    let colored = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut live = LiveNdf::new(&cam, &p).with_albedo(albedo.clone().into());
+                live.converge(&scene);
+                live
+            })
+    };
+    let live = colored(1);
+    let two = colored(2);
+    for level in 0..live.level_sizes().len() {
+        assert!(bits(live.level_color(level).unwrap()) == bits(two.level_color(level).unwrap()));
+    }
+    let level0 = live.shade_level(0, &phong, &l);
+    let mut boxed = level0.clone();
+    for level in 1..live.level_sizes().len() {
+        boxed = boxed.downsample2x2();
+        let shaded = live.shade_level(level, &phong, &l);
+        let d = shaded
+            .pixels
+            .iter()
+            .zip(&boxed.pixels)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(d <= 1e-5, "level {level}: {d}");
+    }
+    let mut white = LiveNdf::new(&cam, &p).with_albedo(vec![[1.0; 3]; set.len()].into());
+    white.converge(&scene);
+    let plain = LiveNdf::sample(&scene, &cam, &p);
+    let (a, b) = (
+        white.shade_level(0, &phong, &l),
+        plain.shade_level(0, &phong, &l),
+    );
+    let d = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+        .fold(0.0f32, f32::max);
+    assert!(d <= 1e-5, "white albedo vs no colour: {d}");
 }

@@ -176,6 +176,22 @@ impl ParticleSet {
         }
     }
 
+    /// Whether any particle carries a colour (its own or its list's).
+    pub fn has_colors(&self) -> bool {
+        self.color.is_some() || self.lists.iter().any(|l| l.color.is_some())
+    }
+
+    /// Every particle's linear RGB albedo, [`Self::color_of`] without its
+    /// opacity (particles are opaque): what the renderers tint with.
+    pub fn albedos(&self) -> Vec<[f32; 3]> {
+        (0..self.len())
+            .map(|i| {
+                let c = self.color_of(i);
+                [c[0], c[1], c[2]]
+            })
+            .collect()
+    }
+
     /// Stores every particle's radius explicitly (e.g. before per-type radii are applied).
     pub fn materialize_radii(&mut self) {
         if self.radius.is_none() {

@@ -570,6 +570,38 @@ impl<'a> OrthoView<'a> {
         rows: Range<u32>,
         sink: &mut impl FnMut(u32, u32, &[[f32; 2]]),
     ) {
+        self.plane_samples(rows, |n, _| n, sink)
+    }
+
+    /// [`Self::view_normals`] with each hit's particle index beside its
+    /// normal (for consumers that also need the particle, e.g. its colour).
+    pub(crate) fn view_samples(
+        &self,
+        rows: Range<u32>,
+        sink: &mut impl FnMut(u32, u32, &[[f32; 2]], &[u32]),
+    ) {
+        let (mut normals, mut ids) = (Vec::new(), Vec::new());
+        self.plane_samples(
+            rows,
+            |n, slot| (n, self.scene.prims[slot as usize].id),
+            &mut |x, y, samples: &[([f32; 2], u32)]| {
+                normals.clear();
+                ids.clear();
+                normals.extend(samples.iter().map(|s| s.0));
+                ids.extend(samples.iter().map(|s| s.1));
+                sink(x, y, &normals, &ids)
+            },
+        )
+    }
+
+    /// The hits' plane normals, each passed with its winner's slot through
+    /// `wrap` (which may ignore the slot at no cost).
+    fn plane_samples<T>(
+        &self,
+        rows: Range<u32>,
+        wrap: impl Fn([f32; 2], u32) -> T,
+        sink: &mut impl FnMut(u32, u32, &[T]),
+    ) {
         // Neighbouring samples mostly share a winner: its projected disc is
         // kept (the same dot products, so the same bits).
         let mut last = (u32::MAX, [0.0f32; 3]);
@@ -583,7 +615,7 @@ impl<'a> OrthoView<'a> {
                 if last.0 != slot {
                     last = (slot, v.plane_disc(&v.scene.prims[slot as usize]));
                 }
-                out.push(v.plane_normal(last.1, col, row));
+                out.push(wrap(v.plane_normal(last.1, col, row), slot));
             },
             sink,
         )

@@ -120,6 +120,31 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// [`Self::view_normals`] with each hit's particle index (into the set
+    /// the scene was built from) beside its normal, in the same order.
+    pub fn view_samples(
+        &self,
+        rows: Range<u32>,
+        sink: &mut impl FnMut(u32, u32, &[[f32; 2]], &[u32]),
+    ) {
+        match &self.view {
+            View::Ortho(v) => v.view_samples(rows, sink),
+            View::Perspective(_) => {
+                let n = (self.s * self.s) as usize;
+                let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
+                self.trace_rows(rows, &mut |x, y, hits| {
+                    normals.clear();
+                    ids.clear();
+                    for h in hits.iter().flatten() {
+                        normals.push([h.view_normal.x as f32, h.view_normal.y as f32]);
+                        ids.push(h.particle);
+                    }
+                    sink(x, y, &normals, &ids);
+                })
+            }
+        }
+    }
+
     /// The camera this view was prepared for.
     pub fn camera(&self) -> &Camera {
         &self.cam

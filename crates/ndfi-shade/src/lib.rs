@@ -28,8 +28,8 @@ pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
 pub use phong::Phong;
 pub use slice::{
-    bin_radiance, shade_blocks_into, shade_slice, shade_slice_f16_into, shade_slice_into,
-    BinRadiance,
+    bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, shade_slice,
+    shade_slice_f16_into, shade_slice_into, BinRadiance,
 };
 
 use ndfi_math::Vec3;
@@ -109,7 +109,26 @@ pub fn radiance(
     v: Vec3,
     albedo_tint: [f32; 3],
 ) -> [f32; 3] {
-    let mut out = [0, 1, 2].map(|c| albedo_tint[c] * lighting.ambient[c]);
+    let p = radiance_parts(brdf, lighting, n, v);
+    [0, 1, 2].map(|c| albedo_tint[c] * p.diffuse[c] + p.specular[c])
+}
+
+/// [`radiance`] split by what the tint multiplies: `L = tint ⊙ diffuse +
+/// specular`. Colour through an NDF needs the parts apart: the diffuse part
+/// is weighted by each bin's summed albedo, the specular part by its count.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RadianceParts {
+    /// Per unit tint: ambient, the diffuse lobes and the environment's
+    /// diffuse term.
+    pub diffuse: [f32; 3],
+    /// Untinted: the highlights and the environment's mirror term.
+    pub specular: [f32; 3],
+}
+
+/// The parts of [`radiance`] for normal `n` seen from `v`.
+pub fn radiance_parts(brdf: &dyn Brdf, lighting: &Lighting, n: Vec3, v: Vec3) -> RadianceParts {
+    let mut d = lighting.ambient;
+    let mut s = [0.0f32; 3];
     for light in &lighting.lights {
         let cos = n.dot(light.dir);
         if cos <= 0.0 {
@@ -117,8 +136,9 @@ pub fn radiance(
         }
         let b = brdf.lobes(n, light.dir, v);
         for c in 0..3 {
-            out[c] +=
-                (albedo_tint[c] * b.diffuse[c] + b.specular[c]) * light.intensity[c] * cos as f32;
+            let e = light.intensity[c] * cos as f32;
+            d[c] += b.diffuse[c] * e;
+            s[c] += b.specular[c] * e;
         }
     }
     if let Some(env) = &lighting.env {
@@ -130,10 +150,14 @@ pub fn radiance(
             env.radiance(reflect(v, n))
         };
         for c in 0..3 {
-            out[c] += albedo_tint[c] * w.diffuse[c] * e[c] + w.specular[c] * mirror[c];
+            d[c] += w.diffuse[c] * e[c];
+            s[c] += w.specular[c] * mirror[c];
         }
     }
-    out
+    RadianceParts {
+        diffuse: d,
+        specular: s,
+    }
 }
 
 /// The lobes of a Lambert term `kd/π` plus a power-cosine highlight

@@ -57,6 +57,101 @@ pub fn bin_radiance(
     out
 }
 
+/// The two parts of every bin's radiance ([`crate::radiance_parts`]) for
+/// the view basis `frame`, as [`bin_radiance`] lifts the bins: `diffuse`
+/// per unit albedo, `specular` untinted.
+pub fn bin_radiance_parts(
+    bins: &NormalBins,
+    frame: [Vec3; 3],
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+) -> (BinRadiance, BinRadiance) {
+    let [right, up, omega] = frame;
+    let n = bins.len();
+    let empty = || BinRadiance {
+        r: Vec::with_capacity(n),
+        g: Vec::with_capacity(n),
+        b: Vec::with_capacity(n),
+    };
+    let (mut d, mut s) = (empty(), empty());
+    for nb in bins.representatives() {
+        let world = (right * nb.x + up * nb.y + omega * nb.z).normalize();
+        let p = crate::radiance_parts(brdf, lighting, world, omega);
+        for (out, v) in [(&mut d, p.diffuse), (&mut s, p.specular)] {
+            out.r.push(v[0]);
+            out.g.push(v[1]);
+            out.b.push(v[2]);
+        }
+    }
+    (d, s)
+}
+
+/// Shades a coloured `[h, w, B²]` slice with its `[h, w, 3, B²]` colour
+/// sums (premultiplied linear albedo per bin, channel-major in a pixel), in
+/// `block × block` pixel blocks with their own `(diffuse, specular)` bin
+/// radiances (as [`shade_blocks_into`]):
+/// `RGB = Σ_b C_c[b]·D_c[b] + NDF[b]·S_c[b] + (1 − c)·bg`, alpha as uncoloured.
+/// Sums are f32 in bin order, so the image is bit-identical for any thread
+/// count.
+///
+/// # Panics
+/// If a length does not match or `block` is 0.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_colored_blocks_into(
+    ndf: &[f32],
+    color: &[f32],
+    w: usize,
+    h: usize,
+    block: usize,
+    rads: &[(BinRadiance, BinRadiance)],
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
+    assert!(block > 0, "blocks of at least one pixel");
+    let across = w.div_ceil(block);
+    assert_eq!(
+        rads.len(),
+        across * h.div_ceil(block),
+        "one radiance per block"
+    );
+    let b2 = rads[0].0.len();
+    assert_eq!(ndf.len(), w * h * b2, "slice is not [h, w, B²]");
+    assert_eq!(color.len(), 3 * ndf.len(), "colour is not [h, w, 3, B²]");
+    assert_eq!(out.len(), w * h, "output is not w·h");
+    if w == 0 || h == 0 {
+        return;
+    }
+    out.par_chunks_mut(w)
+        .zip(ndf.par_chunks(w * b2))
+        .zip(color.par_chunks(3 * w * b2))
+        .enumerate()
+        .for_each(|(y, ((row, counts), colors))| {
+            let rads = &rads[y / block * across..][..across];
+            for (x, px) in row.iter_mut().enumerate() {
+                let (d, s) = &rads[x / block];
+                let n = &counts[x * b2..(x + 1) * b2];
+                let c = &colors[3 * x * b2..3 * (x + 1) * b2];
+                let (cr, rest) = c.split_at(b2);
+                let (cg, cb) = rest.split_at(b2);
+                let cov: f32 = n.iter().sum();
+                let channel = |alb: &[f32], dc: &[f32], sc: &[f32]| -> f32 {
+                    alb.iter()
+                        .zip(dc)
+                        .zip(n.iter().zip(sc))
+                        .map(|((a, d), (k, s))| a * d + k * s)
+                        .sum()
+                };
+                let open = 1.0 - cov;
+                *px = [
+                    channel(cr, &d.r, &s.r) + open * background[0],
+                    channel(cg, &d.g, &s.g) + open * background[1],
+                    channel(cb, &d.b, &s.b) + open * background[2],
+                    cov + open * background[3],
+                ];
+            }
+        });
+}
+
 /// Shades a `[w, w, B²]` slice (row 0 at the top) into a `w×w` image. RGB is
 /// `Σ_b NDF·L(n_b) + (1 − c)·bg.rgb` and alpha `c + (1 − c)·bg.a`, with `c`
 /// the coverage `Σ_b NDF`, as `ndfi_raycast::render` composites. Sums are f32

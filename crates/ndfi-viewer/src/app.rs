@@ -195,7 +195,7 @@ impl ViewerApp {
             return baked.map(|b| (b, Work::None, square));
         };
         // --max-res, and the NDF's memory (which only huge --bins reach).
-        let max_res = live::max_side(self.opts.max_res, p.live.params());
+        let max_res = live::max_side(self.opts.max_res, p.live.params(), p.live.is_colored());
         let win = live::window(bill, pane, max_res);
         let cam = live::camera(p.live.scene().frame(), self.state.view, &win);
         let resting = self.last_cam == Some(cam);

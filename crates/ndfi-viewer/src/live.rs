@@ -85,8 +85,8 @@ pub fn camera(frame: BoundingSphere, view: AzEl, win: &Window) -> Camera {
 pub const MAX_NDF_BYTES: u64 = 2 << 30;
 
 /// The largest shaded side up to `max_res` whose square live NDF with
-/// `params` fits [`MAX_NDF_BYTES`] ([`LiveNdf::bytes_for`]).
-pub fn max_side(max_res: u32, params: &LiveParams) -> u32 {
+/// `params` (coloured or not) fits [`MAX_NDF_BYTES`] ([`LiveNdf::bytes_for`]).
+pub fn max_side(max_res: u32, params: &LiveParams, colored: bool) -> u32 {
     let frame = BoundingSphere {
         center: ndfi::math::Vec3::ZERO,
         radius: 1.0,
@@ -97,7 +97,7 @@ pub fn max_side(max_res: u32, params: &LiveParams) -> u32 {
             AzEl { az: 0.0, el: 0.0 },
             &window(side as f64, [side as f64; 2], side),
         );
-        LiveNdf::bytes_for(&cam, params)
+        LiveNdf::bytes_for(&cam, params, colored)
     };
     let mut side = max_res.max(1);
     while side > 1 && bytes(side) > MAX_NDF_BYTES {
@@ -164,6 +164,8 @@ pub struct LiveView {
     version: u64,
     /// Milliseconds the last update spent sampling.
     pub sample_ms: f64,
+    /// Every particle's albedo, when the data has colours.
+    albedo: Option<std::sync::Arc<[[f32; 3]]>>,
 }
 
 impl LiveView {
@@ -176,6 +178,30 @@ impl LiveView {
             last: None,
             version: 0,
             sample_ms: 0.0,
+            albedo: None,
+        }
+    }
+
+    /// Colours the live NDF with the particles' albedos (as `ndfi render
+    /// --method ndf` does for data with colours).
+    pub fn with_albedo(mut self, albedo: Option<std::sync::Arc<[[f32; 3]]>>) -> LiveView {
+        self.albedo = albedo;
+        self.held = None;
+        self.exact = None;
+        self
+    }
+
+    /// Whether the live NDF is coloured.
+    pub fn is_colored(&self) -> bool {
+        self.albedo.is_some()
+    }
+
+    /// A new, unsampled NDF of `cam`, coloured if the data is.
+    fn new_ndf(&self, cam: &Camera) -> LiveNdf {
+        let live = LiveNdf::new(cam, &self.params);
+        match &self.albedo {
+            Some(a) => live.with_albedo(a.clone()),
+            None => live,
         }
     }
 
@@ -232,14 +258,12 @@ impl LiveView {
     fn step(&mut self, cam: &Camera, resting: bool) -> Work {
         if !self.serves(cam) {
             self.exact = None;
-            let live = match &mut self.held {
+            match &mut self.held {
                 // An orbit: the same buffers (and bins), no allocation.
-                Some(live) if live.params() == &self.params => {
-                    live.retarget(cam);
-                    live
-                }
-                held => held.insert(LiveNdf::new(cam, &self.params)),
-            };
+                Some(live) if live.params() == &self.params => live.retarget(cam),
+                _ => self.held = Some(self.new_ndf(cam)),
+            }
+            let live = self.held.as_mut().expect("just set");
             live.refine(&self.scene);
             return Work::NewView;
         }
@@ -258,9 +282,10 @@ impl LiveView {
         if self.exact.as_ref().is_some_and(|e| e.camera() != cam) {
             self.exact = None;
         }
-        let exact = self
-            .exact
-            .get_or_insert_with(|| LiveNdf::new(cam, &self.params));
+        if self.exact.is_none() {
+            self.exact = Some(self.new_ndf(cam));
+        }
+        let exact = self.exact.as_mut().expect("just set");
         exact.refine(&self.scene);
         let (round, of) = exact.progress();
         let swapped = exact.converged();
@@ -295,10 +320,13 @@ mod tests {
             bins,
             ..LiveParams::default()
         };
-        assert_eq!(max_side(1024, &p(8)), 1024);
-        assert_eq!(max_side(1024, &p(16)), 1024);
-        let s = max_side(1024, &p(64));
+        assert_eq!(max_side(1024, &p(8), false), 1024);
+        assert_eq!(max_side(1024, &p(16), false), 1024);
+        let s = max_side(1024, &p(64), false);
         assert!((200..1024).contains(&s), "{s}");
+        // Colour quadruples the bytes, so it caps sooner.
+        assert_eq!(max_side(1024, &p(8), true), 1024);
+        assert!(max_side(1024, &p(16), true) < 1024);
     }
 
     #[test]

@@ -254,7 +254,8 @@ fn particles(
     let scene = Scene::with_frame(set, frame.unwrap_or(own));
     eprintln!("scene built in {:.2} s", t0.elapsed().as_secs_f64());
     Particles {
-        live: LiveView::new(scene, params),
+        live: LiveView::new(scene, params)
+            .with_albedo(set.has_colors().then(|| set.albedos().into())),
         data,
         own_frame: frame.is_none_or(|f| f == own),
     }

@@ -267,7 +267,10 @@ fn run_ndf(
         spp: args.spp.unwrap_or(LiveParams::default().spp),
         mapping: args.ndf.mapping,
     };
-    let bytes = LiveNdf::bytes_for(cam, &params);
+    // The particles' colours, as `--method direct` draws them, unless
+    // --no-colors: per bin the summed albedo beside the count.
+    let colored = matches!(args.shading.colors(set), ColorSource::Particles(_));
+    let bytes = LiveNdf::bytes_for(cam, &params, colored);
     if bytes > MAX_SLICE_BYTES {
         bail!(
             "a {}×{} live NDF with {}×{} bins needs {:.1} GiB, above the limit of {} GiB: \
@@ -280,14 +283,12 @@ fn run_ndf(
             MAX_SLICE_BYTES >> 30
         );
     }
-    if matches!(args.shading.colors(set), ColorSource::Particles(_)) {
-        eprintln!(
-            "note: the live NDF carries no particle colour yet: it is shaded white-tinted \
-             (--no-colors gives the matching direct rendering)"
-        );
-    }
     let t0 = Instant::now();
-    let live = LiveNdf::sample(scene, cam, &params);
+    let mut live = LiveNdf::new(cam, &params);
+    if colored {
+        live = live.with_albedo(set.albedos().into());
+    }
+    live.converge(scene);
     let t_sample = t0.elapsed();
     let t1 = Instant::now();
     let glyph = spec.glyph();
@@ -303,7 +304,7 @@ fn run_ndf(
     write_image(&args.output, &img, depth)?;
     let samples = cam.width() as f64 * cam.height() as f64 * (params.spp * params.spp) as f64;
     eprintln!(
-        "{}: {}×{} live NDF from {} particles, {}×{} spp, {}×{} {} bins, {} levels ({:.0} MiB); \
+        "{}: {}×{} live NDF from {} particles, {}×{} spp, {}×{} {} bins, {} levels ({:.1} MiB); \
          sampled in {:.3} s ({:.1} M samples/s), shaded in {:.3} s",
         args.output.display(),
         img.width,
