@@ -420,19 +420,14 @@ fn render_method_ndf_carries_the_files_colours() {
         "grey.exr",
         &["--method", "ndf", "--bins", "16", "--no-colors"],
     );
-    let rmse = |a: &ndfi::math::Image, b: &ndfi::math::Image| {
-        let s: f64 = a
-            .pixels
-            .iter()
-            .zip(&b.pixels)
-            .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
-            .sum();
-        (s / (3 * a.pixels.len()) as f64).sqrt()
+    let psnr = |img: &ndfi::math::Image| {
+        -20.0
+            * ndfi::metrics::compare(&truth, img)
+                .unwrap()
+                .rmse_linear
+                .log10()
     };
-    let (coloured, dropped) = (
-        -20.0 * rmse(&live, &truth).log10(),
-        -20.0 * rmse(&grey, &truth).log10(),
-    );
+    let (coloured, dropped) = (psnr(&live), psnr(&grey));
     assert!(coloured >= 35.0, "coloured live NDF {coloured:.1} dB");
     assert!(dropped < coloured - 10.0, "without colours {dropped:.1} dB");
 }

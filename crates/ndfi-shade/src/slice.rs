@@ -86,6 +86,15 @@ pub fn bin_radiance_parts(
     (d, s)
 }
 
+/// Blocks per row of a `w × h` image cut into `block × block` blocks,
+/// checking that `rads` radiances are one per block.
+fn blocks_across(w: usize, h: usize, block: usize, rads: usize) -> usize {
+    assert!(block > 0, "blocks of at least one pixel");
+    let across = w.div_ceil(block);
+    assert_eq!(rads, across * h.div_ceil(block), "one radiance per block");
+    across
+}
+
 /// Shades a coloured `[h, w, B²]` slice with its `[h, w, 3, B²]` colour
 /// sums (premultiplied linear albedo per bin, channel-major in a pixel), in
 /// `block × block` pixel blocks with their own `(diffuse, specular)` bin
@@ -107,13 +116,7 @@ pub fn shade_colored_blocks_into(
     background: [f32; 4],
     out: &mut [[f32; 4]],
 ) {
-    assert!(block > 0, "blocks of at least one pixel");
-    let across = w.div_ceil(block);
-    assert_eq!(
-        rads.len(),
-        across * h.div_ceil(block),
-        "one radiance per block"
-    );
+    let across = blocks_across(w, h, block, rads.len());
     let b2 = rads[0].0.len();
     assert_eq!(ndf.len(), w * h * b2, "slice is not [h, w, B²]");
     assert_eq!(color.len(), 3 * ndf.len(), "colour is not [h, w, 3, B²]");
@@ -194,13 +197,7 @@ pub fn shade_blocks_into(
     background: [f32; 4],
     out: &mut [[f32; 4]],
 ) {
-    assert!(block > 0, "blocks of at least one pixel");
-    let across = w.div_ceil(block);
-    assert_eq!(
-        rads.len(),
-        across * h.div_ceil(block),
-        "one radiance per block"
-    );
+    let across = blocks_across(w, h, block, rads.len());
     let b2 = rads[0].len();
     assert!(
         rads.iter().all(|r| r.len() == b2),
