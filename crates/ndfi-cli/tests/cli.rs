@@ -320,15 +320,17 @@ fn render_method_ndf_is_the_live_ndf_of_the_render_camera() {
     let omega = ndfi::spec::parse_az_el("77,41").unwrap().direction();
     let basis = ViewBasis::from_direction(omega, Vec3::Z);
     let cam = Camera::ortho(scene.frame(), basis, 48, 40);
-    let live = LiveNdf::sample(
-        &scene,
-        &cam,
-        &LiveParams {
-            bins: 6,
-            spp: 3,
-            ..LiveParams::default()
-        },
-    );
+    let params = LiveParams {
+        bins: 6,
+        spp: 3,
+        ..LiveParams::default()
+    };
+    // As the CLI: coloured when the file has colours (here its list colour).
+    let mut live = LiveNdf::new(&cam, &params);
+    if set.has_colors() {
+        live = live.with_albedo(set.albedos().into());
+    }
+    live.converge(&scene);
     let spec = ndfi::spec::ShadeSpec::parse_args(&["--light", "20,30,1.5", "--ambient", "0"])
         .unwrap()
         .0;

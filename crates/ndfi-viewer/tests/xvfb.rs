@@ -352,7 +352,7 @@ fn opt_maybe<'a>(line: &'a str, name: &str) -> Option<&'a str> {
 /// `run_ndf` does: the particles read with the line's `--frame`,
 /// `--radius` and `--radius-by-type`, `Scene::new`, the orthographic camera
 /// of `--res`/`--height`/`--zoom`/`--view` (`--up` +z, no pan),
-/// `LiveNdf::sample`, shaded at its own size with `MipChoice::Auto`, then
+/// the live NDF (coloured if the file has colours), shaded at its own size with `MipChoice::Auto`, then
 /// the spec's exposure.
 fn render_ndf_line(line: &str) -> Image {
     let words: Vec<&str> = line.split_whitespace().collect();
@@ -391,7 +391,12 @@ fn render_ndf_line(line: &str) -> Image {
     if let Camera::Ortho(c) = &mut cam {
         c.zoom = zoom;
     }
-    let live = LiveNdf::sample(&scene, &cam, &params);
+    // Coloured when the file has colours, as `run_ndf` does.
+    let mut live = LiveNdf::new(&cam, &params);
+    if set.has_colors() {
+        live = live.with_albedo(set.albedos().into());
+    }
+    live.converge(&scene);
     let lighting = shade.lighting(cam.basis(), read_image).unwrap();
     let glyph = shade.glyph();
     let mut img = live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto);
