@@ -157,7 +157,7 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
         for _ in 0..runs {
             let start = Instant::now();
             let scene = Scene::new(set);
-            bake_views(&scene, p, &mut |_, _| Ok(()), &|_, _| {})?;
+            bake_views(&scene, p, None, &mut |_, _| Ok(()), &|_, _| {})?;
             msps.push(samples(p) / start.elapsed().as_secs_f64() / 1e6);
         }
         Ok(msps)

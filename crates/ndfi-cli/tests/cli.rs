@@ -432,4 +432,32 @@ fn render_method_ndf_carries_the_files_colours() {
     let (coloured, dropped) = (psnr(&live), psnr(&grey));
     assert!(coloured >= 35.0, "coloured live NDF {coloured:.1} dB");
     assert!(dropped < coloured - 10.0, "without colours {dropped:.1} dB");
+    // The bake keeps them too (unless --no-colors), and says so.
+    for (name, extra, want) in [
+        ("coloured.ndf", &[][..], "per-bin albedo sums"),
+        ("grey.ndf", &["--no-colors"][..], "none"),
+    ] {
+        let out = dir.join(name);
+        let mut args = vec!["bake", data.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        args.extend(["--res", "16", "--views", "2"]);
+        args.extend(extra);
+        let o = ndfi(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let info = ndfi(&["info", out.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&info.stdout);
+        let line = text.lines().find(|l| l.starts_with("colour:")).unwrap();
+        assert!(line.contains(want), "{name}: {line}");
+    }
+    // Effective-BRDF tables hold no colour: a coloured imposter is refused.
+    let o = ndfi(&[
+        "effective-brdf",
+        dir.join("coloured.ndf").to_str().unwrap(),
+        "-o",
+        dir.join("eff.ndf").to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("no colour"),
+        "{}",
+        stderr(&o)
+    );
 }

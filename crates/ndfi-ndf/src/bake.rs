@@ -114,6 +114,8 @@ impl ViewSamples for Sampler<'_> {
 pub(crate) struct ViewSlices {
     pub levels: Vec<Vec<f32>>,
     pub zero: [Vec<bool>; 2],
+    /// The colour sums of each level (`3·B²` a pixel), or none.
+    pub color: Vec<Vec<f32>>,
 }
 
 impl ViewSlices {
@@ -125,7 +127,17 @@ impl ViewSlices {
             .collect();
         let (w, h) = (sizes[0].0 as usize, sizes[0].1 as usize);
         let zero = [vec![true; w * h], vec![true; (w / 2) * (h / 2)]];
-        ViewSlices { levels, zero }
+        ViewSlices {
+            levels,
+            zero,
+            color: Vec::new(),
+        }
+    }
+
+    /// With colour levels, all zeros.
+    pub fn with_color(mut self) -> Self {
+        self.color = self.levels.iter().map(|l| vec![0.0; 3 * l.len()]).collect();
+        self
     }
 }
 
@@ -397,7 +409,8 @@ fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
 }
 
 /// What [`bake_views`] hands every view to: `(view index, its f32 slice of
-/// every level, finest first)`. Runs on a thread of its own.
+/// every tensor in file order: each level's counts, finest first, then with
+/// colour each level's colour sums)`. Runs on a thread of its own.
 pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + 'a;
 
 /// The per-view loop of every bake, for the file ([`bake`]) and for
@@ -414,10 +427,16 @@ pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + '
 pub fn bake_views(
     scene: &Scene,
     params: &BakeParams,
+    albedo: Option<&[[f32; 3]]>,
     consume: &mut ViewConsumer<'_>,
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
     params.validate()?;
+    if params.color != albedo.is_some() || albedo.is_some_and(|a| a.len() != scene.len()) {
+        return Err(NdfError::Params(
+            "colour needs one albedo per particle of the scene, and only with `color`".into(),
+        ));
+    }
     let bins = NormalBins::new(params.mapping, params.bins);
     let directions = ViewGrid::new(params.views, params.hemisphere).directions();
     let total = directions.len();
@@ -430,7 +449,13 @@ pub fn bake_views(
         let (consumed, back) = mpsc::channel::<(Levels, Result<()>)>();
         let consumer = scope.spawn(move || {
             for (k, levels) in to_consume {
-                let slices: Vec<&[f32]> = levels.levels.iter().map(Vec::as_slice).collect();
+                // Counts of every level, then their colour sums (file order).
+                let slices: Vec<&[f32]> = levels
+                    .levels
+                    .iter()
+                    .chain(&levels.color)
+                    .map(Vec::as_slice)
+                    .collect();
                 let result = consume(k, &slices);
                 drop(slices);
                 let failed = result.is_err();
@@ -461,16 +486,29 @@ pub fn bake_views(
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
-                        free.push(ViewSlices::new(&level_sizes(params.res, params.res), b2));
+                        let set = ViewSlices::new(&level_sizes(params.res, params.res), b2);
+                        free.push(if albedo.is_some() {
+                            set.with_color()
+                        } else {
+                            set
+                        });
                     } else {
                         take_back(&mut free, &mut done)?;
                     }
                 }
                 let mut set = free.pop().expect("a free set");
                 let sampler = next.take().expect("prepared");
-                let ViewSlices { levels, zero } = &mut set;
+                let ViewSlices {
+                    levels,
+                    zero,
+                    color,
+                } = &mut set;
+                let color = albedo.map(|albedo| ColorLevels {
+                    albedo,
+                    levels: color,
+                });
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&sampler, &bins, levels, zero, None),
+                    || bake_sampled(&sampler, &bins, levels, zero, color),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
@@ -529,16 +567,18 @@ pub fn bake_interruptible(
     let bins = NormalBins::new(params.mapping, params.bins);
     let meta = header::encode(set, params, frame, &bins);
     let mut writer = ImposterWriter::create(out, meta, params.layout())?;
-    let mut write = |k: usize, levels: &[&[f32]]| {
+    // Tensor `t` of the file is slice `t` of each view (counts, then colour).
+    let mut write = |k: usize, tensors: &[&[f32]]| {
         if stop.load(Ordering::Relaxed) {
             return Err(NdfError::Interrupted);
         }
-        levels
+        tensors
             .iter()
             .enumerate()
-            .try_for_each(|(l, data)| writer.write_view(l, k, data))
+            .try_for_each(|(t, data)| writer.write_view(t, k, data))
     };
-    let hits = match bake_views(&scene, params, &mut write, progress) {
+    let albedo = params.color.then(|| set.albedos());
+    let hits = match bake_views(&scene, params, albedo.as_deref(), &mut write, progress) {
         Ok(hits) => hits,
         Err(e) => {
             writer.abandon();

@@ -31,7 +31,9 @@ use half::slice::HalfBitsSliceExt;
 use ndfi_atomic::AtomicFile;
 
 use crate::error::{NdfError, Result};
-use crate::header::{header_json, keys, parse, ImposterInfo, STATE_COMPLETE, STATE_PARTIAL};
+use crate::header::{
+    header_json, keys, parse, ImposterInfo, LevelInfo, STATE_COMPLETE, STATE_PARTIAL,
+};
 use crate::layout::{writes_in_place, Dtype, Layout, SYNC_EVERY_BYTES, WRITE_BUFFER_BYTES};
 
 /// The temporary name a bake writes to before the rename (the one scheme of
@@ -243,14 +245,29 @@ impl Imposter {
         ))
     }
 
+    /// View `view`'s colour sums of level `level` (`[W_l, W_l, 3, B, B]`,
+    /// channel-major within a pixel), as [`Self::view_slice`]. `None` if an
+    /// index is out of range or the file has no colour.
+    pub fn color_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
+        let l = self.info.color_levels.get(level)?;
+        let bytes = self.tensor_view_bytes(self.info.levels.len() + level, l, view)?;
+        Some(decode(bytes, self.info.params.dtype))
+    }
+
     /// The stored bytes of one view's slice of one level.
     fn view_bytes(&self, level: usize, view: usize) -> Option<&[u8]> {
-        if level >= self.info.levels.len() || view >= (self.info.params.views as usize).pow(2) {
+        self.tensor_view_bytes(level, self.info.levels.get(level)?, view)
+    }
+
+    /// The stored bytes of one view's slice of tensor `t` (found at `l`).
+    fn tensor_view_bytes(&self, t: usize, l: &LevelInfo, view: usize) -> Option<&[u8]> {
+        if view >= (self.info.params.views as usize).pow(2) {
             return None;
         }
-        let n = self.layout.view_len(level)? as usize;
+        let n = self.layout.view_len(t)? as usize;
         let size = self.info.params.dtype.size() as usize;
-        Some(&self.level_bytes(level)?[view * n * size..(view + 1) * n * size])
+        let tensor = &self.map[l.offset as usize..(l.offset + l.bytes) as usize];
+        Some(&tensor[view * n * size..(view + 1) * n * size])
     }
 
     /// The `B²` bin values of pixel `(x, y)` (row 0 at the top) of one view.

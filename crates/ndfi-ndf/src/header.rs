@@ -11,7 +11,7 @@ use ndfi_particles::{BoundingSphere, ParticleSet};
 use serde_json::Value;
 
 use crate::error::{NdfError, Result};
-use crate::layout::{level_resolutions, tensor_name, Dtype, Layout, MAX_RES, MAX_VIEWS};
+use crate::layout::{level_resolutions, Dtype, Layout, MAX_RES, MAX_VIEWS};
 use crate::params::{BakeParams, UP};
 
 /// Value of the `format` metadata key.
@@ -47,9 +47,15 @@ pub mod keys {
     pub const CHECKSUM: &str = "dataset_checksum";
     pub const PARTICLES: &str = "particles";
     pub const SOURCE: &str = "source";
+    /// Present (as `albedo-sums`) when the file holds colour tensors.
+    pub const COLOR: &str = "color";
+    pub const COLOR_DEFINITION: &str = "color_definition";
     /// Prefix of one key per mapping holding its formula, e.g. `mapping.disc`.
     pub const MAPPING_PREFIX: &str = "mapping.";
 }
+
+/// Value of the `color` metadata key of a file with colour tensors.
+pub const COLOR_ALBEDO_SUMS: &str = "albedo-sums";
 
 pub(crate) const STATE_COMPLETE: &str = "complete";
 pub(crate) const STATE_PARTIAL: &str = "partial";
@@ -71,6 +77,9 @@ pub struct ImposterInfo {
     /// The parameters the file was baked with (`source` from its metadata).
     pub params: BakeParams,
     pub levels: Vec<LevelInfo>,
+    /// The colour sums of each level (`[V, V, W_l, W_l, 3, B, B]`); empty
+    /// without colour.
+    pub color_levels: Vec<LevelInfo>,
     pub frame: BoundingSphere,
     pub up: Vec3,
     pub dataset_checksum: u64,
@@ -174,6 +183,16 @@ pub(crate) fn encode(
     put(keys::CHECKSUM, format!("fnv1a64:{:016x}", set.checksum()));
     put(keys::PARTICLES, set.len().to_string());
     put(keys::SOURCE, p.source.clone());
+    if p.color {
+        put(keys::COLOR, COLOR_ALBEDO_SUMS.into());
+        put(
+            keys::COLOR_DEFINITION,
+            "colorL[k][row][col][c][bin_j][bin_i] = sum over the pixel's samples in the bin of \
+             the hit particle's linear albedo (channel c of RGB) / S^2; mips as the counts; \
+             shading: RGB_c = sum_b color_c[b]*diffuse_c(n_b) + NDF[b]*specular_c(n_b)"
+                .into(),
+        );
+    }
     m
 }
 
@@ -335,6 +354,16 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     let dtype_name = get(keys::DTYPE)?;
     let dtype = Dtype::from_name(dtype_name)
         .ok_or_else(|| meta_err(format!("unknown dtype `{dtype_name}`")))?;
+    // Files without colour have no `color` key (and read as before).
+    let color = match metadata.get(keys::COLOR).map(String::as_str) {
+        None => false,
+        Some(COLOR_ALBEDO_SUMS) => true,
+        Some(v) => {
+            return Err(meta_err(format!(
+                "metadata `color` = `{v}` is not `{COLOR_ALBEDO_SUMS}`"
+            )))
+        }
+    };
     let vec3 = |k: &str| -> Result<Vec3> {
         let v = get(k)?;
         let c: Vec<f64> = v
@@ -370,6 +399,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         views,
         bins,
         level_res: level_resolutions(res),
+        color,
     };
     let offsets = layout
         .offsets()
@@ -377,14 +407,15 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     let tensors = root.len() - 1;
     if tensors != offsets.len() {
         return Err(meta_err(format!(
-            "header has {tensors} tensors, expected {} mip levels for res {res}",
-            offsets.len()
+            "header has {tensors} tensors, expected {} for res {res}{}",
+            offsets.len(),
+            if color { " with colour" } else { "" }
         )));
     }
     let data_len = file_len - data_start;
     let mut levels = Vec::with_capacity(offsets.len());
     for (l, &(a, b)) in offsets.iter().enumerate() {
-        let name = tensor_name(l);
+        let name = layout.tensor_name(l);
         let t = root
             .get(&name)
             .ok_or_else(|| meta_err(format!("header has no tensor `{name}`")))?;
@@ -424,11 +455,13 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             ));
         }
         levels.push(LevelInfo {
-            res: layout.level_res[l],
+            res: layout.level_res[l % layout.level_res.len()],
             offset: data_start + a,
             bytes: b - a,
         });
     }
+    // Counts first, then (with colour) the colour sums of the same levels.
+    let color_levels = levels.split_off(layout.level_res.len());
     let end = offsets.last().map_or(0, |o| o.1);
     if end != data_len {
         return Err(err(
@@ -445,9 +478,11 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             spp,
             mapping,
             dtype,
+            color,
             source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
         },
         levels,
+        color_levels,
         frame: BoundingSphere { center, radius },
         up,
         dataset_checksum,

@@ -73,66 +73,94 @@ pub fn level_sizes(w: u32, h: u32) -> Vec<(u32, u32)> {
     out
 }
 
-/// Sizes of every tensor, from the bake parameters; shared by writer and reader.
+/// Sizes of every tensor, from the bake parameters; shared by writer and
+/// reader. Tensor `t` of `0..tensor_count()`: the counts of level `t`, then
+/// (with colour) the colour sums of level `t − L` (`L` levels).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(crate) struct Layout {
     pub dtype: Dtype,
     pub views: u32,
     pub bins: u32,
     pub level_res: Vec<u32>,
+    /// Colour sums beside the counts (docs/design.md §5.1).
+    pub color: bool,
 }
 
 impl Layout {
-    /// Elements in one view's slice of level `l`, or `None` on overflow.
-    pub fn view_len(&self, l: usize) -> Option<u64> {
+    /// Tensors in the file: one per level, twice that with colour.
+    pub fn tensor_count(&self) -> usize {
+        self.level_res.len() * (1 + self.color as usize)
+    }
+    /// The level tensor `t` belongs to, and its channels (1 counts, 3 colour).
+    fn level_channels(&self, t: usize) -> (usize, u64) {
+        let l = self.level_res.len();
+        if t < l {
+            (t, 1)
+        } else {
+            (t - l, 3)
+        }
+    }
+    /// Elements in one view's slice of tensor `t`, or `None` on overflow.
+    pub fn view_len(&self, t: usize) -> Option<u64> {
+        let (l, ch) = self.level_channels(t);
         let w = self.level_res[l] as u64;
         let b = self.bins as u64;
-        w.checked_mul(w)?.checked_mul(b.checked_mul(b)?)
+        w.checked_mul(w)?
+            .checked_mul(b.checked_mul(b)?)?
+            .checked_mul(ch)
     }
-    pub fn shape(&self, l: usize) -> [u64; 6] {
+    /// `[V, V, W, W, B, B]` for counts, `[V, V, W, W, 3, B, B]` for colour.
+    pub fn shape(&self, t: usize) -> Vec<u64> {
+        let (l, ch) = self.level_channels(t);
         let (v, w, b) = (
             self.views as u64,
             self.level_res[l] as u64,
             self.bins as u64,
         );
-        [v, v, w, w, b, b]
+        if ch == 1 {
+            vec![v, v, w, w, b, b]
+        } else {
+            vec![v, v, w, w, ch, b, b]
+        }
     }
-    /// Bytes of level `l`, or `None` on overflow.
-    pub fn level_bytes(&self, l: usize) -> Option<u64> {
+    /// Bytes of tensor `t`, or `None` on overflow.
+    pub fn level_bytes(&self, t: usize) -> Option<u64> {
         let v = self.views as u64;
-        self.view_len(l)?
+        self.view_len(t)?
             .checked_mul(v * v)?
             .checked_mul(self.dtype.size())
     }
-    /// The header's tensor table: one tensor per level, in level order.
-    /// `None` on overflow.
+    /// The header's name of tensor `t`: `level{l}`, or `color{l}`.
+    pub fn tensor_name(&self, t: usize) -> String {
+        match self.level_channels(t) {
+            (l, 1) => format!("level{l}"),
+            (l, _) => format!("color{l}"),
+        }
+    }
+    /// The header's tensor table, in file order. `None` on overflow.
     pub(crate) fn tensors(&self) -> Option<Vec<TensorEntry>> {
-        (0..self.level_res.len())
-            .map(|l| {
+        (0..self.tensor_count())
+            .map(|t| {
                 Some(TensorEntry {
-                    name: tensor_name(l),
+                    name: self.tensor_name(t),
                     dtype: self.dtype.name(),
-                    shape: self.shape(l).to_vec(),
-                    bytes: self.level_bytes(l)?,
+                    shape: self.shape(t),
+                    bytes: self.level_bytes(t)?,
                 })
             })
             .collect()
     }
-    /// `(start, end)` of each level relative to the data section.
+    /// `(start, end)` of each tensor relative to the data section.
     pub fn offsets(&self) -> Option<Vec<(u64, u64)>> {
         let mut at = 0u64;
-        let mut out = Vec::with_capacity(self.level_res.len());
-        for l in 0..self.level_res.len() {
-            let end = at.checked_add(self.level_bytes(l)?)?;
+        let mut out = Vec::with_capacity(self.tensor_count());
+        for t in 0..self.tensor_count() {
+            let end = at.checked_add(self.level_bytes(t)?)?;
             out.push((at, end));
             at = end;
         }
         Some(out)
     }
-}
-
-pub(crate) fn tensor_name(l: usize) -> String {
-    format!("level{l}")
 }
 
 /// Most bytes [`ImposterWriter`] converts at a time (F16, or a big-endian host).

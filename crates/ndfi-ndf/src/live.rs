@@ -307,7 +307,7 @@ impl LiveNdf {
 
     fn sample_round(&mut self, scene: &Scene, round: usize) {
         let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
-        let ViewSlices { levels, zero } = &mut self.slices;
+        let ViewSlices { levels, zero, .. } = &mut self.slices;
         let color = self
             .color
             .as_mut()

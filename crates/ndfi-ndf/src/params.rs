@@ -31,6 +31,9 @@ pub struct BakeParams {
     pub spp: u32,
     pub mapping: NormalMapping,
     pub dtype: Dtype,
+    /// Colour sums beside the counts (docs/design.md §3.9): per bin the
+    /// summed linear albedo of its samples over `S²`.
+    pub color: bool,
     /// Name of the dataset's file, recorded in the metadata (may be empty).
     pub source: String,
 }
@@ -47,6 +50,7 @@ impl Default for BakeParams {
             // shades closer to the ground truth (RMSE) and wastes no bins.
             mapping: NormalMapping::EqualArea,
             dtype: Dtype::F32,
+            color: false,
             source: String::new(),
         }
     }
@@ -86,6 +90,7 @@ impl BakeParams {
             views: self.views,
             bins: self.bins,
             level_res: level_resolutions(self.res),
+            color: self.color,
         }
     }
 
@@ -99,7 +104,8 @@ impl BakeParams {
     /// with their maps of known-zero pixels at levels 0 and 1 (a byte a
     /// pixel), `2·(Σ_l W_l²·B²·4 + W² + ⌊W/2⌋²) ≈ 2·((4/3)·W²·B²·4 + 1.25·W²)`,
     /// plus a 1 MiB conversion buffer for F16 (F32 is written from the slices
-    /// themselves). At the defaults (W 256, B 8) that is about 43 MiB.
+    /// themselves). At the defaults (W 256, B 8) that is about 43 MiB; colour
+    /// adds three sums to every count (about 4× the slices).
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
         let buffer = if writes_in_place(self.dtype) {
@@ -109,8 +115,8 @@ impl BakeParams {
         };
         let w = self.res as u64;
         let zero_maps = (w * w).saturating_add((w / 2) * (w / 2));
-        (0..layout.level_res.len())
-            .map(|l| layout.view_len(l).unwrap_or(u64::MAX).saturating_mul(4))
+        (0..layout.tensor_count())
+            .map(|t| layout.view_len(t).unwrap_or(u64::MAX).saturating_mul(4))
             .fold(zero_maps, u64::saturating_add)
             .saturating_mul(BUFFER_SETS as u64)
             .saturating_add(buffer)

@@ -10,7 +10,10 @@
 
 use ndfi_math::{Image, Vec3};
 use ndfi_raycast::ViewBasis;
-use ndfi_shade::{bin_radiance, shade_slice_f16_into, shade_slice_into, Brdf, Lighting};
+use ndfi_shade::{
+    bin_radiance, bin_radiance_parts, shade_colored_blocks_into, shade_slice_f16_into,
+    shade_slice_into, Brdf, Lighting,
+};
 
 use crate::format::Imposter;
 use crate::layout::Dtype;
@@ -142,16 +145,22 @@ fn shade_view_into(
 ) -> Option<()> {
     let info = imp.info();
     let w = info.levels.get(level)?.res as usize;
-    let rad = || {
-        bin_radiance(
+    let frame = [basis.right, basis.up, basis.omega];
+    let bg = lighting.background;
+    if info.params.color {
+        // Colour sums tint each bin's diffuse part (docs/design.md §3.9).
+        let rads = [bin_radiance_parts(
             &info.normal_bins(),
-            [basis.right, basis.up, basis.omega],
+            frame,
             brdf,
             lighting,
-            [1.0; 3],
-        )
-    };
-    let bg = lighting.background;
+        )];
+        let counts = imp.view_slice(level, view)?;
+        let color = imp.color_slice(level, view)?;
+        shade_colored_blocks_into(&counts, &color, w, w, w.max(1), &rads, bg, out);
+        return Some(());
+    }
+    let rad = || bin_radiance(&info.normal_bins(), frame, brdf, lighting, [1.0; 3]);
     match info.params.dtype {
         Dtype::F16 => shade_slice_f16_into(&imp.view_slice_f16(level, view)?, w, &rad(), bg, out),
         Dtype::F32 => shade_slice_into(&imp.view_slice(level, view)?, w, &rad(), bg, out),

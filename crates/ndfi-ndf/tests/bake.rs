@@ -243,7 +243,7 @@ fn bake_views_hands_a_consumer_exactly_what_the_file_holds() {
         seen.push((k, levels.iter().map(|l| l.to_vec()).collect()));
         Ok(())
     };
-    let hits = bake_views(&scene, &p, &mut keep, &|_, _| {}).unwrap();
+    let hits = bake_views(&scene, &p, None, &mut keep, &|_, _| {}).unwrap();
     assert_eq!(hits, summary.hits);
     assert_eq!(seen.iter().map(|v| v.0).collect::<Vec<_>>(), [0, 1, 2, 3]);
     for (k, levels) in &seen {
@@ -272,7 +272,7 @@ fn reused_view_slices_hold_each_views_own_values() {
         seen.push(levels.iter().map(|l| l.to_vec()).collect());
         Ok(())
     };
-    bake_views(&scene, &p, &mut keep, &|_, _| {}).unwrap();
+    bake_views(&scene, &p, None, &mut keep, &|_, _| {}).unwrap();
     let bins = NormalBins::new(p.mapping, p.bins);
     let directions = ViewGrid::new(p.views, p.hemisphere).directions();
     assert_eq!(seen.len(), directions.len());
@@ -321,7 +321,7 @@ fn a_failing_consumer_stops_the_bake_with_its_error() {
         }
     };
     let progress = std::sync::Mutex::new(Vec::new());
-    let e = bake_views(&scene, &p, &mut fail_third, &|done, total| {
+    let e = bake_views(&scene, &p, None, &mut fail_third, &|done, total| {
         progress.lock().unwrap().push((done, total))
     })
     .unwrap_err();

@@ -564,3 +564,61 @@ fn coloured_live_ndfs_mip_exactly_reduce_to_white_and_ignore_threads() {
         .fold(0.0f32, f32::max);
     assert!(d <= 1e-5, "white albedo vs no colour: {d}");
 }
+
+/// A coloured bake (`BakeParams::color`) stores the colour sums beside the
+/// counts: the live NDF at a baked view's camera equals both, bit for bit,
+/// and shading the file tints like the live NDF.
+#[test]
+fn coloured_bakes_equal_coloured_live_ndfs_at_baked_views() {
+    let (set, albedo) = grooved_plane();
+    let params = BakeParams {
+        res: 29,
+        views: 2,
+        bins: 4,
+        spp: 3,
+        color: true,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&set, &params, "live_vs_bake_colour.ndf");
+    assert!(imp.info().params.color);
+    assert_eq!(imp.info().color_levels.len(), imp.info().levels.len());
+    let scene = Scene::new(&set);
+    let live_params = LiveParams {
+        bins: params.bins,
+        spp: params.spp,
+        mapping: params.mapping,
+    };
+    let phong = Phong::normalized([0.6; 3], [0.4; 3], 20.0);
+    let l = lighting();
+    let albedo: std::sync::Arc<[[f32; 3]]> = albedo.into();
+    let grid = ViewGrid::new(params.views, params.hemisphere);
+    for (k, omega) in grid.directions().into_iter().enumerate() {
+        let cam = view_camera(scene.frame(), omega, params.res);
+        let mut live = LiveNdf::new(&cam, &live_params).with_albedo(albedo.clone());
+        live.converge(&scene);
+        for level in 0..imp.info().levels.len() {
+            assert!(bits(live.level(level).unwrap()) == bits(&imp.view_slice(level, k).unwrap()));
+            assert!(
+                bits(live.level_color(level).unwrap()) == bits(&imp.color_slice(level, k).unwrap()),
+                "view {k} level {level}: colour differs from the bake"
+            );
+        }
+        let basis = *cam.basis();
+        let shaded = ndfi_ndf::shade_view(&imp, 0, k, &basis, &phong, &l).unwrap();
+        assert_eq!(
+            image_bits(&shaded),
+            image_bits(&live.shade_level(0, &phong, &l))
+        );
+    }
+    // An uncoloured file has no colour tensors and reads as before.
+    let plain = bake_open(
+        &set,
+        &BakeParams {
+            color: false,
+            ..params
+        },
+        "live_vs_bake_plain.ndf",
+    );
+    assert!(plain.info().color_levels.is_empty() && plain.color_slice(0, 0).is_none());
+    assert!(!plain.metadata().contains_key("color"));
+}

@@ -181,6 +181,20 @@ impl ParticleSet {
         self.color.is_some() || self.lists.iter().any(|l| l.color.is_some())
     }
 
+    /// Whether particles differ in colour (per-particle colours, or lists of
+    /// different colours): what makes colour in a baked NDF worth its 4×.
+    pub fn has_varying_colors(&self) -> bool {
+        self.color.is_some() || {
+            let mut list = self
+                .lists
+                .iter()
+                .filter(|l| !l.range.is_empty())
+                .map(|l| l.color);
+            let first = list.next().flatten();
+            first.is_some() && list.any(|c| c != first)
+        }
+    }
+
     /// Every particle's linear RGB albedo, [`Self::color_of`] without its
     /// opacity (particles are opaque): what the renderers tint with.
     pub fn albedos(&self) -> Vec<[f32; 3]> {

@@ -48,6 +48,11 @@ pub struct Args {
     /// Storage type of the histograms.
     #[arg(long, default_value = "f32", value_parser = dtype_parser())]
     pub dtype: Dtype,
+    /// Bake no colour even if the particles differ in colour (by default such
+    /// data gets per-bin albedo sums beside the counts, 4× the size; one
+    /// colour for every particle is not baked).
+    #[arg(long)]
+    pub no_colors: bool,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -87,6 +92,7 @@ pub fn run(args: Args) -> Result<()> {
         spp: args.spp,
         mapping: args.mapping,
         dtype: args.dtype,
+        color: !args.no_colors && set.has_varying_colors(),
         source: args
             .data
             .file_name()

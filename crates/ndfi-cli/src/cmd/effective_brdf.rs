@@ -25,6 +25,12 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let imp = Imposter::open(&args.imposter)?;
+    if imp.info().params.color {
+        anyhow::bail!(
+            "{}: effective-BRDF tables hold no colour yet; bake with --no-colors for one",
+            args.imposter.display()
+        );
+    }
     let glyph = args.shading.spec().glyph();
     let description = format!("{:?}", args.shading.brdf);
     let t0 = Instant::now();

@@ -220,6 +220,15 @@ pub fn describe_imposter(imp: &Imposter) -> String {
     let _ = writeln!(o, "dtype:       {}", i.params.dtype.name());
     let _ = writeln!(
         o,
+        "colour:      {}",
+        if i.params.color {
+            "per-bin albedo sums (RGB), tensors color0…: [V, V, W, W, 3, B, B]"
+        } else {
+            "none"
+        }
+    );
+    let _ = writeln!(
+        o,
         "framing:     centre ({:.4}, {:.4}, {:.4}), radius {:.4}, up ({}, {}, {})",
         i.frame.center.x,
         i.frame.center.y,
