@@ -96,3 +96,67 @@ print(json.dumps(out))
         assert_eq!(*probe as f32, *eprobe);
     }
 }
+
+/// A coloured imposter's colour sums load in the same line, `color0` of
+/// shape `[V, V, W, W, 3, B, B]`, with the Rust reader's values.
+#[test]
+fn numpy_loads_the_colour_sums_too() {
+    let Some(py) = python() else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must provide numpy + safetensors (NDFI_PYTHON); see .ci/run"
+        );
+        eprintln!("SKIPPED: no python with numpy + safetensors (set NDFI_PYTHON)");
+        return;
+    };
+    let mut set = random_spheres(40, 8);
+    set.color = Some(
+        (0..set.len())
+            .map(|i| [(i % 3) as f32 / 2.0, 0.5, 1.0 - (i % 5) as f32 / 4.0, 1.0])
+            .collect(),
+    );
+    let params = BakeParams {
+        res: 12,
+        views: 2,
+        bins: 4,
+        spp: 3,
+        color: true,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&set, &params, "numpy_colour.ndf");
+    let total: f64 = (0..4)
+        .map(|v| {
+            imp.color_slice(0, v)
+                .unwrap()
+                .iter()
+                .map(|x| *x as f64)
+                .sum::<f64>()
+        })
+        .sum();
+    let script = format!(
+        r#"
+from safetensors.numpy import load_file
+t = load_file({path:?})
+a = t["color0"]
+print(list(a.shape), float(a.astype("float64").sum()))
+"#,
+        path = imp.path().to_string_lossy()
+    );
+    let out = Command::new(&py)
+        .args(["-c", &script])
+        .output()
+        .expect("run python");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let (shape, sum) = text.trim().rsplit_once(' ').unwrap();
+    assert_eq!(shape, "[2, 2, 12, 12, 3, 4, 4]");
+    let sum: f64 = sum.parse().unwrap();
+    assert!(
+        total > 0.0 && (sum - total).abs() <= 1e-9 * total,
+        "{sum} vs {total}"
+    );
+}
