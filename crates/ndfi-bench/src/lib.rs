@@ -8,6 +8,7 @@
 //! meant to be called from the `ndfi` binary. The report's `git:` line is the
 //! commit this crate was built from, recorded by its build script.
 
+mod color;
 mod data;
 mod external;
 mod io;
@@ -39,6 +40,8 @@ pub enum Which {
     Live,
     /// The live NDF of the 48M slab (slow).
     LiveSlab,
+    /// Colour through the NDF: bake time and file size with colour, shading fps.
+    Color,
     /// Volume splatting and ray marching.
     Volume,
     /// Image metrics on two 1024² images.
@@ -54,7 +57,7 @@ pub enum Which {
 impl Which {
     /// What a bare `ndfi bench` runs: `gen` first, so its peak RSS is not
     /// raised by earlier figures even where VmHWM cannot be reset.
-    const DEFAULT: [Which; 9] = [
+    const DEFAULT: [Which; 10] = [
         Which::Gen,
         Which::Read,
         Which::Text,
@@ -62,6 +65,7 @@ impl Which {
         Which::Bake,
         Which::Shade,
         Which::Live,
+        Which::Color,
         Which::Volume,
         Which::Compare,
     ];
@@ -166,6 +170,7 @@ pub fn run(args: Args) -> Result<()> {
             Which::Shade => vec![render::shade(&ctx)?],
             Which::Live => live::live(&ctx)?,
             Which::LiveSlab => vec![live::live_slab(&ctx)?],
+            Which::Color => vec![color::color(&ctx)?],
             Which::Volume => vec![render::volume(&ctx)?],
             Which::Compare => vec![render::compare(&ctx)?],
             Which::Povray => vec![external::povray(&ctx)?],

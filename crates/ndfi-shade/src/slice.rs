@@ -137,13 +137,7 @@ pub fn shade_colored_blocks_into(
                 let (cr, rest) = c.split_at(b2);
                 let (cg, cb) = rest.split_at(b2);
                 let cov: f32 = n.iter().sum();
-                let channel = |alb: &[f32], dc: &[f32], sc: &[f32]| -> f32 {
-                    alb.iter()
-                        .zip(dc)
-                        .zip(n.iter().zip(sc))
-                        .map(|((a, d), (k, s))| a * d + k * s)
-                        .sum()
-                };
+                let channel = |alb: &[f32], dc: &[f32], sc: &[f32]| dot2(alb, dc, n, sc);
                 let open = 1.0 - cov;
                 *px = [
                     channel(cr, &d.r, &s.r) + open * background[0],
@@ -153,6 +147,24 @@ pub fn shade_colored_blocks_into(
                 ];
             }
         });
+}
+
+/// `Σ a·d + n·s` over four equal-length arrays, in [`LANES`] interleaved
+/// partial sums (so it vectorises without reassociation) and a fixed tree:
+/// the same bits on any CPU and thread count.
+#[inline]
+fn dot2(a: &[f32], d: &[f32], n: &[f32], s: &[f32]) -> f32 {
+    let mut acc = [0.0f32; LANES];
+    let whole = a.len() / LANES * LANES;
+    for i in (0..whole).step_by(LANES) {
+        for k in 0..LANES {
+            acc[k] += a[i + k] * d[i + k] + n[i + k] * s[i + k];
+        }
+    }
+    for i in whole..a.len() {
+        acc[0] += a[i] * d[i] + n[i] * s[i];
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
 /// Shades a `[w, w, B²]` slice (row 0 at the top) into a `w×w` image. RGB is
