@@ -5,6 +5,7 @@ use std::path::Path;
 use anyhow::Result;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Args;
+use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::math::Vec3;
 use ndfi::particles::{self, BoundingSphere, ParticleSet, RadiusRule, ReadOptions};
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
@@ -25,6 +26,23 @@ pub struct InputArgs {
     /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     pub radius_by_type: Option<TypeRadii>,
+    /// What colours the particles (every command draws these colours).
+    #[arg(long, default_value = "file", value_parser = choice_parser(&ColorBy::ALL, ColorBy::name, |c| Some(c.help())))]
+    pub color_by: ColorBy,
+    /// Colour map of `--color-by intensity`.
+    #[arg(long, default_value = "viridis", value_parser = choice_parser(&Colormap::ALL, Colormap::name, |_| None))]
+    pub colormap: Colormap,
+    /// Value range LO,HI of the colour map (default: the data's own).
+    #[arg(long, value_name = "LO,HI", value_parser = parse_range, allow_hyphen_values = true)]
+    pub range: Option<(f64, f64)>,
+}
+
+fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let v = parse_list::<f64>(s, 2, 2)?;
+    if v.iter().any(|x| !x.is_finite()) || v[0] >= v[1] {
+        return Err("need finite LO < HI".into());
+    }
+    Ok((v[0], v[1]))
 }
 
 impl InputArgs {
@@ -39,9 +57,18 @@ impl InputArgs {
         }
     }
 
-    /// Reads `path` with these options; errors name the file and location.
+    /// Reads `path` with these options and colours it per `--color-by`;
+    /// errors name the file and location.
     pub fn read(&self, path: &Path) -> Result<ParticleSet> {
-        Ok(particles::read_path(path, &self.read_options())?)
+        let mut set = particles::read_path(path, &self.read_options())?;
+        let spec = ColorSpec {
+            by: self.color_by,
+            map: self.colormap,
+            range: self.range,
+        };
+        spec.apply(&mut set)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(set)
     }
 
     /// [`Self::read`] for commands that draw: an empty file is an error.

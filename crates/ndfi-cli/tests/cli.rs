@@ -461,3 +461,83 @@ fn render_method_ndf_carries_the_files_colours() {
         stderr(&o)
     );
 }
+
+/// `--color-by type` colours a LAMMPS dump by its types for every command
+/// that draws: the ground truth and the live NDF agree, the bake stores the
+/// colours; a colour source the file lacks is a clear error.
+#[test]
+fn color_by_type_colours_render_live_ndf_and_bake_alike() {
+    let dir = scratch("color-by");
+    std::fs::create_dir_all(&dir).unwrap();
+    let dump = dir.join("two-types.dump");
+    let mut text = String::from("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n400\n");
+    text += "ITEM: BOX BOUNDS pp pp pp\n0 20\n0 20\n0 2\nITEM: ATOMS id type x y z\n";
+    for i in 0..400 {
+        let (x, y) = ((i % 20) as f32 + 0.5, (i / 20) as f32 + 0.5);
+        text += &format!("{} {} {x} {y} 1\n", i + 1, 1 + (i % 20 >= 10) as u32);
+    }
+    std::fs::write(&dump, text).unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "render",
+            dump.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(["--res", "48", "--view", "0,90", "--radius", "0.5"]);
+        args.extend(extra);
+        let o = ndfi(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        ndfi::image::read_image(&out).unwrap()
+    };
+    let truth = run("truth.exr", &["--color-by", "type", "--spp", "4"]);
+    let live = run(
+        "live.exr",
+        &["--color-by", "type", "--method", "ndf", "--bins", "16"],
+    );
+    // The two halves take the palette's first two colours: not grey.
+    let mid = |img: &ndfi::math::Image, x: u32| img.get(x, 24);
+    let (left, right) = (mid(&truth, 12), mid(&truth, 36));
+    assert!(
+        left != right && (left[0] - left[2]).abs() > 0.05,
+        "{left:?} {right:?}"
+    );
+    let psnr = -20.0
+        * ndfi::metrics::compare(&truth, &live)
+            .unwrap()
+            .rmse_linear
+            .log10();
+    assert!(
+        psnr >= 35.0,
+        "live NDF vs ground truth by type: {psnr:.1} dB"
+    );
+    let ndf = dir.join("types.ndf");
+    let o = ndfi(&[
+        "bake",
+        dump.to_str().unwrap(),
+        "-o",
+        ndf.to_str().unwrap(),
+        "--res",
+        "16",
+        "--views",
+        "2",
+        "--color-by",
+        "type",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(ndfi::ndf::Imposter::open(&ndf).unwrap().info().params.color);
+    let o = ndfi(&[
+        "render",
+        dump.to_str().unwrap(),
+        "-o",
+        dir.join("x.png").to_str().unwrap(),
+        "--color-by",
+        "intensity",
+    ]);
+    let e = stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("two-types.dump") && e.contains("intensity"),
+        "{e}"
+    );
+}
