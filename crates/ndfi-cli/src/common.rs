@@ -7,11 +7,11 @@ use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Args;
 use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::math::Vec3;
-use ndfi::particles::{self, BoundingSphere, ParticleSet, RadiusRule, ReadOptions};
+use ndfi::particles::{BoundingSphere, ParticleSet, RadiusRule};
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
 use ndfi::spec::{
-    finite, parse_az_el, parse_env, parse_light, parse_light_frame, parse_rgba, parse_vec3,
-    positive_f64, AzEl, BrdfKind, Env, Light, LightFrame, ShadeSpec,
+    finite, parse_az_el, parse_env, parse_light, parse_light_frame, parse_range, parse_rgba,
+    parse_vec3, positive_f64, AzEl, BrdfKind, Env, InputSpec, Light, LightFrame, ShadeSpec,
 };
 pub use ndfi::spec::{parse_list, parse_rgb, positive_f32};
 
@@ -37,38 +37,25 @@ pub struct InputArgs {
     pub range: Option<(f64, f64)>,
 }
 
-fn parse_range(s: &str) -> Result<(f64, f64), String> {
-    let v = parse_list::<f64>(s, 2, 2)?;
-    if v.iter().any(|x| !x.is_finite()) || v[0] >= v[1] {
-        return Err("need finite LO < HI".into());
-    }
-    Ok((v[0], v[1]))
-}
-
 impl InputArgs {
-    pub fn read_options(&self) -> ReadOptions {
-        ReadOptions {
-            frame: self.frame,
-            radius: RadiusRule {
-                global: self.radius,
-                by_type: self.radius_by_type.clone().unwrap_or_default().0,
+    /// The options as the library's one definition.
+    pub fn spec(&self) -> InputSpec {
+        InputSpec {
+            frame: Some(self.frame),
+            radius: self.radius,
+            radius_by_type: self.radius_by_type.clone().unwrap_or_default().0,
+            color: ColorSpec {
+                by: self.color_by,
+                map: self.colormap,
+                range: self.range,
             },
-            ..Default::default()
         }
     }
 
     /// Reads `path` with these options and colours it per `--color-by`;
     /// errors name the file and location.
     pub fn read(&self, path: &Path) -> Result<ParticleSet> {
-        let mut set = particles::read_path(path, &self.read_options())?;
-        let spec = ColorSpec {
-            by: self.color_by,
-            map: self.colormap,
-            range: self.range,
-        };
-        spec.apply(&mut set)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok(set)
+        self.spec().read(path).map_err(anyhow::Error::msg)
     }
 
     /// [`Self::read`] for commands that draw: an empty file is an error.

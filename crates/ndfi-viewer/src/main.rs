@@ -11,12 +11,14 @@ use std::time::{Duration, Instant};
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Parser;
 use eframe::egui;
+use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::math::NormalMapping;
 use ndfi::ndf::{bake, BakeParams, LiveParams, MipChoice, ViewInterp};
-use ndfi::particles::{read_path, ParticleSet, RadiusRule};
+use ndfi::particles::{ParticleSet, RadiusRule};
 use ndfi::raycast::Scene;
 use ndfi::spec::{
-    parse_az_el, parse_interp, parse_mip, positive_f32, AzEl, ShadeSpec, VALUE_OPTIONS,
+    parse_az_el, parse_interp, parse_mip, parse_range, positive_f32, AzEl, InputSpec, ShadeSpec,
+    VALUE_OPTIONS,
 };
 use ndfi_viewer::app::{Loaded, Particles, RunOptions, ViewerApp};
 use ndfi_viewer::frame::open_imposter;
@@ -73,6 +75,15 @@ struct Args {
     /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     radius_by_type: Option<TypeRadii>,
+    /// What colours the particles: file | type | intensity (as every `ndfi` command).
+    #[arg(long, default_value = "file", value_parser = color_by)]
+    color_by: ColorBy,
+    /// Colour map of `--color-by intensity`: viridis | magma | inferno | plasma | cividis | turbo | coolwarm.
+    #[arg(long, default_value = "viridis", value_parser = colormap)]
+    colormap: Colormap,
+    /// Value range LO,HI of the colour map (default: the data's own).
+    #[arg(long, value_name = "LO,HI", value_parser = parse_range, allow_hyphen_values = true)]
+    range: Option<(f64, f64)>,
 
     /// Bake INPUT (particle data) into an imposter of side W first, and view
     /// that instead of the live NDF.
@@ -197,9 +208,16 @@ impl Args {
     fn data_source(&self, path: &Path) -> DataSource {
         DataSource {
             path: path.to_path_buf(),
-            frame: self.frame,
-            radius: self.radius,
-            radius_by_type: self.radius_by_type.clone().map(|t| t.0).unwrap_or_default(),
+            input: InputSpec {
+                frame: self.frame,
+                radius: self.radius,
+                radius_by_type: self.radius_by_type.clone().map(|t| t.0).unwrap_or_default(),
+                color: ColorSpec {
+                    by: self.color_by,
+                    map: self.colormap,
+                    range: self.range,
+                },
+            },
         }
     }
 
@@ -210,6 +228,22 @@ impl Args {
             mapping: self.mapping,
         }
     }
+}
+
+/// `--color-by` by the library's names.
+fn color_by(s: &str) -> Result<ColorBy, String> {
+    ColorBy::ALL
+        .into_iter()
+        .find(|c| c.name() == s)
+        .ok_or_else(|| format!("`{s}` is none of file, type, intensity"))
+}
+
+/// `--colormap` by the library's names.
+fn colormap(s: &str) -> Result<Colormap, String> {
+    Colormap::ALL
+        .into_iter()
+        .find(|c| c.name() == s)
+        .ok_or_else(|| format!("`{s}` is not a known colour map"))
 }
 
 /// Removes the temporary bake when the viewer exits.
@@ -225,7 +259,7 @@ impl Drop for TempFile {
 /// Reads particles with the input options; an empty file is an error.
 fn read(source: &DataSource) -> Result<ParticleSet, String> {
     let t0 = Instant::now();
-    let set = read_path(&source.path, &source.read_options()).map_err(|e| e.to_string())?;
+    let set = source.input.read(&source.path)?;
     if set.is_empty() {
         return Err(format!(
             "{}: the file holds no particles",
@@ -373,7 +407,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let reads = args.frame.is_some() || args.radius.is_some() || args.radius_by_type.is_some();
+    let reads = args.frame.is_some()
+        || args.radius.is_some()
+        || args.radius_by_type.is_some()
+        || args.color_by != ColorBy::File;
     if args.is_imposter() && args.data.is_none() && reads {
         eprintln!("ndfi-viewer: note: --frame, --radius and --radius-by-type apply to particle data (INPUT or --data)");
     }

@@ -8,52 +8,27 @@
 use std::path::{Path, PathBuf};
 
 use ndfi::ndf::{LiveParams, MipChoice, ViewInterp, UP};
-use ndfi::particles::{RadiusRule, ReadOptions};
+use ndfi::particles::ReadOptions;
 use ndfi::raycast::{Camera, ViewBasis};
-use ndfi::spec::{interp_arg, mip_arg, shell_quote, AzEl, Light, ShadeSpec};
+use ndfi::spec::{interp_arg, mip_arg, shell_quote, AzEl, InputSpec, Light, ShadeSpec};
 
 /// A particle file and how it is read: the options every particle-reading
-/// `ndfi` command takes (`--frame`, `--radius`, `--radius-by-type`).
+/// `ndfi` command takes, as the library's one [`InputSpec`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DataSource {
     pub path: PathBuf,
-    /// `--frame N`, when given.
-    pub frame: Option<usize>,
-    pub radius: Option<f32>,
-    pub radius_by_type: Vec<(u32, f32)>,
+    pub input: InputSpec,
 }
 
 impl DataSource {
-    /// What the readers take (`ndfi`'s `InputArgs::read_options`).
+    /// What the readers take (`ndfi`'s `InputArgs` gives the same).
     pub fn read_options(&self) -> ReadOptions {
-        ReadOptions {
-            frame: self.frame.unwrap_or(0),
-            radius: RadiusRule {
-                global: self.radius,
-                by_type: self.radius_by_type.clone(),
-            },
-            ..Default::default()
-        }
+        self.input.read_options()
     }
 
     /// The options given, as `ndfi` command-line words.
     pub fn to_args(&self) -> Vec<String> {
-        let mut a = Vec::new();
-        if let Some(r) = self.radius {
-            a.extend(["--radius".to_string(), r.to_string()]);
-        }
-        if !self.radius_by_type.is_empty() {
-            let pairs: Vec<String> = self
-                .radius_by_type
-                .iter()
-                .map(|(t, r)| format!("{t}:{r}"))
-                .collect();
-            a.extend(["--radius-by-type".to_string(), pairs.join(",")]);
-        }
-        if let Some(f) = self.frame {
-            a.extend(["--frame".to_string(), f.to_string()]);
-        }
-        a
+        self.input.to_args()
     }
 }
 
@@ -243,9 +218,12 @@ mod tests {
         s.shade.exposure = 1.5;
         let data = DataSource {
             path: "dump 1.gz".into(),
-            frame: Some(2),
-            radius: Some(1.43),
-            radius_by_type: vec![(1, 1.43), (2, 0.7)],
+            input: InputSpec {
+                frame: Some(2),
+                radius: Some(1.43),
+                radius_by_type: vec![(1, 1.43), (2, 0.7)],
+                ..InputSpec::default()
+            },
         };
         let frame = ndfi::particles::BoundingSphere {
             center: ndfi::math::Vec3::new(1.0, 2.0, 3.0),
@@ -272,8 +250,8 @@ mod tests {
         let at = |name: &str| rest[rest.iter().position(|w| w == name).unwrap() + 1].clone();
         assert_eq!(ndfi::spec::parse_az_el(&at("--view")).unwrap(), s.view);
         assert_eq!(
-            RadiusRule::parse_by_type(&at("--radius-by-type")).unwrap(),
-            data.radius_by_type
+            ndfi::particles::RadiusRule::parse_by_type(&at("--radius-by-type")).unwrap(),
+            data.input.radius_by_type
         );
         // A square that fits: neither --height nor --zoom.
         let cam = crate::live::camera(

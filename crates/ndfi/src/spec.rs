@@ -785,3 +785,106 @@ mod tests {
         assert!(cl.ends_with("--normalized"));
     }
 }
+
+/// The options of every command that reads particles, in one place for the
+/// CLI and the viewer: the frame, radii, and the colour source
+/// ([`crate::color::ColorSpec`], applied right after reading).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InputSpec {
+    /// `--frame N`, when given (0 otherwise).
+    pub frame: Option<usize>,
+    pub radius: Option<f32>,
+    pub radius_by_type: Vec<(u32, f32)>,
+    pub color: crate::color::ColorSpec,
+}
+
+impl InputSpec {
+    /// What the readers take.
+    pub fn read_options(&self) -> crate::particles::ReadOptions {
+        crate::particles::ReadOptions {
+            frame: self.frame.unwrap_or(0),
+            radius: crate::particles::RadiusRule {
+                global: self.radius,
+                by_type: self.radius_by_type.clone(),
+            },
+            ..Default::default()
+        }
+    }
+
+    /// Reads `path` and colours it; the message names the file.
+    pub fn read(&self, path: &Path) -> Result<crate::particles::ParticleSet, String> {
+        let mut set =
+            crate::particles::read_path(path, &self.read_options()).map_err(|e| e.to_string())?;
+        self.color
+            .apply(&mut set)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(set)
+    }
+
+    /// The options that differ from the defaults, as command-line words.
+    pub fn to_args(&self) -> Vec<String> {
+        use crate::color::ColorBy;
+        let mut a = Vec::new();
+        if let Some(r) = self.radius {
+            a.extend(["--radius".to_string(), r.to_string()]);
+        }
+        if !self.radius_by_type.is_empty() {
+            let pairs: Vec<String> = self
+                .radius_by_type
+                .iter()
+                .map(|(t, r)| format!("{t}:{r}"))
+                .collect();
+            a.extend(["--radius-by-type".to_string(), pairs.join(",")]);
+        }
+        if let Some(f) = self.frame {
+            a.extend(["--frame".to_string(), f.to_string()]);
+        }
+        let c = &self.color;
+        if c.by != ColorBy::File {
+            a.extend(["--color-by".to_string(), c.by.name().to_string()]);
+        }
+        if c.by == ColorBy::Intensity {
+            a.extend(["--colormap".to_string(), c.map.name().to_string()]);
+            if let Some((lo, hi)) = c.range {
+                a.extend(["--range".to_string(), format!("{lo},{hi}")]);
+            }
+        }
+        a
+    }
+}
+
+/// `--range LO,HI` of a colour map: finite, `LO < HI`.
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let v = parse_list::<f64>(s, 2, 2)?;
+    if v.iter().any(|x| !x.is_finite()) || v[0] >= v[1] {
+        return Err("need finite LO < HI".into());
+    }
+    Ok((v[0], v[1]))
+}
+
+#[cfg(test)]
+mod input_tests {
+    use super::*;
+    use crate::color::{ColorBy, ColorSpec, Colormap};
+
+    #[test]
+    fn input_options_print_only_what_differs_and_parse_back() {
+        assert!(InputSpec::default().to_args().is_empty());
+        let spec = InputSpec {
+            frame: Some(3),
+            color: ColorSpec {
+                by: ColorBy::Intensity,
+                map: Colormap::Magma,
+                range: Some((-1.5, 2.0)),
+            },
+            ..InputSpec::default()
+        };
+        let args = spec.to_args().join(" ");
+        assert_eq!(
+            args,
+            "--frame 3 --color-by intensity --colormap magma --range -1.5,2"
+        );
+        assert_eq!(parse_range("-1.5,2"), Ok((-1.5, 2.0)));
+        assert!(parse_range("2,1").is_err() && parse_range("0,inf").is_err());
+    }
+}
