@@ -22,15 +22,23 @@ fn python() -> Option<String> {
     ok.then(|| "python3".to_string())
 }
 
-#[test]
-fn numpy_loads_the_imposter_in_one_line() {
-    let Some(py) = python() else {
-        // In CI a missing interpreter is a failure, never a silent pass.
+/// [`python`], or `None` after printing SKIPPED outside CI; in CI a missing
+/// interpreter is a failure, never a silent pass.
+fn python_or_skip() -> Option<String> {
+    let py = python();
+    if py.is_none() {
         assert!(
             std::env::var_os("CI").is_none(),
             "CI must provide numpy + safetensors (NDFI_PYTHON); see .ci/run"
         );
         eprintln!("SKIPPED: no python with numpy + safetensors (set NDFI_PYTHON)");
+    }
+    py
+}
+
+#[test]
+fn numpy_loads_the_imposter_in_one_line() {
+    let Some(py) = python_or_skip() else {
         return;
     };
     let params = BakeParams {
@@ -101,12 +109,7 @@ print(json.dumps(out))
 /// shape `[V, V, W, W, 3, B, B]`, with the Rust reader's values.
 #[test]
 fn numpy_loads_the_colour_sums_too() {
-    let Some(py) = python() else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must provide numpy + safetensors (NDFI_PYTHON); see .ci/run"
-        );
-        eprintln!("SKIPPED: no python with numpy + safetensors (set NDFI_PYTHON)");
+    let Some(py) = python_or_skip() else {
         return;
     };
     let mut set = random_spheres(40, 8);

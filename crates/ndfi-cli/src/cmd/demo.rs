@@ -171,15 +171,7 @@ pub fn run(args: Args) -> Result<()> {
         ("direct 1-spp", &cmp.direct_vs_truth),
         ("NDF imposter", &cmp.ndf_vs_truth),
     ] {
-        let _ = writeln!(
-            report,
-            "{:<22} {:>10} {:>8.4} {:>8.4} {:>10.5}",
-            name,
-            psnr_text(c.psnr_srgb),
-            c.ssim_srgb,
-            c.flip_mean,
-            c.rmse_linear
-        );
+        metrics_line(&mut report, name, c);
     }
     off_grid(&args, &set, &imp_path, &mut report)?;
     let _ = writeln!(
@@ -259,15 +251,20 @@ fn off_grid(args: &Args, set: &ParticleSet, imp_path: &Path, report: &mut String
     );
     for (name, img) in [("baked nearest", &baked), ("live NDF", &live_img)] {
         let c = compare(&truth, img)?;
-        let _ = writeln!(
-            report,
-            "{:<22} {:>10} {:>8.4} {:>8.4} {:>10.5}",
-            name,
-            psnr_text(c.psnr_srgb),
-            c.ssim_srgb,
-            c.flip_mean,
-            c.rmse_linear
-        );
+        metrics_line(report, name, &c);
     }
     Ok(())
+}
+
+/// One row of the demo's metrics table.
+fn metrics_line(report: &mut String, name: &str, c: &ndfi::metrics::Comparison) {
+    let _ = writeln!(
+        report,
+        "{:<22} {:>10} {:>8.4} {:>8.4} {:>10.5}",
+        name,
+        psnr_text(c.psnr_srgb),
+        c.ssim_srgb,
+        c.flip_mean,
+        c.rmse_linear
+    );
 }
