@@ -540,4 +540,43 @@ fn color_by_type_colours_render_live_ndf_and_bake_alike() {
         !o.status.success() && e.contains("two-types.dump") && e.contains("intensity"),
         "{e}"
     );
+    // An XYZ file names its types by element: Jmol's oxygen is red.
+    let xyz = dir.join("oxide.xyz");
+    let mut text = String::from("200\nO and Al\n");
+    for i in 0..200 {
+        let el = if i % 20 < 10 { "O" } else { "Al" };
+        text += &format!(
+            "{el} {} {} 0\n",
+            (i % 20) as f32 + 0.5,
+            (i / 20) as f32 * 2.0 + 0.5
+        );
+    }
+    std::fs::write(&xyz, text).unwrap();
+    let out = dir.join("oxide.exr");
+    let o = ndfi(&[
+        "render",
+        xyz.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--res",
+        "40",
+        "--view",
+        "0,90",
+        "--color-by",
+        "element",
+        "--radius",
+        "0.5",
+        "--spp",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = ndfi::image::read_image(&out).unwrap();
+    // Jmol's O (#FF0D0D) has green at 0.4% of red; a palette's orange has 30%.
+    let greenest = img
+        .pixels
+        .iter()
+        .filter(|p| p[0] > 0.05 && p[0] > p[2])
+        .map(|p| p[1] / p[0])
+        .fold(f32::INFINITY, f32::min);
+    assert!(greenest < 0.05, "no Jmol-red oxygen: green/red {greenest}");
 }

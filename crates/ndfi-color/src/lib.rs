@@ -7,6 +7,9 @@
 //!   through its range) — the reader already stored them.
 //! * `type`: a palette per particle type, d3's Tableau10 (colorous), type
 //!   `t` taking entry `(t − 1) mod 10`.
+//! * `element`: Jmol's CPK colours of the element each type is labelled
+//!   with (XYZ species, a LAMMPS `element` column); a label Jmol lacks gets
+//!   its type's palette colour.
 //! * `intensity`: the per-particle value (MMPLD intensity) through a
 //!   perceptually uniform colour map (colorous: viridis, magma, inferno,
 //!   plasma, cividis, turbo, or the diverging red-blue), over `--range LO,HI`
@@ -28,10 +31,17 @@ pub enum ColorBy {
     Type,
     /// The per-particle value through a colour map.
     Intensity,
+    /// Jmol's colour of each type's element label.
+    Element,
 }
 
 impl ColorBy {
-    pub const ALL: [ColorBy; 3] = [ColorBy::File, ColorBy::Type, ColorBy::Intensity];
+    pub const ALL: [ColorBy; 4] = [
+        ColorBy::File,
+        ColorBy::Type,
+        ColorBy::Element,
+        ColorBy::Intensity,
+    ];
 
     /// The name on the command line (`--color-by`).
     pub fn name(self) -> &'static str {
@@ -39,6 +49,7 @@ impl ColorBy {
             ColorBy::File => "file",
             ColorBy::Type => "type",
             ColorBy::Intensity => "intensity",
+            ColorBy::Element => "element",
         }
     }
 
@@ -50,6 +61,9 @@ impl ColorBy {
             }
             ColorBy::Type => "a palette entry per particle type (Tableau10)",
             ColorBy::Intensity => "the per-particle value through --colormap over --range",
+            ColorBy::Element => {
+                "Jmol's colour of each type's element (XYZ species, LAMMPS element)"
+            }
         }
     }
 }
@@ -118,6 +132,79 @@ pub fn type_color(t: u32) -> [f32; 3] {
     srgb8(colorous::TABLEAU10[i])
 }
 
+/// Jmol's CPK colour (sRGB hex) of an element symbol, any letter case;
+/// the elements MD datasets commonly hold.
+const JMOL: [(&str, u32); 58] = [
+    ("H", 0xFFFFFF),
+    ("He", 0xD9FFFF),
+    ("Li", 0xCC80FF),
+    ("Be", 0xC2FF00),
+    ("B", 0xFFB5B5),
+    ("C", 0x909090),
+    ("N", 0x3050F8),
+    ("O", 0xFF0D0D),
+    ("F", 0x90E050),
+    ("Ne", 0xB3E3F5),
+    ("Na", 0xAB5CF2),
+    ("Mg", 0x8AFF00),
+    ("Al", 0xBFA6A6),
+    ("Si", 0xF0C8A0),
+    ("P", 0xFF8000),
+    ("S", 0xFFFF30),
+    ("Cl", 0x1FF01F),
+    ("Ar", 0x80D1E3),
+    ("K", 0x8F40D4),
+    ("Ca", 0x3DFF00),
+    ("Sc", 0xE6E6E6),
+    ("Ti", 0xBFC2C7),
+    ("V", 0xA6A6AB),
+    ("Cr", 0x8A99C7),
+    ("Mn", 0x9C7AC7),
+    ("Fe", 0xE06633),
+    ("Co", 0xF090A0),
+    ("Ni", 0x50D050),
+    ("Cu", 0xC88033),
+    ("Zn", 0x7D80B0),
+    ("Ga", 0xC28F8F),
+    ("Ge", 0x668F8F),
+    ("As", 0xBD80E3),
+    ("Se", 0xFFA100),
+    ("Br", 0xA62929),
+    ("Kr", 0x5CB8D1),
+    ("Rb", 0x702EB0),
+    ("Sr", 0x00FF00),
+    ("Y", 0x94FFFF),
+    ("Zr", 0x94E0E0),
+    ("Nb", 0x73C2C9),
+    ("Mo", 0x54B5B5),
+    ("Ag", 0xC0C0C0),
+    ("Cd", 0xFFD98F),
+    ("In", 0xA67573),
+    ("Sn", 0x668080),
+    ("Sb", 0x9E63B5),
+    ("Te", 0xD47A00),
+    ("I", 0x940094),
+    ("Xe", 0x429EB0),
+    ("Cs", 0x57178F),
+    ("Ba", 0x00C900),
+    ("W", 0x2194D6),
+    ("Pt", 0xD0D0E0),
+    ("Au", 0xFFD123),
+    ("Hg", 0xB8B8D0),
+    ("Pb", 0x575961),
+    ("U", 0x008FFF),
+];
+
+/// Jmol's colour of element `symbol` (any letter case) as linear RGB, or
+/// `None` for a label the table lacks.
+pub fn element_color(symbol: &str) -> Option<[f32; 3]> {
+    let hex = JMOL
+        .iter()
+        .find(|(s, _)| s.eq_ignore_ascii_case(symbol.trim()))?
+        .1;
+    Some([hex >> 16, (hex >> 8) & 0xFF, hex & 0xFF].map(|v| srgb_to_linear(v as f32 / 255.0)))
+}
+
 /// Why colours could not be applied.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ColorError {
@@ -125,6 +212,10 @@ pub enum ColorError {
     NoTypes,
     #[error("--color-by intensity: the particles have no per-particle value (MMPLD intensity)")]
     NoValues,
+    #[error(
+        "--color-by element: the types are not named by elements (XYZ species, LAMMPS `element`)"
+    )]
+    NoElements,
     #[error("--range {0},{1}: need LO < HI, both finite")]
     BadRange(f64, f64),
 }
@@ -153,6 +244,26 @@ impl ColorSpec {
             ColorBy::Type => {
                 let kinds = set.kind.as_ref().ok_or(ColorError::NoTypes)?;
                 set.color = Some(kinds.iter().map(|&t| rgba(type_color(t))).collect());
+                Ok(None)
+            }
+            ColorBy::Element => {
+                let (kinds, labels) = match (&set.kind, &set.kind_labels) {
+                    (Some(k), Some(l)) => (k, l),
+                    _ => return Err(ColorError::NoElements),
+                };
+                // One colour per type, then per particle.
+                let per_type: Vec<[f32; 3]> = labels
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| element_color(l).unwrap_or_else(|| type_color(i as u32 + 1)))
+                    .collect();
+                let of = |t: u32| {
+                    per_type
+                        .get((t as usize).wrapping_sub(1))
+                        .copied()
+                        .unwrap_or_else(|| type_color(t))
+                };
+                set.color = Some(kinds.iter().map(|&t| rgba(of(t))).collect());
                 Ok(None)
             }
             ColorBy::Intensity => {
@@ -236,6 +347,33 @@ mod tests {
         spec.apply(&mut s).unwrap();
         let c = s.color.unwrap();
         assert_eq!(c[0], c[1], "values below LO take the low end");
+    }
+
+    #[test]
+    fn elements_take_jmols_colours_and_unknown_labels_their_types() {
+        let mut s = set(3);
+        s.kind = Some(vec![1, 2, 3]);
+        s.kind_labels = Some(vec!["O".into(), "al".into(), "Xx".into()]);
+        ColorSpec {
+            by: ColorBy::Element,
+            ..Default::default()
+        }
+        .apply(&mut s)
+        .unwrap();
+        let c = s.color.unwrap();
+        // Jmol O is #FF0D0D, Al #BFA6A6 (letter case ignored).
+        let lin = |v: u32| srgb_to_linear(v as f32 / 255.0);
+        assert_eq!(c[0][..3], [lin(0xFF), lin(0x0D), lin(0x0D)]);
+        assert_eq!(c[1][..3], [lin(0xBF), lin(0xA6), lin(0xA6)]);
+        assert_eq!(c[2][..3], type_color(3)[..]);
+        let mut bare = set(1);
+        bare.kind = Some(vec![1]);
+        let e = ColorSpec {
+            by: ColorBy::Element,
+            ..Default::default()
+        }
+        .apply(&mut bare);
+        assert_eq!(e, Err(ColorError::NoElements));
     }
 
     #[test]

@@ -394,6 +394,7 @@ fn parse_atoms(
     let mut set = rows.set;
     if roles.contains(&Column::Label) {
         notes.push(("types".into(), rows.labels.describe()));
+        set.kind_labels = Some(rows.labels.labels().to_vec());
     }
     if radius_col.is_none() {
         notes.push((

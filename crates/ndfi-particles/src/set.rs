@@ -92,6 +92,9 @@ pub struct ParticleSet {
     pub intensity: Option<Vec<f32>>,
     /// Per-particle atom type (LAMMPS `type`, XYZ element index).
     pub kind: Option<Vec<u32>>,
+    /// The label of type `t` at index `t − 1` (an element symbol, where the
+    /// file named the types: XYZ species, a LAMMPS `element` column).
+    pub kind_labels: Option<Vec<String>>,
     pub lists: Vec<ListInfo>,
     pub source: SourceInfo,
 }

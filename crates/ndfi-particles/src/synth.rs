@@ -230,6 +230,7 @@ fn assemble(
         color: None,
         intensity: None,
         kind,
+        kind_labels: None,
         lists,
         source: SourceInfo {
             format: "synthetic".into(),

@@ -154,6 +154,7 @@ fn parse_frame(
     let has_labels = layout.columns.contains(&Column::Label);
     if has_labels {
         notes.push(("types".into(), rows.labels.describe()));
+        set.kind_labels = Some(rows.labels.labels().to_vec());
     }
     if set.radius.is_some() {
         notes.push(("radius".into(), "from the radius column".into()));

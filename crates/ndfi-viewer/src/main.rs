@@ -75,7 +75,7 @@ struct Args {
     /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     radius_by_type: Option<TypeRadii>,
-    /// What colours the particles: file | type | intensity (as every `ndfi` command).
+    /// What colours the particles: file | type | element | intensity (as every `ndfi` command).
     #[arg(long, default_value = "file", value_parser = color_by)]
     color_by: ColorBy,
     /// Colour map of `--color-by intensity`: viridis | magma | inferno | plasma | cividis | turbo | coolwarm.
@@ -235,7 +235,7 @@ fn color_by(s: &str) -> Result<ColorBy, String> {
     ColorBy::ALL
         .into_iter()
         .find(|c| c.name() == s)
-        .ok_or_else(|| format!("`{s}` is none of file, type, intensity"))
+        .ok_or_else(|| format!("`{s}` is none of file, type, element, intensity"))
 }
 
 /// `--colormap` by the library's names.
