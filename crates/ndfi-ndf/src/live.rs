@@ -74,13 +74,10 @@ pub struct LiveNdf {
     hits: u64,
     /// Perspective: the basis of every block, row-major.
     blocks: Option<Blocks>,
-    /// Colour: every particle's linear albedo, and the `[H_l, W_l, 3, B²]`
-    /// premultiplied sums of each level.
-    color: Option<Colour>,
+    /// Colour: every particle's linear albedo; the `[H_l, W_l, 3, B²]`
+    /// premultiplied sums of each level are `slices.color`, as in a bake.
+    albedo: Option<Arc<[[f32; 3]]>>,
 }
-
-/// Every particle's albedo, and the colour sums of each level.
-type Colour = (Arc<[[f32; 3]]>, Vec<Vec<f32>>);
 
 /// The per-block bases of a perspective live NDF.
 struct Blocks {
@@ -184,7 +181,7 @@ impl LiveNdf {
             done: 0,
             hits: 0,
             blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
-            color: None,
+            albedo: None,
         }
     }
 
@@ -194,26 +191,21 @@ impl LiveNdf {
     /// Shading then tints each bin's diffuse part by its colour and keeps
     /// highlights white. Unsampled (call [`Self::refine`]).
     pub fn with_albedo(mut self, albedo: Arc<[[f32; 3]]>) -> LiveNdf {
-        let levels = self
-            .slices
-            .levels
-            .iter()
-            .map(|l| vec![0.0; 3 * l.len()])
-            .collect();
-        self.color = Some((albedo, levels));
+        self.slices = self.slices.with_color();
+        self.albedo = Some(albedo);
         self.done = 0;
         self
     }
 
     /// Whether this NDF carries colour.
     pub fn is_colored(&self) -> bool {
-        self.color.is_some()
+        self.albedo.is_some()
     }
 
     /// Level `l`'s colour sums, `[H_l, W_l, 3, B²]` row-major (channel-major
     /// within a pixel); `None` without colour.
     pub fn level_color(&self, l: usize) -> Option<&[f32]> {
-        self.color.as_ref()?.1.get(l).map(Vec::as_slice)
+        self.slices.color.get(l).map(Vec::as_slice)
     }
 
     /// `(width, height)` of the levels a live NDF of `cam` keeps.
@@ -256,7 +248,7 @@ impl LiveNdf {
         let sizes = Self::sizes_for(cam);
         if sizes != self.sizes {
             // New buffers; the bins and the albedos stay.
-            let albedo = self.color.take().map(|c| c.0);
+            let albedo = self.albedo.take();
             let fresh = LiveNdf::with_bins(cam, &self.params, self.bins.clone());
             *self = match albedo {
                 Some(a) => fresh.with_albedo(a),
@@ -307,11 +299,15 @@ impl LiveNdf {
 
     fn sample_round(&mut self, scene: &Scene, round: usize) {
         let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
-        let ViewSlices { levels, zero, .. } = &mut self.slices;
-        let color = self
-            .color
-            .as_mut()
-            .map(|(albedo, levels)| ColorLevels { albedo, levels });
+        let ViewSlices {
+            levels,
+            zero,
+            color,
+        } = &mut self.slices;
+        let color = self.albedo.as_deref().map(|albedo| ColorLevels {
+            albedo,
+            levels: color,
+        });
         self.hits = match &self.blocks {
             None => bake_sampled(&sampler, &self.bins, levels, zero, color),
             Some(blocks) => bake_sampled(
@@ -378,6 +374,7 @@ impl LiveNdf {
         self.slices
             .levels
             .iter()
+            .chain(&self.slices.color)
             .map(|l| l.len() * 4)
             .sum::<usize>()
             + self.slices.zero.iter().map(Vec::len).sum::<usize>()
@@ -385,9 +382,6 @@ impl LiveNdf {
                 .blocks
                 .as_ref()
                 .map_or(0, |b| b.bases.len() * std::mem::size_of::<ViewBasis>())
-            + self.color.as_ref().map_or(0, |(_, levels)| {
-                levels.iter().map(|l| l.len() * 4).sum::<usize>()
-            })
     }
 
     /// Shades level `level` at its own size with white tint.
@@ -422,7 +416,7 @@ impl LiveNdf {
         };
         let frame = |b: &ViewBasis| [b.right, b.up, b.omega];
         // Thousands of perspective blocks: their radiances are most of a relight.
-        match &self.color {
+        match self.albedo {
             None => {
                 let rads: Vec<BinRadiance> = bases
                     .par_iter()
@@ -438,14 +432,14 @@ impl LiveNdf {
                     out,
                 );
             }
-            Some((_, color)) => {
+            Some(_) => {
                 let rads: Vec<(BinRadiance, BinRadiance)> = bases
                     .par_iter()
                     .map(|b| bin_radiance_parts(&self.bins, frame(b), brdf, lighting))
                     .collect();
                 shade_colored_blocks_into(
                     &self.slices.levels[level],
-                    &color[level],
+                    &self.slices.color[level],
                     w as usize,
                     h as usize,
                     block as usize,
