@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::Result;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Args;
-use ndfi::color::{ColorBy, ColorSpec, Colormap};
+use ndfi::color::{ColorBy, ColorSpec, Colormap, Legend};
 use ndfi::math::Vec3;
 use ndfi::particles::{BoundingSphere, ParticleSet, RadiusRule};
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
@@ -26,10 +26,11 @@ pub struct InputArgs {
     /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     pub radius_by_type: Option<TypeRadii>,
-    /// What colours the particles (every command draws these colours).
-    #[arg(long, default_value = "file", value_parser = choice_parser(&ColorBy::ALL, ColorBy::name, |c| Some(c.help())))]
+    /// What colours the particles: file, type, element, intensity, or the
+    /// name of a per-particle column (`ndfi info FILE` lists them).
+    #[arg(long, default_value = "file", value_name = "file|type|element|intensity|COLUMN", value_parser = ColorBy::parse, long_help = ColorBy::help_text())]
     pub color_by: ColorBy,
-    /// Colour map of `--color-by intensity`.
+    /// Colour map of `--color-by intensity` and of a column.
     #[arg(long, default_value = "viridis", value_parser = choice_parser(&Colormap::ALL, Colormap::name, |_| None))]
     pub colormap: Colormap,
     /// Value range LO,HI of the colour map (default: the data's own).
@@ -45,7 +46,7 @@ impl InputArgs {
             radius: self.radius,
             radius_by_type: self.radius_by_type.clone().unwrap_or_default().0,
             color: ColorSpec {
-                by: self.color_by,
+                by: self.color_by.clone(),
                 map: self.colormap,
                 range: self.range,
             },
@@ -53,18 +54,67 @@ impl InputArgs {
     }
 
     /// Reads `path` with these options and colours it per `--color-by`;
-    /// errors name the file and location.
-    pub fn read(&self, path: &Path) -> Result<ParticleSet> {
-        self.spec().read(path).map_err(anyhow::Error::msg)
+    /// errors name the file and location. A colour map's range is printed
+    /// (to stderr), so the user knows what the colours mean.
+    pub fn read_with_legend(&self, path: &Path) -> Result<(ParticleSet, Option<Legend>)> {
+        let (set, legend) = self.spec().read(path).map_err(anyhow::Error::msg)?;
+        if let Some(Legend::Ramp { title, map, lo, hi }) = &legend {
+            // An automatic range is the values' own f32 extremes: print them
+            // as f32, without the digits their widening to f64 shows.
+            let (range, whose) = match self.range {
+                Some(_) => (format!("{lo} .. {hi}"), "--range"),
+                None => (
+                    format!("{} .. {}", *lo as f32, *hi as f32),
+                    "the data's range",
+                ),
+            };
+            eprintln!(
+                "{}: colour by {title}: {} over {range} ({whose})",
+                path.display(),
+                map.name(),
+            );
+        }
+        Ok((set, legend))
     }
 
-    /// [`Self::read`] for commands that draw: an empty file is an error.
-    pub fn read_nonempty(&self, path: &Path) -> Result<ParticleSet> {
-        let set = self.read(path)?;
-        if set.is_empty() {
+    /// [`Self::read_with_legend`] without the legend.
+    pub fn read(&self, path: &Path) -> Result<ParticleSet> {
+        Ok(self.read_with_legend(path)?.0)
+    }
+
+    /// [`Self::read_with_legend`] for commands that draw: an empty file is
+    /// an error.
+    pub fn read_nonempty_with_legend(&self, path: &Path) -> Result<(ParticleSet, Option<Legend>)> {
+        let read = self.read_with_legend(path)?;
+        if read.0.is_empty() {
             anyhow::bail!("{}: the file holds no particles", path.display());
         }
-        Ok(set)
+        Ok(read)
+    }
+
+    /// [`Self::read_nonempty_with_legend`] without the legend.
+    pub fn read_nonempty(&self, path: &Path) -> Result<ParticleSet> {
+        Ok(self.read_nonempty_with_legend(path)?.0)
+    }
+}
+
+/// What `--legend` draws: `legend` when it was asked for and the colours it
+/// describes are drawn; otherwise `None`, with a note on stderr saying why
+/// (a missing legend is not an error: the image is still written).
+pub fn legend_to_draw(asked: bool, legend: Option<Legend>, colors_drawn: bool) -> Option<Legend> {
+    if !asked {
+        return None;
+    }
+    match legend {
+        Some(_) if !colors_drawn => {
+            eprintln!("note: --legend: these colours are not drawn (--no-colors, or a method without particle colours), so there is no legend");
+            None
+        }
+        None => {
+            eprintln!("note: --legend: no legend for the file's own colours; --color-by type, element, intensity or a column gives one");
+            None
+        }
+        l => l,
     }
 }
 

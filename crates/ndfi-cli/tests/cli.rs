@@ -580,3 +580,163 @@ fn color_by_type_colours_render_live_ndf_and_bake_alike() {
         .fold(f32::INFINITY, f32::min);
     assert!(greenest < 0.05, "no Jmol-red oxygen: green/red {greenest}");
 }
+
+/// A LAMMPS dump of a flat grid whose `c_pe` rises along x.
+fn pe_dump(dir: &Path) -> PathBuf {
+    let dump = dir.join("pe.dump");
+    let mut text = String::from("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n400\n");
+    text += "ITEM: BOX BOUNDS pp pp pp\n0 20\n0 20\n0 2\nITEM: ATOMS id type x y z c_pe vx\n";
+    for i in 0..400 {
+        let (x, y) = ((i % 20) as f32 + 0.5, (i / 20) as f32 + 0.5);
+        let pe = -4.0 + 0.25 * (i % 20) as f32 + 0.01 * (i / 20) as f32;
+        text += &format!("{} 1 {x} {y} 1 {pe} 0.5\n", i + 1);
+    }
+    std::fs::write(&dump, text).unwrap();
+    dump
+}
+
+/// `--color-by COLUMN`: the minimum and maximum particles take exactly the
+/// ends of the colour map, the range used is printed, and an unknown column
+/// is one error naming the file, the line and the columns there are.
+#[test]
+fn color_by_a_column_maps_its_range_and_names_unknown_columns() {
+    use ndfi::color::{ColorBy, ColorSpec, Colormap};
+    let dir = scratch("color-column");
+    std::fs::create_dir_all(&dir).unwrap();
+    let dump = pe_dump(&dir);
+    let spec = ndfi::spec::InputSpec {
+        color: ColorSpec {
+            by: ColorBy::Column("c_pe".into()),
+            map: Colormap::Inferno,
+            range: None,
+        },
+        ..Default::default()
+    };
+    let (set, legend) = spec.read(&dump).unwrap();
+    let pe = &set.column.as_ref().unwrap().values;
+    let albedo = set.albedos();
+    let arg = |f: fn(f32, f32) -> bool| {
+        (0..pe.len())
+            .reduce(|a, b| if f(pe[b], pe[a]) { b } else { a })
+            .unwrap()
+    };
+    assert_eq!(albedo[arg(|a, b| a < b)], Colormap::Inferno.eval(0.0));
+    assert_eq!(albedo[arg(|a, b| a > b)], Colormap::Inferno.eval(1.0));
+    assert!(
+        matches!(legend, Some(ndfi::color::Legend::Ramp { lo, hi, .. })
+        if lo as f32 == -4.0 && hi as f32 == -4.0 + 0.25 * 19.0 + 0.01 * 19.0)
+    );
+    let out = dir.join("pe.png");
+    let o = ndfi(&[
+        "render",
+        dump.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--res",
+        "32",
+        "--color-by",
+        "c_pe",
+        "--range=-4,0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("colour by c_pe: viridis over -4 .. 0 (--range)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = ndfi(&[
+        "render",
+        dump.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--color-by",
+        "c_ke",
+    ]);
+    assert_clean_failure(&o, &dump, "line 9");
+    assert!(
+        stderr(&o).contains("`c_ke` is not a column of this file; its value columns are: c_pe vx"),
+        "{}",
+        stderr(&o)
+    );
+    // `ndfi info` lists the columns from the header.
+    let o = ndfi(&["info", dump.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("value columns: c_pe vx"));
+}
+
+/// The pixels two PNGs differ in, and whether all lie inside `rect`.
+fn differing(a: &Path, b: &Path, rect: ndfi::color::legend::Rect) -> (usize, bool) {
+    let (a, b) = (
+        ndfi::image::read_image(a).unwrap(),
+        ndfi::image::read_image(b).unwrap(),
+    );
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    let mut n = 0;
+    let mut inside = true;
+    for y in 0..a.height {
+        for x in 0..a.width {
+            if a.get(x, y) != b.get(x, y) {
+                n += 1;
+                inside &= rect.contains(x, y);
+            }
+        }
+    }
+    (n, inside)
+}
+
+/// `--legend` changes only the legend's rectangle, in `render` and, from
+/// the legend the bake recorded, in `shade`; without a colouring it is a
+/// note, not an error.
+#[test]
+fn legend_changes_only_its_rectangle_in_render_and_shade() {
+    use ndfi::color::{legend, ColorBy, ColorSpec};
+    let dir = scratch("legend");
+    std::fs::create_dir_all(&dir).unwrap();
+    let dump = pe_dump(&dir);
+    let d = dump.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let o = ndfi(args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let (plain, with) = (dir.join("plain.png"), dir.join("legend.png"));
+    let common = ["--res", "300", "--color-by", "c_pe", "--radius", "0.5"];
+    let p = plain.to_str().unwrap();
+    let w = with.to_str().unwrap();
+    run(&[&["render", d, "-o", p][..], &common].concat());
+    run(&[&["render", d, "-o", w, "--legend"][..], &common].concat());
+    let spec = ndfi::spec::InputSpec {
+        color: ColorSpec {
+            by: ColorBy::Column("c_pe".into()),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let l = spec.read(&dump).unwrap().1.unwrap();
+    let rect = legend::layout(&l, 300, 300).rect;
+    let (n, inside) = differing(&plain, &with, rect);
+    assert!(
+        n > 500 && inside,
+        "{n} pixels differ, all inside {rect:?}: {inside}"
+    );
+    // The bake records the legend; shade draws it.
+    let ndf = dir.join("pe.ndf");
+    let n_ = ndf.to_str().unwrap();
+    run(&[
+        &["bake", d, "-o", n_, "--res", "32", "--views", "2"][..],
+        &common[2..],
+    ]
+    .concat());
+    let (sp, sw) = (dir.join("shade.png"), dir.join("shade-legend.png"));
+    let sp_ = sp.to_str().unwrap();
+    let sw_ = sw.to_str().unwrap();
+    run(&["shade", n_, "-o", sp_, "--res", "300"]);
+    run(&["shade", n_, "-o", sw_, "--res", "300", "--legend"]);
+    let (n, inside) = differing(&sp, &sw, rect);
+    assert!(
+        n > 500 && inside,
+        "shade: {n} pixels differ, inside: {inside}"
+    );
+    // No colouring: a note, the image as without --legend.
+    let e = run(&["render", d, "-o", p, "--res", "300", "--legend"]);
+    assert!(e.contains("note: --legend: no legend"), "{e}");
+}

@@ -10,33 +10,46 @@
 //! * `element`: Jmol's CPK colours of the element each type is labelled
 //!   with (XYZ species, a LAMMPS `element` column); a label Jmol lacks gets
 //!   its type's palette colour.
-//! * `intensity`: the per-particle value (MMPLD intensity) through a
-//!   perceptually uniform colour map (colorous: viridis, magma, inferno,
-//!   plasma, cividis, turbo, or the diverging red-blue), over `--range LO,HI`
-//!   or the data's own minimum and maximum.
+//! * `intensity`, or the name of a per-particle column (`c_pe`, `vx`, an
+//!   extended-XYZ property): the value through a perceptually uniform
+//!   colour map (colorous: viridis, magma, inferno, plasma, cividis, turbo,
+//!   or the diverging red-blue), over `--range LO,HI` or the data's own
+//!   minimum and maximum ([`map_values`], the one mapping of both).
+//!
+//! Each colouring but `file` also describes itself as a [`Legend`], which
+//! [`legend::draw`] draws onto an image.
 //!
 //! Colour maps give sRGB; particle colours are linear albedos, so they are
 //! decoded with the sRGB curve.
+
+pub mod legend;
+
+use std::collections::BTreeSet;
 
 use ndfi_math::srgb_to_linear;
 use ndfi_particles::ParticleSet;
 
 /// What colours the particles.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum ColorBy {
     /// The file's colours (white where it has none).
     #[default]
     File,
     /// A palette entry per particle type.
     Type,
-    /// The per-particle value through a colour map.
+    /// The per-particle value (MMPLD intensity) through a colour map.
     Intensity,
     /// Jmol's colour of each type's element label.
     Element,
+    /// A per-particle column of a text file (LAMMPS dump, extended XYZ),
+    /// by its name, through a colour map. The reader keeps only this
+    /// column ([`ColorSpec::column`]).
+    Column(String),
 }
 
 impl ColorBy {
-    pub const ALL: [ColorBy; 4] = [
+    /// The keywords; any other name is a [`ColorBy::Column`].
+    pub const KEYWORDS: [ColorBy; 4] = [
         ColorBy::File,
         ColorBy::Type,
         ColorBy::Element,
@@ -44,31 +57,68 @@ impl ColorBy {
     ];
 
     /// The name on the command line (`--color-by`).
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &str {
         match self {
             ColorBy::File => "file",
             ColorBy::Type => "type",
             ColorBy::Intensity => "intensity",
             ColorBy::Element => "element",
+            ColorBy::Column(c) => c,
         }
     }
 
+    /// A keyword, or else the name of a column (a keyword wins over a
+    /// column of the same name).
+    pub fn parse(s: &str) -> Result<ColorBy, String> {
+        if let Some(k) = ColorBy::KEYWORDS.into_iter().find(|k| k.name() == s) {
+            return Ok(k);
+        }
+        if s.is_empty() || s.chars().any(char::is_whitespace) {
+            return Err(format!(
+                "`{s}` is none of file, type, element, intensity, nor a column name"
+            ));
+        }
+        Ok(ColorBy::Column(s.to_string()))
+    }
+
+    /// Whether the colours come from values through a colour map (so
+    /// `--colormap` and `--range` apply).
+    pub fn is_mapped(&self) -> bool {
+        matches!(self, ColorBy::Intensity | ColorBy::Column(_))
+    }
+
     /// A line for `--help`.
-    pub fn help(self) -> &'static str {
+    pub fn help(&self) -> &'static str {
         match self {
             ColorBy::File => {
                 "the file's own colours (MMPLD colour types, intensity through its range)"
             }
             ColorBy::Type => "a palette entry per particle type (Tableau10)",
-            ColorBy::Intensity => "the per-particle value through --colormap over --range",
+            ColorBy::Intensity => "the MMPLD per-particle value through --colormap over --range",
             ColorBy::Element => {
                 "Jmol's colour of each type's element (XYZ species, LAMMPS element)"
             }
+            ColorBy::Column(_) => {
+                "a per-particle column (LAMMPS c_pe, vx, …; extended-XYZ properties) through --colormap over --range"
+            }
         }
+    }
+
+    /// `--color-by`'s help: every keyword and the column form.
+    pub fn help_text() -> String {
+        let mut h = String::from("What colours the particles (every command draws these colours):");
+        for k in ColorBy::KEYWORDS {
+            h += &format!("\n  {}: {}", k.name(), k.help());
+        }
+        h += &format!(
+            "\n  COLUMN: {}; `ndfi info` lists a file's columns",
+            ColorBy::Column(String::new()).help()
+        );
+        h
     }
 }
 
-/// A colour map for [`ColorBy::Intensity`].
+/// A colour map for per-particle values ([`ColorBy::Intensity`], [`ColorBy::Column`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Colormap {
     #[default]
@@ -124,6 +174,49 @@ impl Colormap {
 
 fn srgb8(c: colorous::Color) -> [f32; 3] {
     [c.r, c.g, c.b].map(|v| srgb_to_linear(v as f32 / 255.0))
+}
+
+/// The colours of `values` through `map` over `range` (the values' own
+/// minimum and maximum when `None`), clamped; a constant maps to the middle
+/// of the map. The one mapping of intensities and columns, so a legend's
+/// ramp is exactly what the particles show. Returns the range used.
+/// Non-finite values are an error naming the particle (text readers refuse
+/// them earlier, at their line).
+pub fn map_values(
+    values: &[f32],
+    map: Colormap,
+    range: Option<(f64, f64)>,
+) -> Result<(Vec<Rgba>, (f64, f64)), ColorError> {
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(ColorError::NonFinite {
+            index: i,
+            value: values[i],
+        });
+    }
+    let (lo, hi) = match range {
+        Some((lo, hi)) if lo.is_finite() && hi.is_finite() && lo < hi => (lo, hi),
+        Some((lo, hi)) => return Err(ColorError::BadRange(lo, hi)),
+        None if values.is_empty() => (0.0, 1.0),
+        None => values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v as f64), b.max(v as f64))
+            }),
+    };
+    let span = hi - lo;
+    let colors = values
+        .iter()
+        .map(|&v| {
+            let t = if span > 0.0 {
+                (v as f64 - lo) / span
+            } else {
+                0.5
+            };
+            let c = map.eval(t);
+            [c[0], c[1], c[2], 1.0]
+        })
+        .collect();
+    Ok((colors, (lo, hi)))
 }
 
 /// The palette colour of particle type `t` (1-based; 0 and below wrap too).
@@ -210,41 +303,192 @@ pub fn element_color(symbol: &str) -> Option<[f32; 3]> {
 pub enum ColorError {
     #[error("--color-by type: the particles have no types (LAMMPS `type`, XYZ species)")]
     NoTypes,
-    #[error("--color-by intensity: the particles have no per-particle value (MMPLD intensity)")]
+    #[error(
+        "--color-by intensity: the particles have no per-particle intensity (MMPLD FLOAT_I, DOUBLE_I); \
+         for a column of a text file give its name (`ndfi info` lists them)"
+    )]
     NoValues,
     #[error(
         "--color-by element: the types are not named by elements (XYZ species, LAMMPS `element`)"
     )]
     NoElements,
+    #[error("--color-by {0}: the particles were read without that column")]
+    NoColumn(String),
+    #[error("--color-by: particle {index} has the value {value}, which no colour map shows")]
+    NonFinite { index: usize, value: f32 },
     #[error("--range {0},{1}: need LO < HI, both finite")]
     BadRange(f64, f64),
 }
 
+/// What a colouring means, for a key beside the image: a colour map over
+/// a value range, or one colour per type or element.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Legend {
+    Ramp {
+        /// What the values are (`intensity`, the column's name).
+        title: String,
+        map: Colormap,
+        lo: f64,
+        hi: f64,
+    },
+    Swatches {
+        /// `type` or `element`.
+        title: String,
+        /// Label and linear RGB colour, at most [`MAX_SWATCHES`].
+        entries: Vec<(String, [f32; 3])>,
+        /// Entries left out beyond [`MAX_SWATCHES`].
+        more: usize,
+    },
+}
+
+/// Most entries a swatch legend keeps (a dataset may have thousands of
+/// types; a key of more than this is unreadable anyway).
+pub const MAX_SWATCHES: usize = 24;
+
+impl Legend {
+    /// The legend as a one-line JSON string (the imposter's `color_legend`
+    /// metadata, docs/design.md §5.1); [`Legend::from_metadata`] reads it back.
+    pub fn to_metadata(&self) -> String {
+        use serde_json::json;
+        match self {
+            Legend::Ramp { title, map, lo, hi } => json!({
+                "kind": "ramp", "title": title, "colormap": map.name(), "lo": lo, "hi": hi,
+            }),
+            Legend::Swatches {
+                title,
+                entries,
+                more,
+            } => json!({
+                "kind": "swatches", "title": title, "more": more,
+                "entries": entries.iter().map(|(l, c)| json!([l, c])).collect::<Vec<_>>(),
+            }),
+        }
+        .to_string()
+    }
+
+    /// Parses [`Legend::to_metadata`]'s string; the message says what is wrong.
+    pub fn from_metadata(s: &str) -> Result<Legend, String> {
+        use serde_json::Value;
+        let v: Value = serde_json::from_str(s).map_err(|e| format!("not JSON: {e}"))?;
+        let text = |k: &str| {
+            v.get(k)
+                .and_then(Value::as_str)
+                .map(str::to_string)
+                .ok_or_else(|| format!("no text `{k}`"))
+        };
+        let num = |k: &str| {
+            v.get(k)
+                .and_then(Value::as_f64)
+                .ok_or_else(|| format!("no number `{k}`"))
+        };
+        match text("kind")?.as_str() {
+            "ramp" => {
+                let name = text("colormap")?;
+                let map = Colormap::ALL
+                    .into_iter()
+                    .find(|m| m.name() == name)
+                    .ok_or_else(|| format!("unknown colour map `{name}`"))?;
+                Ok(Legend::Ramp {
+                    title: text("title")?,
+                    map,
+                    lo: num("lo")?,
+                    hi: num("hi")?,
+                })
+            }
+            "swatches" => {
+                let bad = || "`entries` is not a list of [label, [r, g, b]]".to_string();
+                let entries = v
+                    .get("entries")
+                    .and_then(Value::as_array)
+                    .ok_or_else(bad)?
+                    .iter()
+                    .take(MAX_SWATCHES)
+                    .map(|e| {
+                        let label = e.get(0).and_then(Value::as_str).ok_or_else(bad)?;
+                        let c = e.get(1).and_then(Value::as_array).ok_or_else(bad)?;
+                        let ch = |i: usize| c.get(i).and_then(Value::as_f64).ok_or_else(bad);
+                        Ok((
+                            label.to_string(),
+                            [ch(0)? as f32, ch(1)? as f32, ch(2)? as f32],
+                        ))
+                    })
+                    .collect::<Result<_, String>>()?;
+                Ok(Legend::Swatches {
+                    title: text("title")?,
+                    entries,
+                    more: num("more").unwrap_or(0.0) as usize,
+                })
+            }
+            k => Err(format!("unknown legend kind `{k}`")),
+        }
+    }
+}
+
+/// A linear RGBA colour, as `ParticleSet::color` holds them.
+pub type Rgba = [f32; 4];
+
+/// Every particle's colour, and the legend that explains them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coloring {
+    pub colors: Vec<Rgba>,
+    pub legend: Legend,
+}
+
 /// The whole colour choice of a command.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ColorSpec {
     pub by: ColorBy,
     pub map: Colormap,
-    /// `[LO, HI]` of [`ColorBy::Intensity`]; the data's own when `None`.
+    /// `[LO, HI]` of a mapped colouring; the data's own when `None`.
     pub range: Option<(f64, f64)>,
 }
 
 impl ColorSpec {
-    /// Sets every particle's colour per this spec (`File` leaves the set as
-    /// read). Returns the value range used for [`ColorBy::Intensity`].
-    pub fn apply(&self, set: &mut ParticleSet) -> Result<Option<(f64, f64)>, ColorError> {
+    /// The column the reader must keep (`ReadOptions::column`), if any.
+    pub fn column(&self) -> Option<&str> {
+        match &self.by {
+            ColorBy::Column(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// Every particle's colour per this spec, and its legend; `None` for
+    /// [`ColorBy::File`] (the set's own colours). The set is not changed,
+    /// so a viewer can re-colour from the colours as read.
+    pub fn colors(&self, set: &ParticleSet) -> Result<Option<Coloring>, ColorError> {
         if let Some((lo, hi)) = self.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(ColorError::BadRange(lo, hi));
             }
         }
         let rgba = |c: [f32; 3]| [c[0], c[1], c[2], 1.0];
-        match self.by {
+        let ramp = |values: &[f32], title: &str| {
+            let (colors, (lo, hi)) = map_values(values, self.map, self.range)?;
+            let legend = Legend::Ramp {
+                title: title.to_string(),
+                map: self.map,
+                lo,
+                hi,
+            };
+            Ok(Some(Coloring { colors, legend }))
+        };
+        match &self.by {
             ColorBy::File => Ok(None),
             ColorBy::Type => {
                 let kinds = set.kind.as_ref().ok_or(ColorError::NoTypes)?;
-                set.color = Some(kinds.iter().map(|&t| rgba(type_color(t))).collect());
-                Ok(None)
+                let label = |t: u32| {
+                    let name = set
+                        .kind_labels
+                        .as_ref()
+                        .and_then(|l| l.get((t as usize).wrapping_sub(1)));
+                    match name {
+                        Some(n) => format!("{t} {n}"),
+                        None => t.to_string(),
+                    }
+                };
+                let colors = kinds.iter().map(|&t| rgba(type_color(t))).collect();
+                let legend = swatches("type", kinds, |t| (label(t), type_color(t)));
+                Ok(Some(Coloring { colors, legend }))
             }
             ColorBy::Element => {
                 let (kinds, labels) = match (&set.kind, &set.kind_labels) {
@@ -263,35 +507,59 @@ impl ColorSpec {
                         .copied()
                         .unwrap_or_else(|| type_color(t))
                 };
-                set.color = Some(kinds.iter().map(|&t| rgba(of(t))).collect());
-                Ok(None)
+                let name = |t: u32| {
+                    labels
+                        .get((t as usize).wrapping_sub(1))
+                        .cloned()
+                        .unwrap_or_else(|| t.to_string())
+                };
+                let colors = kinds.iter().map(|&t| rgba(of(t))).collect();
+                let legend = swatches("element", kinds, |t| (name(t), of(t)));
+                Ok(Some(Coloring { colors, legend }))
             }
-            ColorBy::Intensity => {
-                let values = set.intensity.as_ref().ok_or(ColorError::NoValues)?;
-                let (lo, hi) = self.range.unwrap_or_else(|| {
-                    values
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                            (a.min(v as f64), b.max(v as f64))
-                        })
-                });
-                // A constant value maps to the middle of the map.
-                let span = hi - lo;
-                let colors = values
-                    .iter()
-                    .map(|&v| {
-                        let t = if span > 0.0 {
-                            (v as f64 - lo) / span
-                        } else {
-                            0.5
-                        };
-                        rgba(self.map.eval(t))
-                    })
-                    .collect();
-                set.color = Some(colors);
-                Ok(Some((lo, hi)))
-            }
+            ColorBy::Intensity => ramp(
+                set.intensity.as_ref().ok_or(ColorError::NoValues)?,
+                "intensity",
+            ),
+            ColorBy::Column(name) => match &set.column {
+                Some(c) if &c.name == name => ramp(&c.values, name),
+                _ => Err(ColorError::NoColumn(name.clone())),
+            },
         }
+    }
+
+    /// Sets every particle's colour per this spec (`File` leaves the set as
+    /// read). Returns the legend of the colouring (none for `File`).
+    pub fn apply(&self, set: &mut ParticleSet) -> Result<Option<Legend>, ColorError> {
+        Ok(self.colors(set)?.map(|c| {
+            set.color = Some(c.colors);
+            c.legend
+        }))
+    }
+}
+
+/// A swatch legend of the types present in `kinds`, in type order, each
+/// entry from `entry(type)`.
+fn swatches(title: &str, kinds: &[u32], entry: impl Fn(u32) -> (String, [f32; 3])) -> Legend {
+    // A set of the types present keeps them ordered without sorting the
+    // particles; there are few, so it stays small.
+    let (mut present, mut last) = (BTreeSet::new(), None);
+    for &t in kinds {
+        if last != Some(t) {
+            present.insert(t);
+            last = Some(t);
+        }
+    }
+    let more = present.len().saturating_sub(MAX_SWATCHES);
+    let entries = present
+        .iter()
+        .take(MAX_SWATCHES)
+        .map(|&t| entry(t))
+        .collect();
+    Legend::Swatches {
+        title: title.to_string(),
+        entries,
+        more,
     }
 }
 
@@ -332,7 +600,16 @@ mod tests {
             map: Colormap::Viridis,
             range: None,
         };
-        assert_eq!(spec.apply(&mut s).unwrap(), Some((0.0, 10.0)));
+        let legend = spec.apply(&mut s).unwrap();
+        assert_eq!(
+            legend,
+            Some(Legend::Ramp {
+                title: "intensity".into(),
+                map: Colormap::Viridis,
+                lo: 0.0,
+                hi: 10.0
+            })
+        );
         let c = s.color.clone().unwrap();
         assert_eq!(c[0][..3], Colormap::Viridis.eval(0.0)[..]);
         assert_eq!(c[2][..3], Colormap::Viridis.eval(1.0)[..]);
@@ -342,7 +619,7 @@ mod tests {
         // An explicit range clamps.
         let spec = ColorSpec {
             range: Some((5.0, 10.0)),
-            ..spec
+            ..spec.clone()
         };
         spec.apply(&mut s).unwrap();
         let c = s.color.unwrap();

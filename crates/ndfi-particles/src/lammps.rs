@@ -9,7 +9,10 @@
 //! (scaled by the box, triclinic tilt included). Wrapped `x` wins when several
 //! are present because it keeps a periodic system inside its box. `radius`
 //! wins over `diameter`; `type` becomes [`ParticleSet::kind`] (an `element`
-//! column is mapped to 1-based types when `type` is absent).
+//! column is mapped to 1-based types when `type` is absent). Of the other
+//! columns (`c_pe`, `vx`, `q`, …) only the one named by
+//! [`ReadOptions::column`] is read, into [`ParticleSet::column`]; a note
+//! lists them all for `ndfi info`.
 //!
 //! Order: with an `id` column the atoms are stably sorted by id, so the set
 //! does not depend on the MPI rank order a parallel run wrote them in (equal
@@ -285,6 +288,8 @@ fn parse_timestep(path: &Path, lines: &mut Lines, opts: &ReadOptions) -> Result<
                 frame: 0,
                 stated_bbox,
                 notes,
+                // Set by `parse_atoms`.
+                value_columns: std::mem::take(&mut set.source.value_columns),
             };
             return Ok(set);
         } else {
@@ -363,14 +368,24 @@ fn parse_atoms(
             },
         };
     }
-    let ignored: Vec<&str> = names
-        .iter()
-        .zip(&roles)
-        .filter(|(name, r)| **r == Column::Ignore && !["ix", "iy", "iz"].contains(&name.as_str()))
-        .map(|(name, _)| name.as_str())
+    // Columns no role reads (first of repeated names): what `--color-by
+    // NAME` may colour by. Only the one asked for is parsed and kept.
+    let candidates: Vec<usize> = (0..names.len())
+        .filter(|&i| roles[i] == Column::Ignore && !names[..i].contains(&names[i]))
         .collect();
-    if !ignored.is_empty() {
-        notes.push(("ignored columns".into(), ignored.join(" ")));
+    let listed: Vec<&str> = candidates.iter().map(|&i| names[i].as_str()).collect();
+    notes.push((
+        "value columns".into(),
+        if listed.is_empty() {
+            "none".into()
+        } else {
+            format!("{} (--color-by NAME)", listed.join(" "))
+        },
+    ));
+    let value_columns = listed.iter().map(|c| c.to_string()).collect();
+    if let Some(want) = &opts.column {
+        text::choose_value_column(&names, &mut roles, &candidates, want)
+            .map_err(|m| line_err(path, header, m))?;
     }
     notes.push((
         "positions".into(),
@@ -392,6 +407,7 @@ fn parse_atoms(
     };
     let rows = text::read_rows(path, lines, &opts.limits, count, &table)?;
     let mut set = rows.set;
+    set.source.value_columns = value_columns;
     if roles.contains(&Column::Label) {
         notes.push(("types".into(), rows.labels.describe()));
         set.kind_labels = Some(rows.labels.labels().to_vec());
@@ -437,5 +453,8 @@ fn sort_by_id(set: &mut ParticleSet, ids: &[u64]) {
     }
     if let Some(k) = set.kind.as_mut() {
         permute(k, &order);
+    }
+    if let Some(c) = set.column.as_mut() {
+        permute(&mut c.values, &order);
     }
 }

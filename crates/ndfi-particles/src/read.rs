@@ -20,6 +20,12 @@ pub struct ReadOptions {
     pub limits: Limits,
     /// Radius overrides, applied after reading.
     pub radius: RadiusRule,
+    /// A per-particle column of a text file to keep as
+    /// [`ParticleSet::column`] (`--color-by NAME`): a LAMMPS dump column
+    /// (`c_pe`, `vx`) or an extended-XYZ numeric property; the others are
+    /// skipped, so memory grows by one value a particle. An unknown name is
+    /// an error listing the file's columns.
+    pub column: Option<String>,
 }
 
 /// How radii are assigned after reading: `global` replaces every radius;
@@ -212,6 +218,15 @@ fn load(path: &Path, limits: &Limits) -> Result<FileBytes> {
 pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
     let bytes = load(path, &opts.limits)?;
     let mut set = match Format::detect(path, &bytes[..bytes.len().min(4096)]) {
+        Some(Format::Mmpld) if opts.column.is_some() => {
+            return Err(ParticleError::Unsupported {
+                path: path.into(),
+                message: format!(
+                    "MMPLD has no named per-particle columns (asked for `{}`); its per-particle value is `intensity`",
+                    opts.column.as_deref().unwrap_or_default()
+                ),
+            })
+        }
         Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
         Some(Format::LammpsDump) => lammps::parse(path, &bytes, opts)?,
         Some(Format::Xyz) => xyz::parse(path, &bytes, opts)?,

@@ -37,6 +37,9 @@ pub struct SourceInfo {
     pub stated_bbox: Option<[f32; 6]>,
     /// Format-specific facts worth showing (`key`, `value`).
     pub notes: Vec<(String, String)>,
+    /// The per-particle value columns of a text file (`--color-by NAME`
+    /// may pick one), from its header, whether read or not.
+    pub value_columns: Vec<String>,
 }
 
 /// The bounding sphere that frames every view (docs/design.md §2): centre of the
@@ -77,6 +80,17 @@ impl Scale {
     }
 }
 
+/// One per-particle column of a text file, kept for colouring
+/// (`--color-by NAME`, [`crate::ReadOptions::column`]): readers keep only the
+/// column asked for, never every extra column.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ValueColumn {
+    /// The column's name as the file spells it (`c_pe`, `forces[2]`).
+    pub name: String,
+    /// One finite value per particle.
+    pub values: Vec<f32>,
+}
+
 /// Particles as a structure of arrays. Optional attributes are either present
 /// for every particle or absent.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -95,6 +109,8 @@ pub struct ParticleSet {
     /// The label of type `t` at index `t − 1` (an element symbol, where the
     /// file named the types: XYZ species, a LAMMPS `element` column).
     pub kind_labels: Option<Vec<String>>,
+    /// The per-particle column asked for with [`crate::ReadOptions::column`].
+    pub column: Option<ValueColumn>,
     pub lists: Vec<ListInfo>,
     pub source: SourceInfo,
 }
@@ -226,7 +242,7 @@ impl ParticleSet {
 
     /// Appends `other`'s particles as new lists. Attributes present on only one
     /// side are filled in for the other (radius and colour from the list, type 0,
-    /// intensity 0), so every attribute stays all-or-nothing.
+    /// intensity and column value 0), so every attribute stays all-or-nothing.
     pub fn append(&mut self, mut other: ParticleSet) {
         let base = self.len();
         if self.radius.is_some() || other.radius.is_some() {
@@ -278,6 +294,17 @@ impl ParticleSet {
         merge(&mut self.intensity, ib, na, nb, |_| 0.0, |_| 0.0);
         let kb = other.kind.take();
         merge(&mut self.kind, kb, na, nb, |_| 0, |_| 0);
+        let name = self
+            .column
+            .as_ref()
+            .or(other.column.as_ref())
+            .map(|c| c.name.clone());
+        let mut values = self.column.take().map(|c| c.values);
+        let vb = other.column.take().map(|c| c.values);
+        merge(&mut values, vb, na, nb, |_| 0.0, |_| 0.0);
+        self.column = name
+            .zip(values)
+            .map(|(name, values)| ValueColumn { name, values });
         self.x.extend_from_slice(&other.x);
         self.y.extend_from_slice(&other.y);
         self.z.extend_from_slice(&other.z);
@@ -385,6 +412,7 @@ impl ParticleSet {
             self.color.as_ref().map(Vec::len),
             self.intensity.as_ref().map(Vec::len),
             self.kind.as_ref().map(Vec::len),
+            self.column.as_ref().map(|c| c.values.len()),
         ];
         if lens.iter().flatten().any(|&l| l != n) {
             return Err(bad("attribute arrays differ in length".into()));

@@ -231,6 +231,7 @@ fn assemble(
         intensity: None,
         kind,
         kind_labels: None,
+        column: None,
         lists,
         source: SourceInfo {
             format: "synthetic".into(),
@@ -239,6 +240,7 @@ fn assemble(
             frame: 0,
             stated_bbox: None,
             notes,
+            value_columns: Vec::new(),
         },
     }
 }

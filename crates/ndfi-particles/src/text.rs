@@ -265,7 +265,36 @@ pub(crate) enum Column {
     Pos(usize),
     Radius,
     Diameter,
+    /// The per-particle value column asked for ([`crate::ReadOptions::column`]).
+    Value,
     Ignore,
+}
+
+/// Marks the column named `want` among `candidates` (indices of the columns
+/// no other role reads) as [`Column::Value`]. The message of a name that is
+/// not there lists the candidates, so the user sees what to ask for.
+pub(crate) fn choose_value_column(
+    names: &[String],
+    columns: &mut [Column],
+    candidates: &[usize],
+    want: &str,
+) -> std::result::Result<(), String> {
+    if let Some(&i) = candidates.iter().find(|&&i| names[i] == want) {
+        columns[i] = Column::Value;
+        return Ok(());
+    }
+    let why = if names.iter().any(|n| n == want) {
+        "is read as a position, id, type, species or radius, not as a value"
+    } else {
+        "is not a column of this file"
+    };
+    let list = if candidates.is_empty() {
+        "the file has no value columns".to_string()
+    } else {
+        let names: Vec<&str> = candidates.iter().map(|&i| names[i].as_str()).collect();
+        format!("its value columns are: {}", names.join(" "))
+    };
+    Err(format!("--color-by `{}` {why}; {list}", clip(want)))
 }
 
 /// One table of atom lines to read: column names (for messages), what each
@@ -280,7 +309,7 @@ pub(crate) struct Table<'a> {
 
 /// Atom lines read into a set, plus what needs a format-specific decision.
 pub(crate) struct Rows {
-    /// Positions, and radius/kind if the table had such columns.
+    /// Positions, and radius/kind/value column if the table had such columns.
     pub set: ParticleSet,
     /// Ids, if the table had an id column.
     pub ids: Vec<u64>,
@@ -302,8 +331,13 @@ pub(crate) fn read_rows(
     let has_id = has(Column::Id);
     let has_kind = has(Column::Type) || has(Column::Label);
     let has_radius = has(Column::Radius) || has(Column::Diameter);
-    // x, y, z, plus type, radius, and id with a sort index when present.
-    let bytes_each = 12 + 4 * has_kind as u64 + 4 * has_radius as u64 + 16 * has_id as u64;
+    let value_col = cols.iter().position(|c| *c == Column::Value);
+    // x, y, z, plus type, radius, value, and id with a sort index when present.
+    let bytes_each = 12
+        + 4 * has_kind as u64
+        + 4 * has_radius as u64
+        + 4 * value_col.is_some() as u64
+        + 16 * has_id as u64;
     let cap = check_count(limits, n, bytes_each, lines.remaining(), cols.len())
         .map_err(|m| line_err(path, count_line, m))?;
     let n = n as usize;
@@ -311,6 +345,7 @@ pub(crate) fn read_rows(
     set.reserve(cap);
     let mut radius = has_radius.then(|| Vec::with_capacity(cap));
     let mut kind = has_kind.then(|| Vec::with_capacity(cap));
+    let mut values: Vec<f32> = Vec::with_capacity(if value_col.is_some() { cap } else { 0 });
     let mut ids: Vec<u64> = Vec::with_capacity(if has_id { cap } else { 0 });
     let mut labels = LabelTable::default();
     let pos_name = |axis: usize| {
@@ -369,6 +404,9 @@ pub(crate) fn read_rows(
                     .as_mut()
                     .expect("has radius")
                     .push(0.5 * positive_f32(t, name).map_err(bad)?),
+                // Non-finite values are refused like any other column's:
+                // a colour map has no place for them (docs/design.md §3.9).
+                Column::Value => values.push(finite_f32(t, name).map_err(bad)?),
                 Column::Ignore => {}
             }
         }
@@ -403,6 +441,10 @@ pub(crate) fn read_rows(
     }
     set.radius = radius;
     set.kind = kind;
+    set.column = value_col.map(|c| crate::set::ValueColumn {
+        name: table.names[c].clone(),
+        values,
+    });
     Ok(Rows { set, ids, labels })
 }
 

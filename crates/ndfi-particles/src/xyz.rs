@@ -8,6 +8,10 @@
 //! gives the cell. A comment with `Lattice` but no `Properties` uses the
 //! extended XYZ default `species:S:1:pos:R:3`.
 //!
+//! Other numeric properties (`R`, `I`; `forces:R:3` gives `forces[0]`…
+//! `forces[2]`) are skipped, except the one [`ReadOptions::column`] names,
+//! which is kept as [`crate::ParticleSet::column`]; plain XYZ names none.
+//!
 //! Labels become 1-based types in order of first appearance. Without a radius
 //! column, known elements get their van der Waals radius (Å, table below)
 //! and anything else [`DEFAULT_RADIUS`]; a note says which.
@@ -122,6 +126,9 @@ struct Layout {
     extended: bool,
     cell: Option<Cell>,
     notes: Vec<(String, String)>,
+    /// Indices of the numeric (`R`, `I`) columns no role reads: what
+    /// `--color-by NAME` may colour by.
+    values: Vec<usize>,
 }
 
 fn parse_frame(
@@ -141,7 +148,11 @@ fn parse_frame(
     let comment_line = lines.line_no();
     // A plain comment is free text and may be in any encoding.
     let comment = String::from_utf8_lossy(comment);
-    let layout = layout(&comment).map_err(|m| line_err(path, comment_line, m))?;
+    let mut layout = layout(&comment).map_err(|m| line_err(path, comment_line, m))?;
+    if let Some(want) = &opts.column {
+        text::choose_value_column(&layout.names, &mut layout.columns, &layout.values, want)
+            .map_err(|m| line_err(path, comment_line, m))?;
+    }
     let table = text::Table {
         names: &layout.names,
         columns: &layout.columns,
@@ -189,6 +200,11 @@ fn parse_frame(
         frame: 0,
         stated_bbox: layout.cell.as_ref().map(Cell::bounding_box),
         notes,
+        value_columns: layout
+            .values
+            .iter()
+            .map(|&i| layout.names[i].clone())
+            .collect(),
     };
     Ok(set)
 }
@@ -245,6 +261,7 @@ fn layout(comment: &str) -> std::result::Result<Layout, String> {
         extended: false,
         cell: None,
         notes: Vec::new(),
+        values: Vec::new(),
     };
     let key = |k: &str| {
         let lower = comment.to_ascii_lowercase();
@@ -310,6 +327,7 @@ fn properties_layout(spec: &str) -> std::result::Result<Layout, String> {
         ));
     }
     let (mut names, mut columns, mut ignored) = (Vec::new(), Vec::new(), Vec::new());
+    let mut values = Vec::new();
     for p in parts.chunks_exact(3) {
         let (name, ty) = (p[0], p[1]);
         let count: usize = match p[2].parse() {
@@ -341,6 +359,9 @@ fn properties_layout(spec: &str) -> std::result::Result<Layout, String> {
             }
         };
         for k in 0..count {
+            if role(k) == Column::Ignore && ["R", "I"].contains(&ty) {
+                values.push(columns.len());
+            }
             columns.push(role(k));
             names.push(if count == 1 {
                 name.to_string()
@@ -356,12 +377,22 @@ fn properties_layout(spec: &str) -> std::result::Result<Layout, String> {
     if !ignored.is_empty() {
         notes.push(("ignored columns".into(), ignored.join(" ")));
     }
+    let listed: Vec<&str> = values.iter().map(|&i: &usize| names[i].as_str()).collect();
+    notes.push((
+        "value columns".into(),
+        if listed.is_empty() {
+            "none".into()
+        } else {
+            format!("{} (--color-by NAME)", listed.join(" "))
+        },
+    ));
     Ok(Layout {
         names,
         columns,
         extended: true,
         cell: None,
         notes,
+        values,
     })
 }
 

@@ -90,7 +90,7 @@ fn lammps_timesteps_select_sort_by_id_and_halve_diameters() {
     assert_eq!(s0.radius.as_deref(), Some(&[1.0, 0.5][..]));
     assert_eq!(s0.kind.as_deref(), Some(&[1, 2][..]));
     assert_eq!(note(&s0, "order"), "by id (sorted on reading)");
-    assert_eq!(note(&s0, "ignored columns"), "vx");
+    assert_eq!(note(&s0, "value columns"), "vx ix iy iz (--color-by NAME)");
     let s1 = read(name, 1);
     assert_eq!(note(&s1, "timestep"), "100");
     assert_eq!(s1.source.frame, 1);
@@ -125,7 +125,7 @@ fn lammps_unwrapped_keeps_file_order_without_ids() {
     );
     assert_eq!(s.kind.as_deref(), Some(&[1, 2, 1][..]));
     assert_eq!(note(&s, "order"), "file order (no id column)");
-    assert_eq!(note(&s, "ignored columns"), "c_pe");
+    assert_eq!(note(&s, "value columns"), "c_pe (--color-by NAME)");
 }
 
 #[test]
@@ -576,4 +576,116 @@ fn truncation_and_byte_flips_never_panic() {
             survives(reader, &b);
         }
     }
+}
+
+fn read_column(name: &str, frame: usize, column: &str) -> Result<ParticleSet, ParticleError> {
+    let opts = ReadOptions {
+        frame,
+        column: Some(column.into()),
+        ..Default::default()
+    };
+    read_path(&fixture(name), &opts)
+}
+
+#[test]
+fn value_columns_are_listed_and_only_the_one_asked_for_is_kept() {
+    let s = read("unwrapped.dump", 0);
+    assert_eq!(note(&s, "value columns"), "c_pe (--color-by NAME)");
+    assert!(s.column.is_none(), "no column unless asked for");
+    assert_eq!(s.source.value_columns, ["c_pe"]);
+    let s = read_column("unwrapped.dump", 0, "c_pe").unwrap();
+    let c = s.column.as_ref().unwrap();
+    assert_eq!(c.name, "c_pe");
+    assert_eq!(c.values, [-1.0, -2.0, -3.0]);
+    // Sorted by id with the positions: ids 2, 1 written, vx of id 1 first.
+    let s = read_column("trajectory.lammpstrj", 0, "vx").unwrap();
+    assert_eq!(positions(&s), [[1.0, 1.5, 2.0], [2.0, 2.5, 3.0]]);
+    let text = std::fs::read_to_string(fixture("trajectory.lammpstrj")).unwrap();
+    let atoms: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("ITEM: ATOMS"))
+        .collect();
+    let vx = atoms[0]
+        .split_whitespace()
+        .skip(2)
+        .position(|c| c == "vx")
+        .unwrap();
+    let of = |line: &str| {
+        line.split_whitespace()
+            .nth(vx)
+            .unwrap()
+            .parse::<f32>()
+            .unwrap()
+    };
+    // The line of id 1 is the second written.
+    assert_eq!(s.column.unwrap().values, [of(atoms[2]), of(atoms[1])]);
+    // Extended XYZ: numeric properties, one name per component.
+    let s = read("extended.xyz", 0);
+    assert_eq!(
+        note(&s, "value columns"),
+        "forces[0] forces[1] forces[2] (--color-by NAME)"
+    );
+    assert_eq!(
+        s.source.value_columns,
+        ["forces[0]", "forces[1]", "forces[2]"]
+    );
+    let s = read_column("extended.xyz", 0, "forces[2]").unwrap();
+    assert_eq!(s.column.unwrap().values, [0.3, 0.0, 0.0]);
+}
+
+#[test]
+fn an_unknown_or_unreadable_column_names_the_file_line_and_the_columns() {
+    let e = read_column("unwrapped.dump", 0, "c_ke")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unwrapped.dump at line 9:"), "{e}");
+    assert!(
+        e.contains("`c_ke` is not a column of this file; its value columns are: c_pe"),
+        "{e}"
+    );
+    let e = read_column("unwrapped.dump", 0, "xu")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`xu` is read as a position"), "{e}");
+    let e = read_column("extended.xyz", 0, "energy")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("extended.xyz at line 2:") && e.contains("forces[0]"),
+        "{e}"
+    );
+    let e = read_column("plain.xyz", 0, "q").unwrap_err().to_string();
+    assert!(e.contains("the file has no value columns"), "{e}");
+    // MMPLD names no columns.
+    let path = unique_temp("col.mmpld");
+    let set = ParticleSet::from_positions(&[[0.0; 3]], 1.0);
+    ndfi_particles::mmpld::write(&path, &set, &Default::default()).unwrap();
+    let opts = ReadOptions {
+        column: Some("c_pe".into()),
+        ..Default::default()
+    };
+    let e = read_path(&path, &opts).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&path);
+    assert!(e.contains("MMPLD has no named per-particle columns"), "{e}");
+}
+
+#[test]
+fn non_finite_values_in_the_column_are_refused_at_their_line() {
+    let text =
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n\
+                ITEM: ATOMS id x y z c_pe\n1 0 0 0 1.5\n2 1 1 1 nan\n";
+    let opts = ReadOptions {
+        column: Some("c_pe".into()),
+        ..Default::default()
+    };
+    let e = lammps::parse(Path::new("pe.dump"), text.as_bytes(), &opts).unwrap_err();
+    assert_eq!(e.location(), Some(Location::Line(11)));
+    assert!(e.to_string().contains("column `c_pe` is `nan`"), "{e}");
+    // Not asked for, the column is not even parsed.
+    assert!(lammps::parse(
+        Path::new("pe.dump"),
+        text.as_bytes(),
+        &ReadOptions::default()
+    )
+    .is_ok());
 }

@@ -10,9 +10,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, ColorImage, Pos2, Rect, Sense, TextureHandle, TextureOptions};
+use ndfi::color::{legend, ColorBy, ColorError, ColorSpec, Colormap, Legend};
 use ndfi::math::Image;
-use ndfi::ndf::{view_camera, Imposter, MipChoice, ViewInterp};
-use ndfi::raycast::Camera;
+use ndfi::ndf::{view_camera, Imposter, LiveParams, MipChoice, ViewInterp};
+use ndfi::particles::ParticleSet;
+use ndfi::raycast::{Camera, Scene};
 
 use crate::frame::{self, EnvCache, Inspected};
 use crate::live::{self, LiveView, Work};
@@ -48,12 +50,107 @@ pub struct RunOptions {
 /// from, for the printed `ndfi render` line.
 pub struct Particles {
     pub live: LiveView,
+    /// Where they came from and how they are read and coloured
+    /// (`data.input.color` is the colouring shown).
     pub data: DataSource,
     /// Whether the scene is framed by the data's own bounding sphere, as
     /// `ndfi render DATA` frames it (an imposter's frame may differ when
     /// `--data` is not what it was baked from).
     pub own_frame: bool,
+    /// The particles as read, with the file's own colours: every
+    /// re-colouring starts from them.
+    set: ParticleSet,
+    /// The legend of the colouring shown (none for the file's colours).
+    legend: Option<Legend>,
 }
+
+impl Particles {
+    /// `set`, read by `data` without colouring it
+    /// ([`ndfi::spec::InputSpec::read_uncolored`]), in `scene`, coloured
+    /// per `data.input.color`.
+    pub fn new(
+        set: ParticleSet,
+        data: DataSource,
+        scene: Scene,
+        own_frame: bool,
+        params: LiveParams,
+    ) -> Result<Particles, String> {
+        let (albedo, legend) = colors_of(&set, &data.input.color)
+            .map_err(|e| format!("{}: {e}", data.path.display()))?;
+        Ok(Particles {
+            live: LiveView::new(scene, params).with_albedo(albedo),
+            data,
+            own_frame,
+            set,
+            legend,
+        })
+    }
+
+    /// Colours the particles per `color`, resampling the live NDF. Another
+    /// column than the one held reads the file again (readers keep only the
+    /// column asked for); the scene stays, as positions and radii do not
+    /// change. On error nothing changes.
+    pub fn recolor(&mut self, color: ColorSpec) -> Result<(), String> {
+        let path = &self.data.path;
+        let held = self.set.column.as_ref().map(|c| c.name.as_str());
+        if color.column().is_some_and(|c| Some(c) != held) {
+            let mut input = self.data.input.clone();
+            input.color = color.clone();
+            let set = input.read_uncolored(path)?;
+            if set.len() != self.set.len() {
+                return Err(format!(
+                    "{}: the file now holds {} particles, not {}: reopen it",
+                    path.display(),
+                    set.len(),
+                    self.set.len()
+                ));
+            }
+            self.set = set;
+        }
+        let (albedo, legend) =
+            colors_of(&self.set, &color).map_err(|e| format!("{}: {e}", path.display()))?;
+        self.live.set_albedo(albedo);
+        self.legend = legend;
+        self.data.input.color = color;
+        Ok(())
+    }
+
+    /// The colourings the data offers: its own colours, the keywords it
+    /// has data for, and its value columns.
+    pub fn color_choices(&self) -> Vec<ColorBy> {
+        let s = &self.set;
+        let mut out = vec![ColorBy::File];
+        out.extend(s.kind.as_ref().map(|_| ColorBy::Type));
+        out.extend(s.kind_labels.as_ref().map(|_| ColorBy::Element));
+        out.extend(s.intensity.as_ref().map(|_| ColorBy::Intensity));
+        out.extend(
+            s.source
+                .value_columns
+                .iter()
+                .map(|c| ColorBy::Column(c.clone())),
+        );
+        out
+    }
+
+    /// The legend of the colouring shown.
+    pub fn legend(&self) -> Option<&Legend> {
+        self.legend.as_ref()
+    }
+}
+
+/// The albedos `color` gives `set` (the file's own for `file`, none when
+/// it has none), and the colouring's legend.
+fn colors_of(set: &ParticleSet, color: &ColorSpec) -> Result<ColorsOf, ColorError> {
+    Ok(match color.colors(set)? {
+        Some(c) => (
+            Some(c.colors.iter().map(|c| [c[0], c[1], c[2]]).collect()),
+            Some(c.legend),
+        ),
+        None => (set.has_colors().then(|| set.albedos().into()), None),
+    })
+}
+
+type ColorsOf = (Option<Arc<[[f32; 3]]>>, Option<Legend>);
 
 /// What was loaded: an imposter, its particles, or both.
 pub struct Loaded {
@@ -122,6 +219,11 @@ pub struct ViewerApp {
     frame_note_shown: bool,
     screenshot_done: Option<Instant>,
     exit_code: Arc<AtomicI32>,
+    /// Draw the legend of the colours shown (on screen, into screenshots,
+    /// and `--legend` in the printed line).
+    show_legend: bool,
+    /// The legend the imposter's bake recorded, if any.
+    baked_legend: Option<Legend>,
 }
 
 impl ViewerApp {
@@ -135,6 +237,20 @@ impl ViewerApp {
         let show = match opts.show {
             Some(s) if has_direct => s,
             _ => Show::Imposter,
+        };
+        // A legend that does not parse is not worth refusing the file for.
+        let baked_legend = match &source {
+            Ok(Loaded {
+                imposter: Some(imp),
+                ..
+            }) => {
+                let p = &imp.info().params;
+                p.color_legend
+                    .as_deref()
+                    .filter(|_| p.color)
+                    .and_then(|m| Legend::from_metadata(m).ok())
+            }
+            _ => None,
         };
         ViewerApp {
             source,
@@ -156,6 +272,21 @@ impl ViewerApp {
             frame_note_shown: false,
             screenshot_done: None,
             exit_code,
+            show_legend: true,
+            baked_legend,
+        }
+    }
+
+    /// The legend of the image shown, when legends are on: the live
+    /// colouring's, or the one the imposter was baked with.
+    fn legend_shown(&self) -> Option<&Legend> {
+        let loaded = self.source.as_ref().ok()?;
+        if !self.show_legend {
+            return None;
+        }
+        match &self.shown.as_ref()?.key.1 {
+            Source::Live { .. } => loaded.particles.as_ref()?.legend(),
+            Source::Baked { .. } => self.baked_legend.as_ref(),
         }
     }
 
@@ -165,7 +296,7 @@ impl ViewerApp {
         let shown = self.shown.as_ref()?;
         let loaded = self.source.as_ref().ok()?;
         let (state, source, _, _) = &shown.key;
-        Some(match source {
+        let cmd = match source {
             Source::Live { cam, .. } => {
                 let p = loaded.particles.as_ref()?;
                 state.render_command(&p.data, out, cam, p.live.params())
@@ -173,6 +304,11 @@ impl ViewerApp {
             Source::Baked { res } => {
                 state.shade_command(loaded.imposter.as_ref()?.path(), out, *res)
             }
+        };
+        // The screenshot holds the legend that `--legend` draws.
+        Some(match self.legend_shown() {
+            Some(_) => cmd + " --legend",
+            None => cmd,
         })
     }
 
@@ -404,7 +540,12 @@ impl ViewerApp {
 
     fn save_screenshot(&mut self, path: &Path) -> Result<String, String> {
         let shown = self.shown.as_ref().ok_or("nothing rendered yet")?;
-        ndfi::image::write_image(path, &shown.main, ndfi::image::BitDepth::Eight)
+        // What `--legend` writes: the legend drawn onto the exposed image.
+        let mut main = std::borrow::Cow::Borrowed(&shown.main);
+        if let Some(l) = self.legend_shown() {
+            legend::draw(main.to_mut(), l);
+        }
+        ndfi::image::write_image(path, &main, ndfi::image::BitDepth::Eight)
             .map_err(|e| e.to_string())?;
         if let Some(d) = &shown.direct {
             let dp = path.with_extension("direct.png");
@@ -488,6 +629,8 @@ impl ViewerApp {
             ui.checkbox(&mut self.live_refine, "live refine when resting")
                 .on_hover_text("show the imposter while the camera moves, the live NDF of the view, refined, once it stops");
         }
+        ui.separator();
+        self.color_panel(ui);
         let s = &mut self.state;
         ui.separator();
         ui.label(format!(
@@ -615,6 +758,70 @@ impl ViewerApp {
         self.inspector(ui);
     }
 
+    /// Colour by (file, type, element, intensity, the file's columns), the
+    /// colour map and its range: the particles are re-coloured at once.
+    fn color_panel(&mut self, ui: &mut egui::Ui) {
+        let has_baked = self.baked_legend.is_some();
+        let Ok(Loaded {
+            particles: Some(p),
+            imposter,
+        }) = &mut self.source
+        else {
+            ui.small("colour: the imposter's own (open its particles with --data to re-colour)");
+            ui.checkbox(&mut self.show_legend, "legend");
+            return;
+        };
+        let mut spec = p.data.input.color.clone();
+        egui::ComboBox::from_label("colour by")
+            .selected_text(spec.by.name().to_string())
+            .show_ui(ui, |ui| {
+                for c in p.color_choices() {
+                    let name = c.name().to_string();
+                    ui.selectable_value(&mut spec.by, c, name);
+                }
+            });
+        if spec.by.is_mapped() {
+            egui::ComboBox::from_label("colour map")
+                .selected_text(spec.map.name())
+                .show_ui(ui, |ui| {
+                    for m in Colormap::ALL {
+                        ui.selectable_value(&mut spec.map, m, m.name());
+                    }
+                });
+            let mut auto = spec.range.is_none();
+            ui.checkbox(&mut auto, "range from the data");
+            if auto {
+                spec.range = None;
+            } else {
+                // Starting from the range shown.
+                let (mut lo, mut hi) = spec.range.unwrap_or(match p.legend() {
+                    Some(Legend::Ramp { lo, hi, .. }) if lo < hi => (*lo, *hi),
+                    _ => (0.0, 1.0),
+                });
+                let speed = (hi - lo).abs().max(1e-9) * 0.005;
+                ui.horizontal(|ui| {
+                    ui.add(egui::DragValue::new(&mut lo).speed(speed).prefix("lo "));
+                    ui.add(egui::DragValue::new(&mut hi).speed(speed).prefix("hi "));
+                });
+                if lo < hi && lo.is_finite() && hi.is_finite() {
+                    spec.range = Some((lo, hi));
+                }
+            }
+        }
+        if imposter.is_some() {
+            ui.small("the baked imposter keeps the colours it was baked with");
+        }
+        ui.add_enabled(
+            p.legend().is_some() || has_baked,
+            egui::Checkbox::new(&mut self.show_legend, "legend"),
+        );
+        if spec != p.data.input.color {
+            if let Err(e) = p.recolor(spec) {
+                self.message = e;
+            }
+        }
+    }
+
     fn inspector(&self, ui: &mut egui::Ui) {
         ui.label("inspector (hover the image)");
         let Some((p, ndf_tex, eff_tex)) = &self.inspected else {
@@ -722,6 +929,12 @@ impl ViewerApp {
             painter.image(tex.id(), rect, uv, Color32::WHITE);
             billboards.push(rect);
         }
+        // Over the NDF image's pane (the left one when split).
+        if self.show != Show::Direct {
+            if let Some(l) = self.legend_shown() {
+                paint_legend(&ui.painter().with_clip_rect(panes[0]), panes[0], l);
+            }
+        }
         let hover = resp.hover_pos().filter(|_| !resp.dragged());
         let target = hover.and_then(|p| {
             let r = billboards.iter().find(|r| r.contains(p))?;
@@ -784,6 +997,7 @@ impl ViewerApp {
     fn drive(&mut self, ctx: &egui::Context) {
         if let Some(step) = self.script.pop_front() {
             step.apply(&mut self.state, &mut self.show);
+            self.script_color(&step);
             if !matches!(&self.source, Ok(l) if l.particles.is_some()) {
                 self.show = Show::Imposter;
             }
@@ -826,6 +1040,26 @@ impl ViewerApp {
         };
         self.exit_code.store(code, Ordering::SeqCst);
         self.screenshot_done = Some(Instant::now());
+    }
+
+    /// A scripted colour step, as the colour panel applies it.
+    fn script_color(&mut self, step: &Step) {
+        let Ok(Loaded {
+            particles: Some(p), ..
+        }) = &mut self.source
+        else {
+            return;
+        };
+        let mut spec = p.data.input.color.clone();
+        match step {
+            Step::ColorBy(by) => spec.by = by.clone(),
+            Step::Colormap(m) => spec.map = *m,
+            _ => return,
+        }
+        if let Err(e) = p.recolor(spec) {
+            eprintln!("ndfi-viewer: {e}");
+            self.message = e;
+        }
     }
 
     /// Render and frame-interval statistics for `--frame-times`: over all
@@ -943,10 +1177,189 @@ fn light_sphere(ui: &mut egui::Ui, s: &mut ViewState) {
     }
 }
 
+/// An sRGB `Color32` of a linear RGB colour.
+fn color32(c: [f32; 3]) -> Color32 {
+    let q = |v: f32| (ndfi::image::linear_to_srgb(v) * 255.0 + 0.5) as u8;
+    Color32::from_rgb(q(c[0]), q(c[1]), q(c[2]))
+}
+
+/// The legend in the bottom-right corner of `pane`, with egui's own text:
+/// a gradient bar with the low, middle and high values (the ticks of
+/// `ndfi render --legend`), or a swatch per type or element.
+fn paint_legend(painter: &egui::Painter, pane: Rect, l: &Legend) {
+    use egui::{vec2, Align2, FontId, Stroke};
+    let font = FontId::monospace(12.0);
+    let (pad, line) = (6.0, 15.0);
+    let white = Color32::WHITE;
+    let backing = |size: egui::Vec2| {
+        let r = Rect::from_min_size(pane.right_bottom() - size - vec2(10.0, 10.0), size);
+        painter.rect_filled(r, 4.0, Color32::from_black_alpha(180));
+        r
+    };
+    match l {
+        Legend::Ramp { title, map, lo, hi } => {
+            let (bw, bh) = (180.0, 12.0);
+            let r = backing(vec2(bw + 2.0 * pad, 2.0 * pad + 2.0 * line + bh + 4.0));
+            painter.text(
+                r.min + vec2(pad, pad),
+                Align2::LEFT_TOP,
+                title,
+                font.clone(),
+                white,
+            );
+            let bar = Rect::from_min_size(r.min + vec2(pad, pad + line), vec2(bw, bh));
+            let mut mesh = egui::Mesh::default();
+            const STEPS: u32 = 64;
+            for i in 0..=STEPS {
+                let t = i as f32 / STEPS as f32;
+                let c = color32(map.eval(t as f64));
+                let x = bar.min.x + t * bw;
+                mesh.colored_vertex(Pos2::new(x, bar.min.y), c);
+                mesh.colored_vertex(Pos2::new(x, bar.max.y), c);
+                if i > 0 {
+                    let k = 2 * i;
+                    mesh.add_triangle(k - 2, k - 1, k);
+                    mesh.add_triangle(k - 1, k + 1, k);
+                }
+            }
+            painter.add(egui::Shape::mesh(mesh));
+            painter.rect_stroke(
+                bar,
+                0.0,
+                Stroke::new(1.0, Color32::GRAY),
+                egui::StrokeKind::Outside,
+            );
+            let y = bar.max.y + 4.0;
+            let mid = 0.5 * (lo + hi);
+            for (x, v, align) in [
+                (bar.min.x, *lo, Align2::LEFT_TOP),
+                (bar.center().x, mid, Align2::CENTER_TOP),
+                (bar.max.x, *hi, Align2::RIGHT_TOP),
+            ] {
+                painter.text(
+                    Pos2::new(x, y),
+                    align,
+                    legend::tick_label(v),
+                    font.clone(),
+                    white,
+                );
+            }
+        }
+        Legend::Swatches {
+            title,
+            entries,
+            more,
+        } => {
+            let rows = entries.len() + (*more > 0) as usize;
+            let widest = entries
+                .iter()
+                .map(|(label, _)| label.chars().count())
+                .chain([title.chars().count(), 12])
+                .max()
+                .unwrap_or(0) as f32;
+            let r = backing(vec2(
+                2.0 * pad + line + 7.5 * widest,
+                2.0 * pad + line * (rows + 1) as f32,
+            ));
+            painter.text(
+                r.min + vec2(pad, pad),
+                Align2::LEFT_TOP,
+                title,
+                font.clone(),
+                white,
+            );
+            for (i, (label, c)) in entries.iter().enumerate() {
+                let top = r.min + vec2(pad, pad + line * (i + 1) as f32);
+                let sw = Rect::from_min_size(top + vec2(0.0, 2.0), vec2(11.0, 11.0));
+                painter.rect_filled(sw, 1.0, color32(*c));
+                painter.rect_stroke(
+                    sw,
+                    1.0,
+                    Stroke::new(1.0, Color32::GRAY),
+                    egui::StrokeKind::Outside,
+                );
+                painter.text(
+                    top + vec2(line, 0.0),
+                    Align2::LEFT_TOP,
+                    label,
+                    font.clone(),
+                    white,
+                );
+            }
+            if *more > 0 {
+                let top = r.min + vec2(pad, pad + line * (entries.len() + 1) as f32);
+                painter.text(top, Align2::LEFT_TOP, format!("+{more} more"), font, white);
+            }
+        }
+    }
+}
+
 /// `ndfi-view-N.png` in the working directory, the first that is free.
 fn next_screenshot_path() -> PathBuf {
     (1..)
         .map(|k| PathBuf::from(format!("ndfi-view-{k}.png")))
         .find(|p| !p.exists())
         .expect("some name is free")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndfi::spec::InputSpec;
+
+    /// A dump with types and two columns, written to a temporary file.
+    fn dump(name: &str) -> PathBuf {
+        let mut text = String::from(
+            "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS pp pp pp\n\
+             0 4\n0 4\n0 4\nITEM: ATOMS id type x y z c_pe vx\n",
+        );
+        for i in 0..3 {
+            text += &format!(
+                "{} {} {i} 0 0 {} {}\n",
+                i + 1,
+                1 + i % 2,
+                -(i as f32),
+                i * 10
+            );
+        }
+        let p = std::env::temp_dir().join(format!("ndfi-viewer-{}-{name}", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn recolouring_reads_another_column_and_a_failure_changes_nothing() {
+        let path = dump("recolor.dump");
+        let data = DataSource {
+            path: path.clone(),
+            input: InputSpec::default(),
+        };
+        let set = data.input.read_uncolored(&path).unwrap();
+        let scene = Scene::new(&set);
+        let mut p = Particles::new(set, data, scene, true, LiveParams::default()).unwrap();
+        assert!(p.legend().is_none() && !p.live.is_colored());
+        let names: Vec<String> = p.color_choices().iter().map(|c| c.name().into()).collect();
+        assert_eq!(names, ["file", "type", "c_pe", "vx"]);
+        let by = |by: ColorBy| ColorSpec {
+            by,
+            ..ColorSpec::default()
+        };
+        p.recolor(by(ColorBy::Column("vx".into()))).unwrap();
+        assert!(
+            matches!(p.legend(), Some(Legend::Ramp { title, lo, hi, .. })
+            if title == "vx" && *lo == 0.0 && *hi == 20.0)
+        );
+        assert!(p.live.is_colored());
+        let v = p.live.version();
+        let e = p.recolor(by(ColorBy::Column("c_ke".into()))).unwrap_err();
+        assert!(e.contains("c_ke") && e.contains("c_pe vx"), "{e}");
+        assert_eq!(p.data.input.color.by, ColorBy::Column("vx".into()));
+        assert_eq!(p.live.version(), v, "a failed re-colouring resampled");
+        p.recolor(by(ColorBy::Type)).unwrap();
+        assert!(matches!(p.legend(), Some(Legend::Swatches { .. })));
+        // Back to the file's colours: none in a dump, so white again.
+        p.recolor(by(ColorBy::File)).unwrap();
+        assert!(p.legend().is_none() && !p.live.is_colored());
+        std::fs::remove_file(&path).ok();
+    }
 }

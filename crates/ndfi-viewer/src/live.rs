@@ -191,6 +191,16 @@ impl LiveView {
         self
     }
 
+    /// Re-colours the particles (another `--color-by`): the NDFs held are
+    /// dropped, as their colour sums are the old albedos', and the next
+    /// update samples the view anew.
+    pub fn set_albedo(&mut self, albedo: Option<std::sync::Arc<[[f32; 3]]>>) {
+        self.albedo = albedo;
+        self.held = None;
+        self.exact = None;
+        self.version += 1;
+    }
+
     /// Whether the live NDF is coloured.
     pub fn is_colored(&self) -> bool {
         self.albedo.is_some()

@@ -22,7 +22,6 @@ use ndfi::spec::{
 };
 use ndfi_viewer::app::{Loaded, Particles, RunOptions, ViewerApp};
 use ndfi_viewer::frame::open_imposter;
-use ndfi_viewer::live::LiveView;
 use ndfi_viewer::script::{self, Show};
 use ndfi_viewer::state::{DataSource, ViewState, DEFAULT_LIGHT};
 
@@ -75,10 +74,12 @@ struct Args {
     /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     radius_by_type: Option<TypeRadii>,
-    /// What colours the particles: file | type | element | intensity (as every `ndfi` command).
-    #[arg(long, default_value = "file", value_parser = color_by)]
+    /// What colours the particles: file | type | element | intensity | the
+    /// name of a per-particle column (as every `ndfi` command; the panel
+    /// changes it live).
+    #[arg(long, default_value = "file", value_name = "file|type|element|intensity|COLUMN", value_parser = ColorBy::parse)]
     color_by: ColorBy,
-    /// Colour map of `--color-by intensity`: viridis | magma | inferno | plasma | cividis | turbo | coolwarm.
+    /// Colour map of `--color-by intensity|COLUMN`: viridis | magma | inferno | plasma | cividis | turbo | coolwarm.
     #[arg(long, default_value = "viridis", value_parser = colormap)]
     colormap: Colormap,
     /// Value range LO,HI of the colour map (default: the data's own).
@@ -213,7 +214,7 @@ impl Args {
                 radius: self.radius,
                 radius_by_type: self.radius_by_type.clone().map(|t| t.0).unwrap_or_default(),
                 color: ColorSpec {
-                    by: self.color_by,
+                    by: self.color_by.clone(),
                     map: self.colormap,
                     range: self.range,
                 },
@@ -228,14 +229,6 @@ impl Args {
             mapping: self.mapping,
         }
     }
-}
-
-/// `--color-by` by the library's names.
-fn color_by(s: &str) -> Result<ColorBy, String> {
-    ColorBy::ALL
-        .into_iter()
-        .find(|c| c.name() == s)
-        .ok_or_else(|| format!("`{s}` is none of file, type, element, intensity"))
 }
 
 /// `--colormap` by the library's names.
@@ -256,10 +249,11 @@ impl Drop for TempFile {
     }
 }
 
-/// Reads particles with the input options; an empty file is an error.
+/// Reads particles with the input options, not yet coloured (the viewer
+/// re-colours them from the file's own colours); an empty file is an error.
 fn read(source: &DataSource) -> Result<ParticleSet, String> {
     let t0 = Instant::now();
-    let set = source.input.read(&source.path)?;
+    let set = source.input.read_uncolored(&source.path)?;
     if set.is_empty() {
         return Err(format!(
             "{}: the file holds no particles",
@@ -276,23 +270,18 @@ fn read(source: &DataSource) -> Result<ParticleSet, String> {
 }
 
 /// The particles' scene, framed by `frame` (an imposter's) or their own
-/// bounding sphere.
+/// bounding sphere, coloured per the input options.
 fn particles(
-    set: &ParticleSet,
+    set: ParticleSet,
     data: DataSource,
     frame: Option<ndfi::particles::BoundingSphere>,
     params: LiveParams,
-) -> Particles {
+) -> Result<Particles, String> {
     let t0 = Instant::now();
     let own = set.bounding_sphere();
-    let scene = Scene::with_frame(set, frame.unwrap_or(own));
+    let scene = Scene::with_frame(&set, frame.unwrap_or(own));
     eprintln!("scene built in {:.2} s", t0.elapsed().as_secs_f64());
-    Particles {
-        live: LiveView::new(scene, params)
-            .with_albedo(set.has_colors().then(|| set.albedos().into())),
-        data,
-        own_frame: frame.is_none_or(|f| f == own),
-    }
+    Particles::new(set, data, scene, frame.is_none_or(|f| f == own), params)
 }
 
 /// Opens the particles (live NDF), or the imposter (baking it first from
@@ -306,7 +295,7 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
             Some(d) => {
                 let source = args.data_source(d);
                 let set = read(&source)?;
-                Some(particles(&set, source, Some(imp.info().frame), params))
+                Some(particles(set, source, Some(imp.info().frame), params)?)
             }
             None => None,
         };
@@ -320,7 +309,7 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
     let Some(res) = args.bake_res else {
         return Ok(Loaded {
             imposter: None,
-            particles: Some(particles(&set, source, None, params)),
+            particles: Some(particles(set, source, None, params)?),
         });
     };
     let out = match &args.bake_out {
@@ -367,7 +356,7 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
     let frame = imp.info().frame;
     Ok(Loaded {
         imposter: Some(imp),
-        particles: Some(particles(&set, source, Some(frame), params)),
+        particles: Some(particles(set, source, Some(frame), params)?),
     })
 }
 
@@ -412,7 +401,7 @@ fn main() -> ExitCode {
         || args.radius_by_type.is_some()
         || args.color_by != ColorBy::File;
     if args.is_imposter() && args.data.is_none() && reads {
-        eprintln!("ndfi-viewer: note: --frame, --radius and --radius-by-type apply to particle data (INPUT or --data)");
+        eprintln!("ndfi-viewer: note: --frame, --radius, --radius-by-type and --color-by apply to particle data (INPUT or --data)");
     }
     let mut temp = TempFile(None);
     let source = load(&args, &mut temp);

@@ -15,8 +15,10 @@
 //! | `brdf NAME`, `env NAME`, `env-intensity X`, `exposure STOPS`, `roughness R` | panel values, as the options |
 //! | `mip auto\|L`, `interp nearest\|blend` | overrides |
 //! | `show imposter\|direct\|split` | comparison mode |
+//! | `color-by NAME`, `colormap NAME` | the colour panel, as `--color-by`, `--colormap` |
 //! | `wait` | a frame with no change |
 
+use ndfi::color::{ColorBy, Colormap};
 use ndfi::ndf::{MipChoice, ViewInterp};
 use ndfi::spec::{
     finite, parse_brdf, parse_env, parse_interp, parse_light, parse_list, parse_mip, positive_f32,
@@ -61,6 +63,9 @@ pub enum Step {
     Mip(MipChoice),
     Interp(ViewInterp),
     Show(Show),
+    /// The colour panel's choices; the app applies them to the particles.
+    ColorBy(ColorBy),
+    Colormap(Colormap),
     Wait,
 }
 
@@ -92,7 +97,8 @@ impl Step {
             Step::Mip(m) => s.mip = *m,
             Step::Interp(i) => s.interp = *i,
             Step::Show(v) => *show = *v,
-            Step::Wait => {}
+            // Colours belong to the particles, not the view: see `ViewerApp`.
+            Step::ColorBy(_) | Step::Colormap(_) | Step::Wait => {}
         }
     }
 }
@@ -166,6 +172,13 @@ fn parse_step(s: &str) -> Result<Step, String> {
         "mip" => Step::Mip(parse_mip(arg)?),
         "interp" => Step::Interp(parse_interp(arg)?),
         "show" => Step::Show(Show::parse(arg).ok_or("expected imposter, direct or split")?),
+        "color-by" => Step::ColorBy(ColorBy::parse(arg)?),
+        "colormap" => Step::Colormap(
+            Colormap::ALL
+                .into_iter()
+                .find(|m| m.name() == arg)
+                .ok_or_else(|| format!("`{arg}` is not a colour map"))?,
+        ),
         "wait" => Step::Wait,
         _ => return Err(format!("unknown step `{verb}`")),
     })

@@ -17,13 +17,14 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
+use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::image::read_image;
 use ndfi::math::{Image, NormalMapping, Vec3};
 use ndfi::ndf::{bake, render_imposter, BakeParams, LiveNdf, LiveParams, MipChoice};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::{read_path, RadiusRule, ReadOptions};
 use ndfi::raycast::{Camera, Scene, ViewBasis};
-use ndfi::spec::{parse_az_el, parse_interp, parse_mip, ShadeSpec};
+use ndfi::spec::{parse_az_el, parse_interp, parse_mip, parse_range, InputSpec, ShadeSpec};
 
 /// Largest allowed difference per sRGB 8-bit channel. The screenshot is the
 /// viewer's own buffer, so it should be exact; 2 allows a last-bit rounding
@@ -352,8 +353,10 @@ fn opt_maybe<'a>(line: &'a str, name: &str) -> Option<&'a str> {
 /// `run_ndf` does: the particles read with the line's `--frame`,
 /// `--radius` and `--radius-by-type`, `Scene::new`, the orthographic camera
 /// of `--res`/`--height`/`--zoom`/`--view` (`--up` +z, no pan),
-/// the live NDF (coloured if the file has colours), shaded at its own size with `MipChoice::Auto`, then
-/// the spec's exposure.
+/// the live NDF (coloured if the file has colours, or by `--color-by`
+/// with `--colormap` and `--range`), shaded at its own size with
+/// `MipChoice::Auto`, then the spec's exposure and, with `--legend`, the
+/// legend.
 fn render_ndf_line(line: &str) -> Image {
     let words: Vec<&str> = line.split_whitespace().collect();
     let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
@@ -370,17 +373,22 @@ fn render_ndf_line(line: &str) -> Image {
         spp: opt(&rest, "--spp").parse().unwrap(),
         mapping: NormalMapping::from_name(opt(&rest, "--mapping")).unwrap(),
     };
-    let read = ReadOptions {
-        frame: opt_maybe(&rest, "--frame").map_or(0, |f| f.parse().unwrap()),
-        radius: RadiusRule {
-            global: opt_maybe(&rest, "--radius").map(|r| r.parse().unwrap()),
-            by_type: opt_maybe(&rest, "--radius-by-type")
-                .map(|t| RadiusRule::parse_by_type(t).unwrap())
+    let input = InputSpec {
+        frame: opt_maybe(&rest, "--frame").map(|f| f.parse().unwrap()),
+        radius: opt_maybe(&rest, "--radius").map(|r| r.parse().unwrap()),
+        radius_by_type: opt_maybe(&rest, "--radius-by-type")
+            .map(|t| RadiusRule::parse_by_type(t).unwrap())
+            .unwrap_or_default(),
+        color: ColorSpec {
+            by: ColorBy::parse(opt_maybe(&rest, "--color-by").unwrap_or("file")).unwrap(),
+            map: Colormap::ALL
+                .into_iter()
+                .find(|m| Some(m.name()) == opt_maybe(&rest, "--colormap"))
                 .unwrap_or_default(),
+            range: opt_maybe(&rest, "--range").map(|r| parse_range(r).unwrap()),
         },
-        ..Default::default()
     };
-    let set = read_path(&data, &read).unwrap();
+    let (set, legend) = input.read(&data).unwrap();
     let scene = Scene::new(&set);
     let mut cam = Camera::ortho(
         scene.frame(),
@@ -401,6 +409,9 @@ fn render_ndf_line(line: &str) -> Image {
     let glyph = shade.glyph();
     let mut img = live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto);
     shade.expose(&mut img);
+    if rest.split_whitespace().any(|w| w == "--legend") {
+        ndfi::color::legend::draw(&mut img, &legend.expect("--legend with a legend"));
+    }
     img
 }
 
@@ -622,6 +633,49 @@ fn input_options_are_accepted_carried_and_change_the_picture() {
     );
     let frame0 = line.replace(" --frame 1", " --frame 0");
     assert!(max_diff(&png, &render_ndf_line(&frame0)) > 20);
+}
+
+/// The colour panel's choices, scripted: another column read on the fly
+/// and another colour map re-colour the live NDF; the printed line carries
+/// them and `--legend`, and the screenshot (legend drawn in) is what that
+/// line renders.
+#[test]
+fn recolouring_by_a_column_is_live_carried_and_legended() {
+    let Some((disp, _server)) = display("color") else {
+        return;
+    };
+    let dir = work_dir("color");
+    let mut text = String::from(
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n216\n\
+         ITEM: BOX BOUNDS pp pp pp\n0 10\n0 10\n0 10\nITEM: ATOMS id type x y z c_pe vx\n",
+    );
+    for id in 0..216 {
+        let (i, j, k) = (id % 6, id / 6 % 6, id / 36);
+        let (x, y, z) = (i as f64 * 1.5, j as f64 * 1.5, k as f64 * 1.5);
+        text += &format!("{} {} {x} {y} {z} {} {}\n", id + 1, 1 + id % 2, -z, x);
+    }
+    let dump = dir.join("pe.dump");
+    std::fs::write(&dump, text).unwrap();
+    let args = [
+        dump.to_str().unwrap(),
+        "--color-by",
+        "c_pe",
+        "--spp",
+        "2",
+        "--bins",
+        "4",
+        "--script",
+        "orbit 10,5; color-by vx; colormap magma",
+    ];
+    let (line, png, stderr, _) = screenshot_run(&disp, &dir, "vx", &args, "ndfi render ", None);
+    assert!(!stderr.contains("ndfi-viewer: "), "{stderr}");
+    assert_eq!(opt(&line, "--color-by"), "vx");
+    assert_eq!(opt(&line, "--colormap"), "magma");
+    assert!(line.ends_with(" --legend"), "{line}");
+    let d = max_diff(&png, &render_ndf_line(&line));
+    assert!(d <= TOLERANCE, "re-coloured screenshot differs by {d}/255");
+    let before = line.replace("--color-by vx", "--color-by c_pe");
+    assert!(max_diff(&png, &render_ndf_line(&before)) > 20);
 }
 
 #[test]

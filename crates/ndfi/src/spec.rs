@@ -799,7 +799,8 @@ pub struct InputSpec {
 }
 
 impl InputSpec {
-    /// What the readers take.
+    /// What the readers take: the frame, the radius rule, and the one
+    /// column `--color-by NAME` needs (readers keep no other).
     pub fn read_options(&self) -> crate::particles::ReadOptions {
         crate::particles::ReadOptions {
             frame: self.frame.unwrap_or(0),
@@ -807,23 +808,33 @@ impl InputSpec {
                 global: self.radius,
                 by_type: self.radius_by_type.clone(),
             },
+            column: self.color.column().map(str::to_string),
             ..Default::default()
         }
     }
 
-    /// Reads `path` and colours it; the message names the file.
-    pub fn read(&self, path: &Path) -> Result<crate::particles::ParticleSet, String> {
-        let mut set =
-            crate::particles::read_path(path, &self.read_options()).map_err(|e| e.to_string())?;
-        self.color
+    /// Reads `path` without colouring it (the file's colours, and the
+    /// column the colour choice needs); the message names the file.
+    pub fn read_uncolored(&self, path: &Path) -> Result<crate::particles::ParticleSet, String> {
+        crate::particles::read_path(path, &self.read_options()).map_err(|e| e.to_string())
+    }
+
+    /// Reads `path` and colours it; the message names the file. Returns
+    /// the colouring's legend (none for `--color-by file`).
+    pub fn read(
+        &self,
+        path: &Path,
+    ) -> Result<(crate::particles::ParticleSet, Option<crate::color::Legend>), String> {
+        let mut set = self.read_uncolored(path)?;
+        let legend = self
+            .color
             .apply(&mut set)
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(set)
+        Ok((set, legend))
     }
 
     /// The options that differ from the defaults, as command-line words.
     pub fn to_args(&self) -> Vec<String> {
-        use crate::color::ColorBy;
         let mut a = Vec::new();
         if let Some(r) = self.radius {
             a.extend(["--radius".to_string(), r.to_string()]);
@@ -840,10 +851,10 @@ impl InputSpec {
             a.extend(["--frame".to_string(), f.to_string()]);
         }
         let c = &self.color;
-        if c.by != ColorBy::File {
+        if c.by != crate::color::ColorBy::File {
             a.extend(["--color-by".to_string(), c.by.name().to_string()]);
         }
-        if c.by == ColorBy::Intensity {
+        if c.by.is_mapped() {
             a.extend(["--colormap".to_string(), c.map.name().to_string()]);
             if let Some((lo, hi)) = c.range {
                 a.extend(["--range".to_string(), format!("{lo},{hi}")]);
@@ -885,6 +896,18 @@ mod input_tests {
             "--frame 3 --color-by intensity --colormap magma --range -1.5,2"
         );
         assert_eq!(parse_range("-1.5,2"), Ok((-1.5, 2.0)));
+        let column = InputSpec {
+            color: ColorSpec {
+                by: ColorBy::Column("c_pe".into()),
+                ..ColorSpec::default()
+            },
+            ..InputSpec::default()
+        };
+        assert_eq!(
+            column.to_args().join(" "),
+            "--color-by c_pe --colormap viridis"
+        );
+        assert_eq!(column.read_options().column.as_deref(), Some("c_pe"));
         assert!(parse_range("2,1").is_err() && parse_range("0,inf").is_err());
     }
 }

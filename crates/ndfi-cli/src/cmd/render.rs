@@ -2,6 +2,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
+use ndfi::color::{legend, Legend};
 use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, MAX_SLICE_BYTES};
 use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
@@ -9,7 +10,9 @@ use ndfi::volume::{
     render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
 };
 
-use crate::common::{parse_list, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{
+    legend_to_draw, parse_list, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs,
+};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -94,6 +97,12 @@ pub struct Args {
     /// Rendering method.
     #[arg(long, value_enum, default_value_t = Method::Direct)]
     pub method: Method,
+    /// Draw the colour legend in the bottom-right corner: the colour bar of
+    /// --color-by intensity|COLUMN with its range, or a swatch per type or
+    /// element. Without one (--color-by file, --no-colors, --method
+    /// volume|blend) a note says so and the image is written without it.
+    #[arg(long)]
+    pub legend: bool,
     #[command(flatten)]
     pub volume: VolumeArgs,
     #[command(flatten)]
@@ -115,7 +124,12 @@ pub fn run(args: Args) -> Result<()> {
             args.pyramid
         );
     }
-    let set = args.input.read_nonempty(&args.data)?;
+    let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
+    // The volume and its blend are tinted by --tf-color, not the particles.
+    let drawn = matches!(args.method, Method::Direct | Method::Ndf)
+        && matches!(args.shading.colors(&set), ColorSource::Particles(_));
+    let legend = legend_to_draw(args.legend, legend, drawn);
+    let legend = legend.as_ref();
     let t0 = Instant::now();
     let scene = Scene::new(&set);
     let t_build = t0.elapsed();
@@ -125,16 +139,19 @@ pub fn run(args: Args) -> Result<()> {
     let brdf = glyph.brdf();
     let lighting = spec.lighting(cam.basis(), read_image)?;
     let colors = args.shading.colors(&set);
-    let depth = if args.png16 {
-        BitDepth::Sixteen
-    } else {
-        BitDepth::Eight
+    let out = Output {
+        depth: if args.png16 {
+            BitDepth::Sixteen
+        } else {
+            BitDepth::Eight
+        },
+        legend,
     };
     match args.method {
         Method::Direct => {}
-        Method::Ndf => return run_ndf(&args, &set, &scene, &cam, &spec, &lighting, depth),
+        Method::Ndf => return run_ndf(&args, &set, &scene, &cam, &spec, &lighting, out),
         Method::Volume | Method::Blend => {
-            return run_volume(&args, &set, &scene, &cam, brdf, &lighting, depth)
+            return run_volume(&args, &set, &scene, &cam, brdf, &lighting, out)
         }
     }
     let spp = args.spp.unwrap_or(1);
@@ -148,12 +165,13 @@ pub fn run(args: Args) -> Result<()> {
     for img in &mut images {
         spec.expose(img);
     }
-    let (last, levels) = images.split_last().expect("at least one level");
+    let (last, levels) = images.split_last_mut().expect("at least one level");
     for img in levels {
         let p = level_path(&args.output, img.width);
-        write_image(&p, img, depth).with_context(|| format!("writing {}", p.display()))?;
+        out.write(&p, img)
+            .with_context(|| format!("writing {}", p.display()))?;
     }
-    write_image(&args.output, last, depth)?;
+    out.write(&args.output, last)?;
     let samples =
         (args.res as f64 * scale as f64) * (height as f64 * scale as f64) * (spp * spp) as f64;
     eprintln!(
@@ -176,6 +194,25 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// How images are written: the depth, and the legend drawn onto them.
+#[derive(Clone, Copy)]
+struct Output<'a> {
+    depth: BitDepth,
+    legend: Option<&'a Legend>,
+}
+
+impl Output<'_> {
+    /// Draws the legend (after exposure, so its bar shows the map's own
+    /// colours) and writes `img` to `path`.
+    fn write(&self, path: &Path, img: &mut ndfi::math::Image) -> Result<()> {
+        if let Some(l) = self.legend {
+            legend::draw(img, l);
+        }
+        write_image(path, img, self.depth)?;
+        Ok(())
+    }
+}
+
 /// `out.png` → `out-1024.png` for a pyramid level of that width.
 fn level_path(out: &Path, width: u32) -> PathBuf {
     let stem = out.file_stem().unwrap_or_default().to_string_lossy();
@@ -190,7 +227,7 @@ fn run_volume(
     cam: &ndfi::raycast::Camera,
     brdf: &dyn ndfi::shade::Brdf,
     lighting: &ndfi::shade::Lighting,
-    depth: BitDepth,
+    out: Output,
 ) -> Result<()> {
     if args.pyramid > 0 || args.spp.is_some_and(|s| s > 1) {
         bail!("--pyramid and --spp apply to --method direct and ndf only");
@@ -228,7 +265,7 @@ fn run_volume(
         _ => render_volume(&vol, cam, brdf, lighting, &tf),
     };
     args.shading.spec().expose(&mut img);
-    write_image(&args.output, &img, depth)?;
+    out.write(&args.output, &mut img)?;
     let dims = vol.level(0).dims();
     eprintln!(
         "{}: {}×{} {:?} render; volume {}×{}×{} ({:.0} MiB, {} levels) built in {:.2} s, rendered in {:.2} s",
@@ -257,7 +294,7 @@ fn run_ndf(
     cam: &ndfi::raycast::Camera,
     spec: &ndfi::spec::ShadeSpec,
     lighting: &ndfi::shade::Lighting,
-    depth: BitDepth,
+    out: Output,
 ) -> Result<()> {
     if args.pyramid > 0 {
         bail!("--pyramid applies to --method direct only (the live NDF has its own mips)");
@@ -301,7 +338,7 @@ fn run_ndf(
     );
     let t_shade = t1.elapsed();
     spec.expose(&mut img);
-    write_image(&args.output, &img, depth)?;
+    out.write(&args.output, &mut img)?;
     let samples = cam.width() as f64 * cam.height() as f64 * (params.spp * params.spp) as f64;
     eprintln!(
         "{}: {}×{} live NDF from {} particles, {}×{} spp, {}×{} {} bins, {} levels ({:.1} MiB); \

@@ -6,7 +6,9 @@ use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{render_imposter, shade_effective, EffectiveBrdf, Imposter, MipChoice, ViewInterp};
 use ndfi::spec::parse_mip;
 
-use crate::common::{choice_parser, ShadingArgs, ViewArgs};
+use ndfi::color::{legend, Legend};
+
+use crate::common::{choice_parser, legend_to_draw, ShadingArgs, ViewArgs};
 
 /// `--interp`'s names and help, from [`ViewInterp`].
 fn interp_parser() -> impl clap::builder::TypedValueParser<Value = ViewInterp> {
@@ -32,6 +34,12 @@ pub struct Args {
     /// 16-bit PNG instead of 8-bit.
     #[arg(long)]
     pub png16: bool,
+    /// Draw the colour legend the bake recorded (`ndfi bake --color-by
+    /// type|element|intensity|COLUMN`) in the bottom-right corner. An
+    /// imposter without one (no colour, or the file's own colours) gets a
+    /// note and no legend.
+    #[arg(long)]
+    pub legend: bool,
     #[command(flatten)]
     pub view: ViewArgs,
     #[command(flatten)]
@@ -47,15 +55,16 @@ pub fn run(args: Args) -> Result<()> {
     let lighting = spec.lighting(&basis, read_image)?;
     let glyph = spec.glyph();
     let t0 = Instant::now();
-    let mut img = if let Some(eff) = EffectiveBrdf::try_open(&args.imposter)? {
+    let (mut img, legend) = if let Some(eff) = EffectiveBrdf::try_open(&args.imposter)? {
         if lighting.env.is_some() {
             bail!("effective-BRDF tables hold directional lighting only: --env does not apply");
         }
-        shade_effective(&eff, basis.omega, &lighting)
+        // Tables hold no colour, so no legend either.
+        (shade_effective(&eff, basis.omega, &lighting), None)
     } else {
         let imp = Imposter::open(&args.imposter)?;
         let interp = args.interp;
-        render_imposter(
+        let img = render_imposter(
             &imp,
             basis.omega,
             args.res,
@@ -63,10 +72,23 @@ pub fn run(args: Args) -> Result<()> {
             &lighting,
             args.mip,
             interp,
-        )
+        );
+        let params = &imp.info().params;
+        let legend = match &params.color_legend {
+            Some(m) if params.color && args.legend => {
+                Some(Legend::from_metadata(m).map_err(|e| {
+                    anyhow::anyhow!("{}: color_legend metadata: {e}", args.imposter.display())
+                })?)
+            }
+            _ => None,
+        };
+        (img, legend)
     };
     let took = t0.elapsed();
     spec.expose(&mut img);
+    if let Some(l) = legend_to_draw(args.legend, legend, true) {
+        legend::draw(&mut img, &l);
+    }
     let depth = if args.png16 {
         BitDepth::Sixteen
     } else {

@@ -91,6 +91,8 @@ pub fn parse(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSe
         frame: opts.frame,
         stated_bbox: Some(header.bbox),
         notes,
+        // Its one per-particle value is the `intensity` keyword's.
+        value_columns: Vec::new(),
     };
     Ok(set)
 }
