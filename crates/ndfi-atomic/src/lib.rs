@@ -94,6 +94,36 @@ impl Drop for AtomicFile {
     }
 }
 
+/// An anonymous scratch file beside `path` (same file system, so no
+/// surprise `/tmp` quota): created under a unique hidden name and unlinked at
+/// once, so that nothing is left behind however the process ends. For data
+/// a writer must hold until its final order is known (the sparse imposter's
+/// per-tensor streams).
+pub fn scratch_file(path: &Path) -> io::Result<File> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    loop {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let tmp = path.with_file_name(format!(".{name}.scratch.{}.{n}", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(file) => {
+                // On platforms that refuse to unlink an open file the name
+                // stays until exit; the data is still never read as output.
+                let _ = std::fs::remove_file(&tmp);
+                return Ok(file);
+            }
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
 /// Why [`write_atomic`] failed: the file system, or the caller's writer.
 #[derive(Debug)]
 pub enum WriteError<E> {
@@ -175,6 +205,21 @@ mod tests {
         assert!(partial_path(&p).exists());
         drop(f);
         assert!(!partial_path(&p).exists() && !p.exists());
+    }
+
+    #[test]
+    fn scratch_files_are_usable_and_leave_no_name() {
+        use std::io::{Read, Seek};
+        let d = scratch("scratch");
+        let p = d.join("out.ndf");
+        let (mut a, mut b) = (scratch_file(&p).unwrap(), scratch_file(&p).unwrap());
+        a.write_all(b"first").unwrap();
+        b.write_all(b"second").unwrap();
+        a.rewind().unwrap();
+        let mut s = String::new();
+        a.read_to_string(&mut s).unwrap();
+        assert_eq!(s, "first");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
     }
 
     #[test]

@@ -5,7 +5,7 @@ use anyhow::Result;
 use ndfi::metrics::compare as compare_images;
 use ndfi::ndf::{
     bake as bake_ndf, bake_views, render_imposter, view_camera, BakeParams, Dtype, Imposter,
-    MipChoice, ViewInterp,
+    MipChoice, Repr, ViewInterp,
 };
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
@@ -191,24 +191,35 @@ pub fn bake(ctx: &Ctx) -> Result<Section> {
             )
             .target_if(at_1m, Target::AtLeast(100.0)),
         );
-        let (msps, sum) = end_to_end(&set, &base)?;
-        let secs = sum.samples as f64 / median(&msps) / 1e6;
-        s.push(Figure::new(
-            format!("{m}M end-to-end: file written and fsynced"),
-            "M samples/s",
-            msps,
-        ));
-        s.note(format!(
-            "{m}M: {:.1} M samples ({:.0}% hit), file {:.1} MiB written at {:.0} MiB/s end to end \
-             (median), slices held {:.1} MiB, scene {:.1} MiB ({:.1} B/particle)",
-            sum.samples as f64 / 1e6,
-            100.0 * sum.hits as f64 / sum.samples as f64,
-            sum.file_bytes as f64 / MIB,
-            sum.file_bytes as f64 / MIB / secs,
-            sum.peak_slice_bytes as f64 / MIB,
-            sum.scene_bytes as f64 / MIB,
-            sum.scene_bytes as f64 / set.len() as f64,
-        ));
+        // Both representations in one run: the sparse default and dense.
+        for repr in [Repr::Sparse, Repr::Dense] {
+            let p = BakeParams {
+                repr,
+                ..base.clone()
+            };
+            let (msps, sum) = end_to_end(&set, &p)?;
+            let secs = sum.samples as f64 / median(&msps) / 1e6;
+            s.push(
+                Figure::new(
+                    format!("{m}M end-to-end {}: file written and fsynced", repr.name()),
+                    "M samples/s",
+                    msps,
+                )
+                .target_if(at_1m && repr == Repr::Sparse, Target::AtLeast(40.0)),
+            );
+            s.note(format!(
+                "{m}M {}: {:.1} M samples ({:.0}% hit), file {:.1} MiB written at {:.0} MiB/s end \
+                 to end (median), slices held {:.1} MiB, scene {:.1} MiB ({:.1} B/particle)",
+                repr.name(),
+                sum.samples as f64 / 1e6,
+                100.0 * sum.hits as f64 / sum.samples as f64,
+                sum.file_bytes as f64 / MIB,
+                sum.file_bytes as f64 / MIB / secs,
+                sum.peak_slice_bytes as f64 / MIB,
+                sum.scene_bytes as f64 / MIB,
+                sum.scene_bytes as f64 / set.len() as f64,
+            ));
+        }
         if n != 1_000_000 {
             continue;
         }
@@ -367,10 +378,13 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
     let bw_med = median(&bw);
     s.push(Figure::new("memory probe: parallel f32 sum", "GB/s", bw));
     let mut fps_512_b8 = None;
-    for (bins, dtype) in [8u32, 16]
-        .into_iter()
-        .flat_map(|b| [(b, Dtype::F32), (b, Dtype::F16)])
-    {
+    for (bins, dtype, repr) in [8u32, 16].into_iter().flat_map(|b| {
+        [
+            (b, Dtype::F32, Repr::Dense),
+            (b, Dtype::F16, Repr::Dense),
+            (b, Dtype::F32, Repr::Sparse),
+        ]
+    }) {
         // One imposter whose mip levels are the sides measured: a W-side
         // output reads exactly level W (MipChoice::Auto).
         let p = BakeParams {
@@ -379,15 +393,20 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
             bins,
             spp,
             dtype,
+            repr,
             source: "sphere-smooth".into(),
             ..BakeParams::default()
         };
-        let path = dir.path(&format!("b{bins}-{}.ndf", dtype.name()));
+        let path = dir.path(&format!("b{bins}-{}-{}.ndf", dtype.name(), repr.name()));
         bake_ndf(&set, &p, &path, &|_, _| {})?;
         let imp = Imposter::open(&path)?;
         let omega = imp.info().view_grid().direction(0, 0);
         // f32 rows keep their names (and their target); f16 is marked.
-        let suffix = if dtype == Dtype::F16 { " f16" } else { "" };
+        let suffix = match (repr, dtype) {
+            (Repr::Sparse, _) => " sparse",
+            (_, Dtype::F16) => " f16",
+            _ => "",
+        };
         for &w in &sides {
             let (secs, _) = time_runs(runs, || {
                 render_imposter(
@@ -404,16 +423,18 @@ pub fn shade(ctx: &Ctx) -> Result<Section> {
             let bin_bytes = (bins * bins) as f64 * dtype.size() as f64;
             let bytes = (w as f64).powi(2) * (bin_bytes + 16.0);
             let gbs = median(&rates(bytes, &secs, 1e-9));
-            let headline = w == 512 && bins == 8 && dtype == Dtype::F32;
+            let headline = w == 512 && bins == 8 && dtype == Dtype::F32 && repr == Repr::Dense;
             let target = headline.then_some(Target::AtLeast(100.0));
             let mut f = Figure::new(format!("{w}² B {bins}{suffix}"), "fps", fps);
             f.target = target;
             s.push(f);
-            s.note(format!(
-                "{w}² B {bins}{suffix}: {:.1} GB/s of NDF read + image write = {:.0}% of the probe",
-                gbs,
-                100.0 * gbs / bw_med
-            ));
+            if repr == Repr::Dense {
+                s.note(format!(
+                    "{w}² B {bins}{suffix}: {:.1} GB/s of NDF read + image write = {:.0}% of the probe",
+                    gbs,
+                    100.0 * gbs / bw_med
+                ));
+            }
             if headline {
                 fps_512_b8 = Some((median(&secs), omega));
             }

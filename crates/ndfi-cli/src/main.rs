@@ -31,6 +31,8 @@ enum Command {
     Bench(ndfi_bench::Args),
     /// Compare two images: RMSE, PSNR, SSIM, FLIP, and a difference image.
     Compare(cmd::compare::Args),
+    /// Rewrite an imposter in another representation (dense ↔ sparse) or value type.
+    Convert(cmd::convert::Args),
     /// Run the main job on an embedded default dataset: generate, describe, write results.
     Demo(cmd::demo::Args),
     /// Tabulate an imposter's effective BRDF over light directions (one lookup per light).
@@ -70,6 +72,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => ndfi_bench::run(a),
         Command::NdfDump(a) => cmd::ndf_dump::run(a),
         Command::Compare(a) => cmd::compare::run(a),
+        Command::Convert(a) => cmd::convert::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::EffectiveBrdf(a) => cmd::effective_brdf::run(a),
         Command::Eval(a) => cmd::eval::run(a),

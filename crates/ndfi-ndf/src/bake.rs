@@ -13,10 +13,11 @@ use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
 use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
-use crate::format::ImposterWriter;
+use crate::format::ImposterSink;
 use crate::header;
 use crate::layout::{level_resolutions, level_sizes};
-use crate::params::{BakeParams, BUFFER_SETS, UP};
+use crate::params::{BakeParams, Repr, BUFFER_SETS, UP};
+use crate::sparse::canonical_mips;
 
 /// What a finished bake did.
 #[derive(Clone, Debug, PartialEq)]
@@ -410,7 +411,8 @@ fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
 
 /// What [`bake_views`] hands every view to: `(view index, its f32 slice of
 /// every tensor in file order: each level's counts, finest first, then with
-/// colour each level's colour sums)`. Runs on a thread of its own.
+/// colour each level's colour sums)`; for a sparse bake level 0 only (its
+/// counts, then its colour sums). Runs on a thread of its own.
 pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + 'a;
 
 /// The per-view loop of every bake, for the file ([`bake`]) and for
@@ -442,6 +444,15 @@ pub fn bake_views(
     let total = directions.len();
     let frame = scene.frame();
     let b2 = bins.len();
+    // Where the f32 mean chain could round, the levels are rewritten as
+    // count / (S²·4^l), the value both representations hold.
+    let sizes = level_sizes(params.res, params.res);
+    // A sparse file stores level 0 only (its mips are sums of it), so its
+    // bake computes no others.
+    let kept = match params.repr {
+        Repr::Dense => sizes.len(),
+        Repr::Sparse => 1,
+    };
     type Levels = ViewSlices;
     std::thread::scope(|scope| {
         // Filled views go to the consumer; consumed ones come back with its verdict.
@@ -486,7 +497,7 @@ pub fn bake_views(
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
-                        let set = ViewSlices::new(&level_sizes(params.res, params.res), b2);
+                        let set = ViewSlices::new(&sizes[..kept], b2);
                         free.push(if albedo.is_some() {
                             set.with_color()
                         } else {
@@ -512,6 +523,7 @@ pub fn bake_views(
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
+                canonical_mips(&mut set.levels, &sizes, params.spp, b2);
                 if filled.send((k, set)).is_err() {
                     // Gone after an error: collect it.
                     loop {
@@ -566,16 +578,12 @@ pub fn bake_interruptible(
     let scene = Scene::with_frame(set, frame);
     let bins = NormalBins::new(params.mapping, params.bins);
     let meta = header::encode(set, params, frame, &bins);
-    let mut writer = ImposterWriter::create(out, meta, params.layout())?;
-    // Tensor `t` of the file is slice `t` of each view (counts, then colour).
+    let mut writer = ImposterSink::create(out, meta, params)?;
     let mut write = |k: usize, tensors: &[&[f32]]| {
         if stop.load(Ordering::Relaxed) {
             return Err(NdfError::Interrupted);
         }
-        tensors
-            .iter()
-            .enumerate()
-            .try_for_each(|(t, data)| writer.write_view(t, k, data))
+        writer.write_view(k, tensors)
     };
     let albedo = params.color.then(|| set.albedos());
     let hits = match bake_views(&scene, params, albedo.as_deref(), &mut write, progress) {

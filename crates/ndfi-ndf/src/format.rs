@@ -32,9 +32,11 @@ use ndfi_atomic::AtomicFile;
 
 use crate::error::{NdfError, Result};
 use crate::header::{
-    header_json, keys, parse, ImposterInfo, LevelInfo, STATE_COMPLETE, STATE_PARTIAL,
+    header_json, keys, parse, ImposterInfo, LevelInfo, Storage, STATE_COMPLETE, STATE_PARTIAL,
 };
 use crate::layout::{writes_in_place, Dtype, Layout, SYNC_EVERY_BYTES, WRITE_BUFFER_BYTES};
+use crate::params::{BakeParams, Repr};
+use crate::sparse::{self, SliceRef};
 
 /// The temporary name a bake writes to before the rename (the one scheme of
 /// `ndfi_atomic`).
@@ -156,14 +158,73 @@ impl ImposterWriter {
     }
 }
 
+/// The writer of either representation, as the bake and `convert` use it:
+/// the dense slices of each view in file order (counts of every level,
+/// then colour; a sparse writer takes level 0's only), in view order.
+pub(crate) enum ImposterSink {
+    Dense(ImposterWriter),
+    Sparse(sparse::SparseWriter),
+}
+
+impl ImposterSink {
+    /// `meta` must not contain `state`; the writer owns that key.
+    pub fn create(
+        path: &Path,
+        meta: BTreeMap<String, String>,
+        params: &BakeParams,
+    ) -> Result<Self> {
+        Ok(match params.repr {
+            Repr::Dense => {
+                ImposterSink::Dense(ImposterWriter::create(path, meta, params.layout())?)
+            }
+            Repr::Sparse => ImposterSink::Sparse(sparse::SparseWriter::create(path, meta, params)?),
+        })
+    }
+    pub fn write_view(&mut self, view: usize, tensors: &[&[f32]]) -> Result<()> {
+        match self {
+            ImposterSink::Dense(w) => tensors
+                .iter()
+                .enumerate()
+                .try_for_each(|(t, data)| w.write_view(t, view, data)),
+            // Level 0 only, then its colour sums (see `ViewConsumer`).
+            ImposterSink::Sparse(w) => w.write_view(view, tensors[0], tensors.get(1).copied()),
+        }
+    }
+    pub fn finish(self) -> Result<()> {
+        match self {
+            ImposterSink::Dense(w) => w.finish(),
+            ImposterSink::Sparse(w) => w.finish(),
+        }
+    }
+    /// Removes the partial file after a failure.
+    pub fn abandon(self) {
+        match self {
+            ImposterSink::Dense(w) => w.abandon(),
+            ImposterSink::Sparse(w) => w.abandon(),
+        }
+    }
+}
+
 /// A validated, memory-mapped imposter file.
 pub struct Imposter {
     path: PathBuf,
     map: memmap2::Mmap,
     info: ImposterInfo,
     metadata: BTreeMap<String, String>,
-    layout: Layout,
+    storage: Storage,
+    /// A sparse file's recently decoded coarse slices (see
+    /// [`Imposter::decoded_slice`]).
+    decoded: std::sync::Mutex<Vec<Decoded>>,
 }
+
+/// One decoded slice of the cache: `(level, view)` and its values.
+type Decoded = ((usize, usize), std::sync::Arc<Vec<f32>>);
+
+/// Most bytes of decoded coarse slices a sparse [`Imposter`] keeps, so that
+/// shading the same view again (relighting) reads f32 at the dense file's
+/// speed instead of summing level 0 again: 256 MiB, a level-1 slice of a
+/// W 1024, B 8 bake four times over.
+pub const DECODED_CACHE_BYTES: usize = 256 << 20;
 
 impl std::fmt::Debug for Imposter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -177,20 +238,26 @@ impl std::fmt::Debug for Imposter {
 impl Imposter {
     /// Maps and validates `path`: header length, JSON, every metadata field
     /// the reader needs, every tensor's dtype, shape and offsets against the
-    /// parameters and against the bytes actually present.
+    /// parameters and against the bytes actually present; for a sparse file
+    /// also every row start, bin and count (one pass over the file), so that
+    /// no later read can go out of bounds.
     pub fn open(path: impl AsRef<Path>) -> Result<Imposter> {
         let path = path.as_ref();
         let file = File::open(path).map_err(|e| NdfError::io(path, e))?;
         // SAFETY: the map is read-only; as with any mapped file, another
         // process truncating it while mapped is outside what we can guard.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| NdfError::io(path, e))?;
-        let (info, metadata, layout) = parse(path, &map)?;
+        let (info, metadata, storage) = parse(path, &map)?;
+        if let Storage::Sparse(d) = &storage {
+            sparse::check_contents(path, &map, d, &info.params)?;
+        }
         Ok(Imposter {
             path: path.to_path_buf(),
             map,
             info,
             metadata,
-            layout,
+            storage,
+            decoded: Default::default(),
         })
     }
 
@@ -207,16 +274,24 @@ impl Imposter {
         &self.metadata
     }
 
-    /// The raw little-endian bytes of level `level`.
+    /// The raw little-endian bytes of level `level` of a dense file (`None`
+    /// for a sparse one, whose level is several tensors).
     pub fn level_bytes(&self, level: usize) -> Option<&[u8]> {
+        let Storage::Dense(_) = self.storage else {
+            return None;
+        };
         let l = self.info.levels.get(level)?;
         Some(&self.map[l.offset as usize..(l.offset + l.bytes) as usize])
     }
 
     /// View `view`'s slice of level `level` (`[W_l, W_l, B, B]`, row-major):
-    /// borrowed from the map for F32 on little-endian hosts, else converted.
+    /// borrowed from the map for F32 on little-endian hosts, else converted;
+    /// decoded from a sparse file (the same bits its dense twin holds).
     /// `None` if either index is out of range.
     pub fn view_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
+        if let Some(s) = self.sparse_slice(level, view) {
+            return Some(Cow::Owned(s.dense(level)));
+        }
         Some(decode(
             self.view_bytes(level, view)?,
             self.info.params.dtype,
@@ -228,7 +303,7 @@ impl Imposter {
     /// little-endian hosts, else byte-swapped. `None` if an index is out of
     /// range or the file is not F16.
     pub fn view_slice_f16(&self, level: usize, view: usize) -> Option<Cow<'_, [half::f16]>> {
-        if self.info.params.dtype != Dtype::F16 {
+        if self.info.params.dtype != Dtype::F16 || self.is_sparse() {
             return None;
         }
         let bytes = self.view_bytes(level, view)?;
@@ -249,9 +324,65 @@ impl Imposter {
     /// channel-major within a pixel), as [`Self::view_slice`]. `None` if an
     /// index is out of range or the file has no colour.
     pub fn color_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
+        if let Some(s) = self.sparse_slice(level, view) {
+            self.info.params.color.then_some(())?;
+            return Some(Cow::Owned(s.dense_color(level)));
+        }
         let l = self.info.color_levels.get(level)?;
         let bytes = self.tensor_view_bytes(self.info.levels.len() + level, l, view)?;
         Some(decode(bytes, self.info.params.dtype))
+    }
+
+    /// A sparse file's level `level` (≥ 1) of view `view` decoded to dense
+    /// f32, from a small most-recently-used cache of at most
+    /// [`DECODED_CACHE_BYTES`] (a slice larger than that is decoded every
+    /// time). `None` for a dense file, level 0, or an index out of range.
+    pub(crate) fn decoded_slice(
+        &self,
+        level: usize,
+        view: usize,
+    ) -> Option<std::sync::Arc<Vec<f32>>> {
+        let s = self.sparse_slice(level, view).filter(|_| level > 0)?;
+        let key = (level, view);
+        let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(at) = cache.iter().position(|(k, _)| *k == key) {
+            let hit = cache.remove(at);
+            let slice = hit.1.clone();
+            cache.push(hit);
+            return Some(slice);
+        }
+        drop(cache);
+        let slice = std::sync::Arc::new(s.dense(level));
+        let bytes = |c: &[Decoded]| -> usize { c.iter().map(|(_, v)| v.len() * 4).sum() };
+        let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());
+        if slice.len() * 4 <= DECODED_CACHE_BYTES {
+            while bytes(&cache) + slice.len() * 4 > DECODED_CACHE_BYTES {
+                cache.remove(0);
+            }
+            cache.push((key, slice.clone()));
+        }
+        Some(slice)
+    }
+
+    /// Whether the file is sparse (docs/design.md §5.1.1).
+    pub fn is_sparse(&self) -> bool {
+        matches!(self.storage, Storage::Sparse(_))
+    }
+
+    fn b2(&self) -> usize {
+        (self.info.params.bins as usize).pow(2)
+    }
+
+    /// A sparse file's view (`None` for dense, or either index out of
+    /// range).
+    pub(crate) fn sparse_slice(&self, level: usize, view: usize) -> Option<SliceRef<'_>> {
+        let Storage::Sparse(d) = &self.storage else {
+            return None;
+        };
+        if view >= (self.info.params.views as usize).pow(2) || level >= self.info.levels.len() {
+            return None;
+        }
+        Some(SliceRef::new(&self.map, d, &self.info.params, view))
     }
 
     /// The stored bytes of one view's slice of one level.
@@ -261,10 +392,13 @@ impl Imposter {
 
     /// The stored bytes of one view's slice of tensor `t` (found at `l`).
     fn tensor_view_bytes(&self, t: usize, l: &LevelInfo, view: usize) -> Option<&[u8]> {
+        let Storage::Dense(layout) = &self.storage else {
+            return None;
+        };
         if view >= (self.info.params.views as usize).pow(2) {
             return None;
         }
-        let n = self.layout.view_len(t)? as usize;
+        let n = layout.view_len(t)? as usize;
         let size = self.info.params.dtype.size() as usize;
         let tensor = &self.map[l.offset as usize..(l.offset + l.bytes) as usize];
         Some(&tensor[view * n * size..(view + 1) * n * size])
@@ -272,11 +406,16 @@ impl Imposter {
 
     /// The `B²` bin values of pixel `(x, y)` (row 0 at the top) of one view.
     pub fn pixel(&self, level: usize, view: usize, x: u32, y: u32) -> Option<Vec<f32>> {
-        let w = *self.layout.level_res.get(level)?;
+        let w = self.info.levels.get(level)?.res;
         if x >= w || y >= w {
             return None;
         }
-        let b2 = (self.info.params.bins * self.info.params.bins) as usize;
+        let b2 = self.b2();
+        if let Some(s) = self.sparse_slice(level, view) {
+            let mut out = vec![0.0; b2];
+            s.pixel_into(level, x as usize, y as usize, &mut out);
+            return Some(out);
+        }
         let slice = self.view_slice(level, view)?;
         let at = (y as usize * w as usize + x as usize) * b2;
         Some(slice[at..at + b2].to_vec())

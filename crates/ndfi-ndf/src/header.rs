@@ -12,12 +12,16 @@ use serde_json::Value;
 
 use crate::error::{NdfError, Result};
 use crate::layout::{level_resolutions, Dtype, Layout, MAX_RES, MAX_VIEWS};
-use crate::params::{BakeParams, UP};
+use crate::params::{BakeParams, Repr, UP};
+use crate::sparse::{self, SparseData, SparseInfo};
 
 /// Value of the `format` metadata key.
 pub const FORMAT_NAME: &str = "ndfi-imposter";
-/// Value of the `format_version` metadata key this code writes and reads.
+/// Value of the `format_version` metadata key of a dense file.
 pub const FORMAT_VERSION: &str = "1";
+/// Value of the `format_version` metadata key of a sparse file (older
+/// readers refuse it by its version rather than by a confusing table).
+pub const FORMAT_VERSION_SPARSE: &str = "2";
 /// Longest header accepted (the safetensors limit).
 pub const MAX_HEADER_BYTES: u64 = 100 << 20;
 
@@ -50,6 +54,11 @@ pub mod keys {
     /// Present (as `albedo-sums`) when the file holds colour tensors.
     pub const COLOR: &str = "color";
     pub const COLOR_DEFINITION: &str = "color_definition";
+    /// The colouring's legend as JSON (`ndfi_color::Legend`), when recorded.
+    pub const COLOR_LEGEND: &str = "color_legend";
+    /// `sparse` in a sparse file (docs/design.md §5.1.1); absent in a dense one.
+    pub const REPR: &str = "repr";
+    pub const REPR_DEFINITION: &str = "repr_definition";
     /// Prefix of one key per mapping holding its formula, e.g. `mapping.disc`.
     pub const MAPPING_PREFIX: &str = "mapping.";
 }
@@ -77,6 +86,8 @@ pub struct ImposterInfo {
     /// The parameters the file was baked with (`source` from its metadata).
     pub params: BakeParams,
     pub levels: Vec<LevelInfo>,
+    /// The form and entry count of a sparse file (docs/design.md §5.1.1).
+    pub sparse: Option<SparseInfo>,
     /// The colour sums of each level (`[V, V, W_l, W_l, 3, B, B]`); empty
     /// without colour.
     pub color_levels: Vec<LevelInfo>,
@@ -111,6 +122,40 @@ fn view_map_formula(hemisphere: bool) -> &'static str {
     }
 }
 
+/// The `format_version` a file of `repr` carries.
+pub(crate) fn format_version(repr: Repr) -> &'static str {
+    match repr {
+        Repr::Dense => FORMAT_VERSION,
+        Repr::Sparse => FORMAT_VERSION_SPARSE,
+    }
+}
+
+const SPARSE_DEFINITION: &str = "level 0 only, a CSR matrix of rows view*W^2 + row*W + column \
+     (view k = j*V + i) and columns bin_j*B + bin_i: level0.indptr [V^2*W^2+1], \
+     level0.bins [n] ascending within a row; without level0.counts each entry is one hit sample \
+     (a bin repeats), with it each non-empty bin appears once with its count; \
+     scipy: csr_matrix((counts or ones, bins, indptr), shape=(V*V*W*W, B*B)) sums repeats. \
+     Level l: count = sum over the 2^l x 2^l block of level 0, NDF = count / (S^2 * 4^l) as one \
+     f32 division; level0.color [n, 3]: the colour sums of each entry, coarser levels by the \
+     dense mip rule";
+
+/// The keys that say how a file stores its values (format version, dtype,
+/// representation), set for `p`: a bake and a conversion write them alike.
+pub(crate) fn set_storage(m: &mut BTreeMap<String, String>, p: &BakeParams) {
+    m.insert(keys::FORMAT_VERSION.into(), format_version(p.repr).into());
+    m.insert(keys::DTYPE.into(), p.dtype.name().into());
+    match p.repr {
+        Repr::Dense => {
+            m.remove(keys::REPR);
+            m.remove(keys::REPR_DEFINITION);
+        }
+        Repr::Sparse => {
+            m.insert(keys::REPR.into(), p.repr.name().into());
+            m.insert(keys::REPR_DEFINITION.into(), SPARSE_DEFINITION.into());
+        }
+    }
+}
+
 pub(crate) fn encode(
     set: &ParticleSet,
     p: &BakeParams,
@@ -123,7 +168,6 @@ pub(crate) fn encode(
         m.insert(k.to_string(), v);
     };
     put(keys::FORMAT, FORMAT_NAME.into());
-    put(keys::FORMAT_VERSION, FORMAT_VERSION.into());
     put(keys::NDFI_VERSION, env!("CARGO_PKG_VERSION").into());
     put(keys::RES, p.res.to_string());
     put(keys::VIEWS, p.views.to_string());
@@ -131,7 +175,6 @@ pub(crate) fn encode(
     put(keys::BINS, p.bins.to_string());
     put(keys::SPP, p.spp.to_string());
     put(keys::MAPPING, p.mapping.name().into());
-    put(keys::DTYPE, p.dtype.name().into());
     put(
         keys::SAMPLING,
         "S*S stratified samples at ((i+0.5)/S, (j+0.5)/S) of each pixel, no jitter \
@@ -183,6 +226,9 @@ pub(crate) fn encode(
     put(keys::CHECKSUM, format!("fnv1a64:{:016x}", set.checksum()));
     put(keys::PARTICLES, set.len().to_string());
     put(keys::SOURCE, p.source.clone());
+    if let Some(legend) = &p.color_legend {
+        put(keys::COLOR_LEGEND, legend.clone());
+    }
     if p.color {
         put(keys::COLOR, COLOR_ALBEDO_SUMS.into());
         put(
@@ -193,6 +239,7 @@ pub(crate) fn encode(
                 .into(),
         );
     }
+    set_storage(&mut m, p);
     m
 }
 
@@ -240,7 +287,14 @@ pub(crate) fn header_json(
     bytes
 }
 
-pub(crate) type Parsed = (ImposterInfo, BTreeMap<String, String>, Layout);
+/// Where a file's histograms are: the dense layout, or the sparse levels.
+#[derive(Clone, Debug)]
+pub(crate) enum Storage {
+    Dense(Layout),
+    Sparse(SparseData),
+}
+
+pub(crate) type Parsed = (ImposterInfo, BTreeMap<String, String>, Storage);
 
 pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     let file_len = bytes.len() as u64;
@@ -298,12 +352,24 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             get(keys::FORMAT)?
         )));
     }
-    if get(keys::FORMAT_VERSION)? != FORMAT_VERSION {
-        return Err(meta_err(format!(
-            "unsupported format_version `{}` (this reader knows {FORMAT_VERSION})",
-            get(keys::FORMAT_VERSION)?
-        )));
-    }
+    let version = get(keys::FORMAT_VERSION)?;
+    let repr = match (version, metadata.get(keys::REPR).map(String::as_str)) {
+        (FORMAT_VERSION, None) => Repr::Dense,
+        (FORMAT_VERSION_SPARSE, Some("sparse")) => Repr::Sparse,
+        (FORMAT_VERSION | FORMAT_VERSION_SPARSE, r) => {
+            return Err(meta_err(format!(
+                "format_version `{version}` with metadata `repr` = {r:?}: a dense file is \
+                 version {FORMAT_VERSION} without `repr`, a sparse one version \
+                 {FORMAT_VERSION_SPARSE} with `repr` = `sparse`"
+            )))
+        }
+        _ => {
+            return Err(meta_err(format!(
+                "unsupported format_version `{version}` (this reader knows {FORMAT_VERSION} \
+                 and {FORMAT_VERSION_SPARSE})"
+            )))
+        }
+    };
     let state = get(keys::STATE)?;
     if state != STATE_COMPLETE {
         return Err(NdfError::Incomplete {
@@ -394,13 +460,77 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             ))
         })?;
 
-    let layout = Layout {
-        dtype,
+    let params = BakeParams {
+        res,
         views,
+        hemisphere,
         bins,
-        level_res: level_resolutions(res),
+        spp,
+        mapping,
+        dtype,
         color,
+        repr,
+        source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
+        color_legend: metadata.get(keys::COLOR_LEGEND).cloned(),
     };
+    let res_of = level_resolutions(res);
+    let (levels, sparse, color_levels, storage) = match repr {
+        Repr::Dense => {
+            let (levels, color_levels, layout) =
+                dense_tensors(path, &root, &params, data_start, file_len)?;
+            (levels, None, color_levels, Storage::Dense(layout))
+        }
+        Repr::Sparse => {
+            let d = sparse::parse_tensors(path, &root, &params, data_start, file_len)?;
+            // Levels past 0 are summed from it: no bytes of their own.
+            let level = |l: usize, at: u64, bytes: u64| LevelInfo {
+                res: res_of[l],
+                offset: if l == 0 { at } else { 0 },
+                bytes: if l == 0 { bytes } else { 0 },
+            };
+            let levels = (0..res_of.len())
+                .map(|l| level(l, d.offset(), d.bytes))
+                .collect();
+            let color_levels = match d.color_offset() {
+                Some(at) => (0..res_of.len())
+                    .map(|l| level(l, at, d.color_bytes))
+                    .collect(),
+                None => Vec::new(),
+            };
+            (levels, Some(d.info), color_levels, Storage::Sparse(d))
+        }
+    };
+    let info = ImposterInfo {
+        params,
+        levels,
+        sparse,
+        color_levels,
+        frame: BoundingSphere { center, radius },
+        up,
+        dataset_checksum,
+        particles,
+        ndfi_version: metadata
+            .get(keys::NDFI_VERSION)
+            .cloned()
+            .unwrap_or_default(),
+        header_bytes: data_start,
+    };
+    Ok((info, metadata, storage))
+}
+
+/// The levels (counts, then colour sums) of a dense file, every tensor
+/// checked against the layout of `p` and the bytes present.
+fn dense_tensors(
+    path: &Path,
+    root: &BTreeMap<String, Value>,
+    p: &BakeParams,
+    data_start: u64,
+    file_len: u64,
+) -> Result<(Vec<LevelInfo>, Vec<LevelInfo>, Layout)> {
+    let err = |offset: u64, m: String| NdfError::format(path, Some(offset), m);
+    let meta_err = |m: String| err(8, m);
+    let (res, color, dtype) = (p.res, p.color, p.dtype);
+    let layout = p.layout();
     let offsets = layout
         .offsets()
         .ok_or_else(|| meta_err("tensor sizes overflow 64 bits".into()))?;
@@ -469,29 +599,5 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             format!("{} bytes after the last tensor", data_len - end),
         ));
     }
-    let info = ImposterInfo {
-        params: BakeParams {
-            res,
-            views,
-            hemisphere,
-            bins,
-            spp,
-            mapping,
-            dtype,
-            color,
-            source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
-        },
-        levels,
-        color_levels,
-        frame: BoundingSphere { center, radius },
-        up,
-        dataset_checksum,
-        particles,
-        ndfi_version: metadata
-            .get(keys::NDFI_VERSION)
-            .cloned()
-            .unwrap_or_default(),
-        header_bytes: data_start,
-    };
-    Ok((info, metadata, layout))
+    Ok((levels, color_levels, layout))
 }

@@ -12,6 +12,7 @@
 //! view written while the next is sampled ([`bake_views`]).
 
 mod bake;
+mod convert;
 mod effective;
 mod error;
 mod format;
@@ -20,20 +21,26 @@ mod layout;
 mod live;
 mod params;
 mod render;
+mod sparse;
 
 pub use bake::{
     bake, bake_interruptible, bake_view, bake_views, downsample_ndf, downsample_ndf_into,
     downsample_rect_into, view_camera, BakeSummary, ViewConsumer,
 };
+pub use convert::convert;
 pub use effective::{
     effective_brdf, shade_effective, EffectiveBrdf, EFFECTIVE_FORMAT, MAX_LIGHT_RES,
 };
 pub use error::{NdfError, Result};
-pub use format::{partial_path, Imposter};
-pub use header::{keys, ImposterInfo, LevelInfo, FORMAT_NAME, FORMAT_VERSION, MAX_HEADER_BYTES};
+pub use format::{partial_path, Imposter, DECODED_CACHE_BYTES};
+pub use header::{
+    keys, ImposterInfo, LevelInfo, FORMAT_NAME, FORMAT_VERSION, FORMAT_VERSION_SPARSE,
+    MAX_HEADER_BYTES,
+};
 pub use layout::{level_resolutions, level_sizes, Dtype, MAX_RES, MAX_VIEWS};
 pub use live::{LiveCache, LiveNdf, LiveParams, PERSPECTIVE_BLOCK};
-pub use params::{BakeParams, MAX_SLICE_BYTES, MAX_SPP, UP};
+pub use params::{BakeParams, Repr, MAX_SLICE_BYTES, MAX_SPP, UP};
 pub use render::{
     levels_for, render_imposter, render_imposter_into, shade_view, views_for, MipChoice, ViewInterp,
 };
+pub use sparse::{SparseForm, SparseInfo};

@@ -31,6 +31,7 @@ use std::sync::Arc;
 use crate::bake::{bake_sampled, ColorLevels, NormalSink, SampleSink, ViewSamples, ViewSlices};
 use crate::layout::level_sizes;
 use crate::render::{accumulate_resampled, levels_for, MipChoice};
+use crate::sparse::canonical_mips;
 
 /// Pixels per side of a perspective block: its normals share one binning
 /// basis and one viewing direction. 8 keeps a block's angular size a few
@@ -321,6 +322,10 @@ impl LiveNdf {
                 color,
             ),
         };
+        // The same values a bake of these samples holds (see `bake_views`).
+        let (w, h) = (self.cam.width(), self.cam.height());
+        let spp = self.rounds[round].per_side();
+        canonical_mips(levels, &level_sizes(w, h), spp, self.bins.len());
         self.done = round + 1;
     }
 

@@ -15,6 +15,32 @@ pub const MAX_SLICE_BYTES: u64 = 16 << 30;
 /// Most samples per pixel side accepted (`S² ≤ 65 536` samples a pixel).
 pub const MAX_SPP: u32 = 256;
 
+/// How an imposter file stores its histograms (docs/design.md §5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Repr {
+    /// Every bin of every pixel, in `dtype` (format version 1).
+    #[default]
+    Dense,
+    /// Exact integer counts of the non-zero bins only, CSR per level
+    /// (format version 2): lossless, and it shades to the same bits.
+    Sparse,
+}
+
+impl Repr {
+    pub const ALL: [Repr; 2] = [Repr::Dense, Repr::Sparse];
+
+    /// The name on the command line (`--repr`) and in the metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            Repr::Dense => "dense",
+            Repr::Sparse => "sparse",
+        }
+    }
+    pub fn from_name(s: &str) -> Option<Repr> {
+        Repr::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
 /// Everything that decides an imposter's contents.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakeParams {
@@ -34,8 +60,13 @@ pub struct BakeParams {
     /// Colour sums beside the counts (docs/design.md §3.9): per bin the
     /// summed linear albedo of its samples over `S²`.
     pub color: bool,
+    /// How the file stores the histograms (docs/design.md §5.1.1).
+    pub repr: Repr,
     /// Name of the dataset's file, recorded in the metadata (may be empty).
     pub source: String,
+    /// The colouring's legend (`ndfi_color::Legend::to_metadata`), kept as
+    /// the `color_legend` metadata for `ndfi shade --legend`.
+    pub color_legend: Option<String>,
 }
 
 impl Default for BakeParams {
@@ -51,7 +82,9 @@ impl Default for BakeParams {
             mapping: NormalMapping::EqualArea,
             dtype: Dtype::F32,
             color: false,
+            repr: Repr::Dense,
             source: String::new(),
+            color_legend: None,
         }
     }
 }
@@ -72,6 +105,13 @@ impl BakeParams {
         check("views", self.views, MAX_VIEWS)?;
         check("bins", self.bins, NormalBins::MAX_BINS)?;
         check("spp", self.spp, MAX_SPP)?;
+        if self.repr == Repr::Sparse && self.dtype != Dtype::F32 {
+            return Err(NdfError::Params(format!(
+                "a sparse file stores exact integer counts and f32 colour sums; dtype {} \
+                 applies to dense files only",
+                self.dtype.arg()
+            )));
+        }
         if self.file_data_bytes().is_none() {
             return Err(NdfError::Params("imposter size overflows 64 bits".into()));
         }
@@ -94,7 +134,9 @@ impl BakeParams {
         }
     }
 
-    /// Bytes of tensor data in the file (excluding the header).
+    /// Bytes of tensor data of the dense form (excluding the header): a
+    /// dense file's size, a sparse file's upper reference (its size depends
+    /// on the data).
     pub fn file_data_bytes(&self) -> Option<u64> {
         self.layout().offsets()?.last().map(|o| o.1)
     }
@@ -105,7 +147,9 @@ impl BakeParams {
     /// pixel), `2·(Σ_l W_l²·B²·4 + W² + ⌊W/2⌋²) ≈ 2·((4/3)·W²·B²·4 + 1.25·W²)`,
     /// plus a 1 MiB conversion buffer for F16 (F32 is written from the slices
     /// themselves). At the defaults (W 256, B 8) that is about 43 MiB; colour
-    /// adds three sums to every count (about 4× the slices).
+    /// adds three sums to every count (about 4× the slices). A sparse bake
+    /// keeps level 0 only (3/4 of that) and adds one encoded view
+    /// (`SparseWriter::memory_bytes`, 8 MiB at the defaults).
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
         let buffer = if writes_in_place(self.dtype) {
@@ -115,11 +159,19 @@ impl BakeParams {
         };
         let w = self.res as u64;
         let zero_maps = (w * w).saturating_add((w / 2) * (w / 2));
+        // A sparse bake keeps level 0 only (its counts and colour sums).
+        let levels = layout.level_res.len();
+        let kept = |t: &usize| self.repr == Repr::Dense || t.is_multiple_of(levels);
         (0..layout.tensor_count())
+            .filter(kept)
             .map(|t| layout.view_len(t).unwrap_or(u64::MAX).saturating_mul(4))
             .fold(zero_maps, u64::saturating_add)
             .saturating_mul(BUFFER_SETS as u64)
             .saturating_add(buffer)
+            .saturating_add(match self.repr {
+                Repr::Dense => 0,
+                Repr::Sparse => crate::sparse::SparseWriter::memory_bytes(self),
+            })
     }
 }
 

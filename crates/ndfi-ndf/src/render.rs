@@ -11,8 +11,8 @@
 use ndfi_math::{Image, Vec3};
 use ndfi_raycast::ViewBasis;
 use ndfi_shade::{
-    bin_radiance, bin_radiance_parts, shade_colored_blocks_into, shade_slice_f16_into,
-    shade_slice_into, Brdf, Lighting,
+    bin_radiance, bin_radiance_parts, shade_colored_blocks_into, shade_pixels_from,
+    shade_slice_f16_into, shade_slice_into, Brdf, Lighting,
 };
 
 use crate::format::Imposter;
@@ -161,6 +161,24 @@ fn shade_view_into(
         return Some(());
     }
     let rad = || bin_radiance(&info.normal_bins(), frame, brdf, lighting, [1.0; 3]);
+    if let Some(slice) = imp.decoded_slice(level, view) {
+        // A sparse file's coarse level: summed from level 0 once, then
+        // shaded as a dense slice.
+        shade_slice_into(&slice, w, &rad(), bg, out);
+        return Some(());
+    }
+    if let Some(s) = imp.sparse_slice(level, view) {
+        // Level 0 of a sparse file, shaded from its entries pixel by pixel:
+        // the dense kernel's bits, with no dense slice in memory.
+        let (rad, b2) = (rad(), info.normal_bins().len());
+        shade_pixels_from(
+            w,
+            out,
+            || vec![0.0f32; b2],
+            |scratch, x, y| s.shade_pixel(level, x, y, &rad, bg, scratch),
+        );
+        return Some(());
+    }
     match info.params.dtype {
         Dtype::F16 => shade_slice_f16_into(&imp.view_slice_f16(level, view)?, w, &rad(), bg, out),
         Dtype::F32 => shade_slice_into(&imp.view_slice(level, view)?, w, &rad(), bg, out),

@@ -8,7 +8,7 @@ mod common;
 use std::process::Command;
 
 use common::{bake_open, random_spheres};
-use ndfi_ndf::BakeParams;
+use ndfi_ndf::{BakeParams, Repr};
 
 fn python() -> Option<String> {
     if let Ok(p) = std::env::var("NDFI_PYTHON") {
@@ -16,7 +16,7 @@ fn python() -> Option<String> {
     }
     // Outside CI a developer may have both packages on the system python.
     let ok = Command::new("python3")
-        .args(["-c", "import numpy, safetensors"])
+        .args(["-c", "import numpy, safetensors, scipy"])
         .output()
         .is_ok_and(|o| o.status.success());
     ok.then(|| "python3".to_string())
@@ -29,9 +29,9 @@ fn python_or_skip() -> Option<String> {
     if py.is_none() {
         assert!(
             std::env::var_os("CI").is_none(),
-            "CI must provide numpy + safetensors (NDFI_PYTHON); see .ci/run"
+            "CI must provide numpy + safetensors + scipy (NDFI_PYTHON); see .ci/run"
         );
-        eprintln!("SKIPPED: no python with numpy + safetensors (set NDFI_PYTHON)");
+        eprintln!("SKIPPED: no python with numpy + safetensors + scipy (set NDFI_PYTHON)");
     }
     py
 }
@@ -162,4 +162,63 @@ print(list(a.shape), float(a.astype("float64").sum()))
         total > 0.0 && (sum - total).abs() <= 1e-9 * total,
         "{sum} vs {total}"
     );
+}
+
+/// A sparse level loads as one scipy CSR matrix in one line (the metadata's
+/// `repr_definition`), whose dense form is the Rust reader's slices.
+#[test]
+fn scipy_loads_a_sparse_level_in_one_line() {
+    let Some(py) = python_or_skip() else {
+        return;
+    };
+    let set = random_spheres(40, 11);
+    let params = BakeParams {
+        res: 12,
+        views: 2,
+        bins: 4,
+        spp: 3,
+        repr: Repr::Sparse,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&set, &params, "scipy_sparse.ndf");
+    // Level 1 (6×6 pixels): sum, and one pixel of view 3.
+    let total: f64 = (0..4)
+        .map(|v| {
+            imp.view_slice(1, v)
+                .unwrap()
+                .iter()
+                .map(|x| *x as f64)
+                .sum::<f64>()
+        })
+        .sum();
+    let probe = imp.pixel(1, 3, 4, 2).unwrap();
+    let script = format!(
+        r#"
+from safetensors.numpy import load_file
+import scipy.sparse
+t = load_file({path:?})
+m = scipy.sparse.csr_matrix((t["level1.counts"], t["level1.indices"], t["level1.indptr"]), shape=(2*2*6*6, 16))
+ndf = m.toarray().astype("float32") / (3 * 3 * 4)
+print(float(ndf.astype("float64").sum()), " ".join(repr(float(x)) for x in ndf[3*36 + 2*6 + 4]))
+"#,
+        path = imp.path().to_string_lossy()
+    );
+    let out = Command::new(&py)
+        .args(["-c", &script])
+        .output()
+        .expect("run python");
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut it = text.split_whitespace().map(|t| t.parse::<f64>().unwrap());
+    let sum = it.next().unwrap();
+    assert!(
+        total > 0.0 && (sum - total).abs() <= 1e-6 * total,
+        "{sum} vs {total}"
+    );
+    let pixel: Vec<f32> = it.map(|x| x as f32).collect();
+    assert_eq!(pixel, probe);
 }

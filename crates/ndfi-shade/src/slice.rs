@@ -412,15 +412,7 @@ fn shade_row_portable<T: Bin>(
     let pixel_bytes = std::mem::size_of_val(&src[..b2]);
     let mut at = 0;
     for (pixels, bins) in row.chunks_mut(per).zip(src.chunks(per * b2)) {
-        let shade = |px: &mut [f32; 4], [r, g, b, c]: [f32; 4]| {
-            let open = 1.0 - c;
-            *px = [
-                r + open * background[0],
-                g + open * background[1],
-                b + open * background[2],
-                c + open * background[3],
-            ];
-        };
+        let shade = |px: &mut [f32; 4], dot: [f32; 4]| *px = composite(dot, background);
         #[cfg(target_arch = "x86_64")]
         if let Some(cpu) = cpu {
             for (px, hist) in pixels.iter_mut().zip(bins.chunks_exact(b2)) {
@@ -513,8 +505,101 @@ fn dot4_by(
         ab[k] += hh * b[full + k];
         ac[k] += hh;
     }
-    let tree = |a: [f32; LANES]| ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]));
     [tree(ar), tree(ag), tree(ab), tree(ac)]
+}
+
+/// The fixed reduction of [`LANES`] partial sums.
+#[inline(always)]
+fn tree(a: [f32; LANES]) -> f32 {
+    ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]))
+}
+
+/// [`dot4`] of a histogram given by its non-zero bins, in ascending bin
+/// order: each goes to the partial sum the dense loop gives it, and a zero
+/// bin adds nothing there (`x + 0·r = x` for finite radiance), so the result
+/// is the dense one bit for bit at the cost of the bins present.
+#[derive(Clone, Copy, Debug)]
+pub struct SparseDot {
+    ar: [f32; LANES],
+    ag: [f32; LANES],
+    ab: [f32; LANES],
+    ac: [f32; LANES],
+    /// Bins before the remainder that the dense loop adds one by one.
+    full: usize,
+}
+
+impl SparseDot {
+    pub fn new(b2: usize) -> SparseDot {
+        SparseDot {
+            ar: [0.0; LANES],
+            ag: [0.0; LANES],
+            ab: [0.0; LANES],
+            ac: [0.0; LANES],
+            full: b2 / LANES * LANES,
+        }
+    }
+    /// Adds bin `bin` holding `h` (bins must come in ascending order).
+    #[inline(always)]
+    pub fn add(&mut self, bin: usize, h: f32, rad: &BinRadiance) {
+        let k = if bin < self.full {
+            bin % LANES
+        } else {
+            bin - self.full
+        };
+        self.ar[k] += h * rad.r[bin];
+        self.ag[k] += h * rad.g[bin];
+        self.ab[k] += h * rad.b[bin];
+        self.ac[k] += h;
+    }
+    /// The pixel as the dense kernel composites it over `background`.
+    #[inline]
+    pub fn shade(self, background: [f32; 4]) -> [f32; 4] {
+        composite(
+            [tree(self.ar), tree(self.ag), tree(self.ab), tree(self.ac)],
+            background,
+        )
+    }
+}
+
+/// `(r, g, b, coverage)` over the background, as every shading kernel
+/// composites a pixel.
+#[inline(always)]
+fn composite([r, g, b, c]: [f32; 4], background: [f32; 4]) -> [f32; 4] {
+    let open = 1.0 - c;
+    [
+        r + open * background[0],
+        g + open * background[1],
+        b + open * background[2],
+        c + open * background[3],
+    ]
+}
+
+/// [`shade_slice_into`] of a `[w, w]` view whose pixels are computed by
+/// `pixel(scratch, x, y)` (a [`SparseDot`], say), rows in parallel with one
+/// `init()` scratch per thread.
+pub fn shade_pixels_from<S>(
+    w: usize,
+    out: &mut [[f32; 4]],
+    init: impl Fn() -> S + Sync + Send,
+    pixel: impl Fn(&mut S, usize, usize) -> [f32; 4] + Sync + Send,
+) {
+    assert_eq!(out.len(), w * w, "output is not w²");
+    if w == 0 {
+        return;
+    }
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each_init(init, |scratch, (y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                *px = pixel(scratch, x, y);
+            }
+        });
+}
+
+/// The shaded value of one dense pixel histogram `h` (`B²`), bit-identical
+/// to what the slice kernels give it.
+pub fn shade_pixel(h: &[f32], rad: &BinRadiance, background: [f32; 4]) -> [f32; 4] {
+    composite(dot4(h, rad), background)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use ndfi::math::NormalMapping;
-use ndfi::ndf::{bake_interruptible, BakeParams, Dtype};
+use ndfi::ndf::{bake_interruptible, BakeParams, Dtype, Repr};
 
 use clap::builder::TypedValueParser;
 
@@ -16,8 +16,23 @@ pub(crate) fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
 }
 
 /// `--dtype`'s names, from [`Dtype`].
-fn dtype_parser() -> impl TypedValueParser<Value = Dtype> {
+pub(crate) fn dtype_parser() -> impl TypedValueParser<Value = Dtype> {
     choice_parser(&Dtype::ALL, Dtype::arg, |_| None)
+}
+
+/// `--repr`'s names and help, from [`Repr`].
+pub(crate) fn repr_parser() -> impl TypedValueParser<Value = Repr> {
+    choice_parser(&Repr::ALL, Repr::name, |r| {
+        Some(match r {
+            Repr::Dense => {
+                "every bin of every pixel in --dtype (numpy loads each level as one array)"
+            }
+            Repr::Sparse => {
+                "only the non-zero bins, as exact integer counts in CSR form: lossless, \
+                 shades to the same bits, typically 20-60× smaller than dense f32"
+            }
+        })
+    })
 }
 
 #[derive(clap::Args)]
@@ -45,7 +60,11 @@ pub struct Args {
     /// Bake only the upper hemisphere of view directions (z ≥ 0).
     #[arg(long)]
     pub hemisphere: bool,
-    /// Storage type of the histograms.
+    /// How the file stores the histograms (docs/design.md §5).
+    #[arg(long, default_value = "sparse", value_parser = repr_parser())]
+    pub repr: Repr,
+    /// Value type of a dense file's histograms, and of a sparse file's
+    /// colour sums (sparse counts are exact integers).
     #[arg(long, default_value = "f32", value_parser = dtype_parser())]
     pub dtype: Dtype,
     /// Bake no colour even if the particles differ in colour (by default such
@@ -83,7 +102,8 @@ pub const INTERRUPTED_EXIT: u8 = 130;
 pub fn run(args: Args) -> Result<()> {
     // Installed before any work, so that an early Ctrl-C is caught too.
     let stop = stop_on_interrupt();
-    let set = args.input.read_nonempty(&args.data)?;
+    let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
+    let color = !args.no_colors && set.has_varying_colors();
     let params = BakeParams {
         res: args.res,
         views: args.views,
@@ -92,21 +112,25 @@ pub fn run(args: Args) -> Result<()> {
         spp: args.spp,
         mapping: args.mapping,
         dtype: args.dtype,
-        color: !args.no_colors && set.has_varying_colors(),
+        repr: args.repr,
+        color,
         source: args
             .data
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default(),
+        // For `ndfi shade --legend`; only what the baked colours mean.
+        color_legend: legend.filter(|_| color).map(|l| l.to_metadata()),
     };
     params.validate()?;
     let views = (params.views as u64).pow(2);
     eprintln!(
-        "baking {} particles: {views} views, {}² pixels, {}² bins, {}² samples/pixel; file {:.1} MiB, peak slice memory {:.1} MiB",
+        "baking {} particles: {views} views, {}² pixels, {}² bins, {}² samples/pixel; {} file (dense: {:.1} MiB), peak slice memory {:.1} MiB",
         set.len(),
         params.res,
         params.bins,
         params.spp,
+        params.repr.name(),
         params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
         params.peak_slice_bytes() as f64 / 1048576.0,
     );

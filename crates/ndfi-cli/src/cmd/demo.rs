@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use ndfi::image::{montage, write_image, BitDepth};
 use ndfi::metrics::compare;
 use ndfi::ndf::{
-    bake, render_imposter, view_camera, BakeParams, Imposter, LiveNdf, LiveParams, MipChoice,
+    bake, render_imposter, view_camera, BakeParams, Imposter, LiveNdf, LiveParams, MipChoice, Repr,
     ViewInterp,
 };
 use ndfi::particles::mmpld::{self, WriteOptions};
@@ -88,10 +88,12 @@ pub fn run(args: Args) -> Result<()> {
         args.seed
     );
 
-    // 2. An imposter of the dataset: 4×4 views over the sphere.
+    // 2. An imposter of the dataset: 4×4 views over the sphere, in the
+    // sparse form `ndfi bake` writes by default.
     let params = BakeParams {
         res: args.res,
         views: 4,
+        repr: Repr::Sparse,
         source: "dataset.mmpld".into(),
         ..BakeParams::default()
     };
@@ -111,11 +113,14 @@ pub fn run(args: Args) -> Result<()> {
     std::fs::write(args.out.join("imposter.txt"), &imp_description)?;
     let _ = writeln!(
         report,
-        "imposter: {} views × {}² px × {}² bins, {:.1} MiB, baked in {:.2} s",
+        "imposter: {} views × {}² px × {}² bins, {:.1} MiB sparse ({:.0}× smaller than the \
+         {:.1} MiB of dense f32), baked in {:.2} s",
         summary.views,
         params.res,
         params.bins,
         summary.file_bytes as f64 / 1048576.0,
+        params.file_data_bytes().unwrap_or(0) as f64 / summary.file_bytes.max(1) as f64,
+        params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
         summary.seconds
     );
 

@@ -3,7 +3,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use ndfi::ndf::{EffectiveBrdf, Imposter};
+use ndfi::ndf::{BakeParams, Dtype, EffectiveBrdf, Imposter, Repr, SparseForm};
 use ndfi::particles::{ParticleSet, Scale};
 
 use crate::common::InputArgs;
@@ -217,14 +217,45 @@ pub fn describe_imposter(imp: &Imposter) -> String {
         "samples:     {}×{} per pixel",
         i.params.spp, i.params.spp
     );
-    let _ = writeln!(o, "dtype:       {}", i.params.dtype.name());
+    let dense_f32 = BakeParams {
+        dtype: Dtype::F32,
+        repr: Repr::Dense,
+        ..i.params.clone()
+    }
+    .file_data_bytes()
+    .unwrap_or(0);
+    let total: u64 = i
+        .levels
+        .iter()
+        .chain(&i.color_levels)
+        .map(|l| l.bytes)
+        .sum();
+    let ratio = dense_f32 as f64 / total.max(1) as f64;
+    let _ = match i.params.repr {
+        Repr::Dense => writeln!(
+            o,
+            "storage:     dense {} (every bin; {ratio:.2}× smaller than dense f32)",
+            i.params.dtype.arg()
+        ),
+        Repr::Sparse => writeln!(
+            o,
+            "storage:     sparse CSR of exact integer counts{} ({ratio:.1}× smaller than dense f32)",
+            if i.params.color {
+                format!(", colour sums in {}", i.params.dtype.arg())
+            } else {
+                String::new()
+            }
+        ),
+    };
     let _ = writeln!(
         o,
         "colour:      {}",
-        if i.params.color {
-            "per-bin albedo sums (RGB), tensors color0…: [V, V, W, W, 3, B, B]"
-        } else {
-            "none"
+        match (i.params.color, i.params.repr) {
+            (false, _) => "none",
+            (true, Repr::Dense) =>
+                "per-bin albedo sums (RGB), tensors color0…: [V, V, W, W, 3, B, B]",
+            (true, Repr::Sparse) =>
+                "per-bin albedo sums (RGB) of each entry, tensors level{l}.color: [nnz, 3]",
         }
     );
     let _ = writeln!(
@@ -243,27 +274,45 @@ pub fn describe_imposter(imp: &Imposter) -> String {
         "dataset:     {} particles from `{}`, checksum {:016x}",
         i.particles, i.params.source, i.dataset_checksum
     );
-    let total: u64 = i.levels.iter().map(|l| l.bytes).sum();
     let _ = writeln!(
         o,
         "data:        {:.2} MiB (+ {} header bytes)",
         total as f64 / 1048576.0,
         i.header_bytes
     );
-    for (k, l) in i.levels.iter().enumerate() {
+    let (v, b) = (i.params.views, i.params.bins);
+    if let Some(sp) = i.sparse {
+        let bins = (v as u64 * i.params.res as u64).pow(2) * (b as u64).pow(2);
         let _ = writeln!(
             o,
-            "  level{k}: {}×{} pixels, shape [{}, {}, {}, {}, {}, {}], {:.2} MiB at offset {}",
-            l.res,
-            l.res,
-            i.params.views,
-            i.params.views,
-            l.res,
-            l.res,
-            i.params.bins,
-            i.params.bins,
-            l.bytes as f64 / 1048576.0,
-            l.offset
+            "  level0: {}×{} pixels, {} {} ({} form; {:.2} per cent of the {bins} bins' worth), \
+             {:.2} MiB at offset {}",
+            i.params.res,
+            i.params.res,
+            sp.entries,
+            match sp.form {
+                SparseForm::Samples => "hit samples",
+                SparseForm::Counts => "non-empty bins",
+            },
+            sp.form.name(),
+            100.0 * sp.entries as f64 / bins.max(1) as f64,
+            total as f64 / 1048576.0,
+            i.levels[0].offset
+        );
+        let _ = writeln!(
+            o,
+            "  levels 1–{}: summed from level 0 when read (exact: count / (S²·4^l))",
+            i.levels.len() - 1
+        );
+        return o;
+    }
+    for (k, l) in i.levels.iter().enumerate() {
+        let color = i.color_levels.get(k).map_or(0, |c| c.bytes);
+        let mib = (l.bytes + color) as f64 / 1048576.0;
+        let _ = writeln!(
+            o,
+            "  level{k}: {}×{} pixels, shape [{v}, {v}, {}, {}, {b}, {b}], {mib:.2} MiB at offset {}",
+            l.res, l.res, l.res, l.res, l.offset
         );
     }
     o

@@ -1,5 +1,6 @@
 pub mod bake;
 pub mod compare;
+pub mod convert;
 pub mod demo;
 pub mod effective_brdf;
 pub mod eval;
