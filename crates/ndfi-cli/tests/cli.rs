@@ -740,3 +740,61 @@ fn legend_changes_only_its_rectangle_in_render_and_shade() {
     let e = run(&["render", d, "-o", p, "--res", "300", "--legend"]);
     assert!(e.contains("note: --legend: no legend"), "{e}");
 }
+
+/// `bake` writes the sparse form by default, `info` says so with its ratio,
+/// `convert` goes to dense and back byte for byte, and both shade alike.
+#[test]
+fn sparse_bakes_convert_both_ways_and_shade_alike() {
+    let dir = scratch("sparse_cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = dir.join("gas.mmpld");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let o = ndfi(&["gen", "gas", "--n", "3000", "-o", &s(&data)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sparse = dir.join("gas.ndf");
+    let o = ndfi(&[
+        "bake",
+        &s(&data),
+        "-o",
+        &s(&sparse),
+        "--res",
+        "32",
+        "--views",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = String::from_utf8(ndfi(&["info", &s(&sparse)]).stdout).unwrap();
+    assert!(
+        info.contains("storage:     sparse CSR") && info.contains("smaller than dense f32"),
+        "{info}"
+    );
+    let (dense, back) = (dir.join("dense.ndf"), dir.join("back.ndf"));
+    for (from, to, repr) in [(&sparse, &dense, "dense"), (&dense, &back, "sparse")] {
+        let o = ndfi(&["convert", &s(from), "-o", &s(to), "--repr", repr]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert!(std::fs::read(&sparse).unwrap() == std::fs::read(&back).unwrap());
+    let shade = |imp: &Path, png: &str| {
+        let out = dir.join(png);
+        let o = ndfi(&["shade", &s(imp), "-o", &s(&out), "--res", "24"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    assert!(shade(&sparse, "sparse.png") == shade(&dense, "dense.png"));
+    // f16 is a dense-only option, refused with the reason.
+    let o = ndfi(&[
+        "bake",
+        &s(&data),
+        "-o",
+        &s(&dir.join("f16.ndf")),
+        "--res",
+        "8",
+        "--dtype",
+        "f16",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("dense files only"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -255,9 +255,35 @@ pub fn describe_imposter(imp: &Imposter) -> String {
             (true, Repr::Dense) =>
                 "per-bin albedo sums (RGB), tensors color0…: [V, V, W, W, 3, B, B]",
             (true, Repr::Sparse) =>
-                "per-bin albedo sums (RGB) of each entry, tensors level{l}.color: [nnz, 3]",
+                "per-bin albedo sums (RGB) of each entry, tensor level0.color: [n, 3]",
         }
     );
+    if let Some(text) = &i.params.color_legend {
+        let line = match ndfi::color::Legend::from_metadata(text) {
+            Ok(ndfi::color::Legend::Ramp { title, map, lo, hi }) => {
+                format!("`{title}` through {} over {lo} … {hi}", map.name())
+            }
+            Ok(ndfi::color::Legend::Swatches {
+                title,
+                entries,
+                more,
+            }) => format!(
+                "one colour per {title}: {}{}",
+                entries
+                    .iter()
+                    .map(|(l, _)| l.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if more > 0 {
+                    format!(" (+{more} more)")
+                } else {
+                    String::new()
+                }
+            ),
+            Err(e) => format!("unreadable ({e})"),
+        };
+        let _ = writeln!(o, "legend:      {line}");
+    }
     let _ = writeln!(
         o,
         "framing:     centre ({:.4}, {:.4}, {:.4}), radius {:.4}, up ({}, {}, {})",
