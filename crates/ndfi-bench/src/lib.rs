@@ -9,6 +9,7 @@
 //! commit this crate was built from, recorded by its build script.
 
 mod color;
+mod compact;
 mod data;
 mod external;
 mod io;
@@ -46,6 +47,8 @@ pub enum Which {
     Volume,
     /// Image metrics on two 1024² images.
     Compare,
+    /// Compact imposter forms side by side: bytes, shading PSNR, encode time (slow).
+    Compact,
     /// ndfi ground truth vs POV-Ray, whole processes (external).
     Povray,
     /// ndfi ground truth vs OVITO's Tachyon, whole processes (external).
@@ -81,7 +84,7 @@ impl Which {
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Figures to measure (default: all but slab-bake, live-slab, povray and ovito).
+    /// Figures to measure (default: all but slab-bake, live-slab, compact, povray and ovito).
     #[arg(value_enum)]
     pub which: Vec<Which>,
     /// Smaller datasets and images, to check that everything runs; ratios
@@ -132,6 +135,7 @@ pub fn run(args: Args) -> Result<()> {
         all.extend([
             Which::SlabBake,
             Which::LiveSlab,
+            Which::Compact,
             Which::Povray,
             Which::Ovito,
         ]);
@@ -173,6 +177,10 @@ pub fn run(args: Args) -> Result<()> {
             Which::Color => vec![color::color(&ctx)?],
             Which::Volume => vec![render::volume(&ctx)?],
             Which::Compare => vec![render::compare(&ctx)?],
+            Which::Compact => {
+                compact::compact(&ctx, args.markdown)?;
+                vec![]
+            }
             Which::Povray => vec![external::povray(&ctx)?],
             Which::Ovito => vec![external::ovito(&ctx)?],
             Which::All => unreachable!("expanded above"),

@@ -88,10 +88,18 @@ impl UInt {
             UInt::U64 => u64::from_le_bytes(b.try_into().expect("8 bytes")),
         }
     }
-    /// Appends `v` (which must fit) little-endian.
+    /// Appends `v` (which must fit) little-endian, `n` times.
+    #[inline]
+    fn put_n(self, out: &mut Vec<u8>, v: u64, n: u64) {
+        match self {
+            // The common widths of bins and counts, without a copy loop.
+            UInt::U8 => out.resize(out.len() + n as usize, v as u8),
+            _ => (0..n).for_each(|_| out.extend_from_slice(&v.to_le_bytes()[..self.size()])),
+        }
+    }
     #[inline]
     fn put(self, out: &mut Vec<u8>, v: u64) {
-        out.extend_from_slice(&v.to_le_bytes()[..self.size()]);
+        self.put_n(out, v, 1)
     }
 }
 
@@ -848,7 +856,7 @@ impl SparseWriter {
         let st = &mut self.streams;
         for (px, bins) in level0.chunks_exact(b2).enumerate() {
             // Most pixels of most views are empty: skip them on their bits.
-            if bins.iter().any(|v| v.to_bits() != 0) {
+            if bins.iter().fold(0, |a, v| a | v.to_bits()) != 0 {
                 for (b, &v) in bins.iter().enumerate() {
                     if v == 0.0 {
                         continue;
@@ -858,9 +866,7 @@ impl SparseWriter {
                             "view {view}, pixel {px}, bin {b}: {v} is not a count over S² = {s2}"
                         ))
                     })?;
-                    for _ in 0..k {
-                        t.bins.put(&mut st.bufs[SAMPLE_BINS], b as u64);
-                    }
+                    t.bins.put_n(&mut st.bufs[SAMPLE_BINS], b as u64, k);
                     t.bins.put(&mut st.bufs[COUNT_BINS], b as u64);
                     t.counts.put(&mut st.bufs[COUNT_COUNTS], k);
                     if let Some(c) = color {

@@ -84,97 +84,12 @@ fn offset_of(e: &ParticleError) -> u64 {
 }
 
 // ---------------------------------------------------------------------------
-// A tiny MMPLD builder, written from the format description (not the reader).
+// Hand-built files come from the shared builder (written from the format
+// description, not the reader).
 
-#[derive(Clone)]
-struct ListSpec {
-    vertex: u8,
-    colour: u8,
-    radius: f32,
-    rgba: [u8; 4],
-    range: (f32, f32),
-    count: u64,
-    bbox: [f32; 6],
-    data: Vec<u8>,
-    clusters: (u32, Vec<u8>),
-}
+mod common;
 
-impl ListSpec {
-    fn new(vertex: u8, colour: u8, count: u64, data: Vec<u8>) -> Self {
-        ListSpec {
-            vertex,
-            colour,
-            radius: 0.75,
-            rgba: [51, 102, 153, 204],
-            range: (-1.0, 2.0),
-            count,
-            bbox: [-9.0, -8.0, -7.0, 7.0, 8.0, 9.0],
-            data,
-            clusters: (3, vec![1, 2, 3, 4, 5]),
-        }
-    }
-
-    fn bytes(&self, version: u16) -> Vec<u8> {
-        let mut b = vec![self.vertex, self.colour];
-        if matches!(self.vertex, 1 | 3 | 4) {
-            b.extend(self.radius.to_le_bytes());
-        }
-        if self.colour == 0 {
-            b.extend(self.rgba);
-        } else if matches!(self.colour, 3 | 7) {
-            b.extend(self.range.0.to_le_bytes());
-            b.extend(self.range.1.to_le_bytes());
-        }
-        b.extend(self.count.to_le_bytes());
-        if version >= 103 {
-            self.bbox.iter().for_each(|v| b.extend(v.to_le_bytes()));
-        }
-        b.extend(&self.data);
-        if version == 101 {
-            b.extend(self.clusters.0.to_le_bytes());
-            b.extend((self.clusters.1.len() as u64).to_le_bytes());
-            b.extend(&self.clusters.1);
-        }
-        b
-    }
-}
-
-fn frame_bytes(version: u16, timestamp: Option<f32>, lists: &[ListSpec]) -> Vec<u8> {
-    let mut b = Vec::new();
-    if let Some(t) = timestamp {
-        b.extend(t.to_le_bytes());
-    }
-    b.extend((lists.len() as u32).to_le_bytes());
-    for l in lists {
-        b.extend(l.bytes(version));
-    }
-    b
-}
-
-const HEADER_BOX: [f32; 6] = [-10.0, -20.0, -30.0, 10.0, 20.0, 30.0];
-
-fn file_bytes(version: u16, frames: &[Vec<u8>]) -> Vec<u8> {
-    let mut b = b"MMPLD\0".to_vec();
-    b.extend(version.to_le_bytes());
-    b.extend((frames.len() as u32).to_le_bytes());
-    for v in HEADER_BOX.iter().chain(&HEADER_BOX) {
-        b.extend(v.to_le_bytes());
-    }
-    let mut at = (60 + 8 * (frames.len() + 1)) as u64;
-    for f in frames {
-        b.extend(at.to_le_bytes());
-        at += f.len() as u64;
-    }
-    b.extend(at.to_le_bytes());
-    frames.iter().for_each(|f| b.extend(f));
-    b
-}
-
-/// One frame with the timestamp the version prescribes (1.3: current layout).
-fn one_frame(version: u16, lists: &[ListSpec]) -> Vec<u8> {
-    let ts = (version >= 102).then_some(4.5);
-    file_bytes(version, &[frame_bytes(version, ts, lists)])
-}
+use common::mmpld_bytes::{file_bytes, frame_bytes, one_frame, ListSpec};
 
 // Known values for particle k of the all-types test.
 fn position(k: usize) -> [f32; 3] {
