@@ -217,8 +217,8 @@ pub struct Imposter {
     decoded: std::sync::Mutex<Vec<Decoded>>,
 }
 
-/// One decoded slice of the cache: `(level, view)` and its values.
-type Decoded = ((usize, usize), std::sync::Arc<Vec<f32>>);
+/// One decoded slice of the cache: `(level, view, colour)` and its values.
+type Decoded = ((usize, usize, bool), std::sync::Arc<Vec<f32>>);
 
 /// Most bytes of decoded coarse slices a sparse [`Imposter`] keeps, so that
 /// shading the same view again (relighting) reads f32 at the dense file's
@@ -343,7 +343,26 @@ impl Imposter {
         view: usize,
     ) -> Option<std::sync::Arc<Vec<f32>>> {
         let s = self.sparse_slice(level, view).filter(|_| level > 0)?;
-        let key = (level, view);
+        self.cached((level, view, false), || s.dense(level))
+    }
+
+    /// [`Self::decoded_slice`] of the colour sums (`None` without colour).
+    pub(crate) fn decoded_color_slice(
+        &self,
+        level: usize,
+        view: usize,
+    ) -> Option<std::sync::Arc<Vec<f32>>> {
+        let s = self.sparse_slice(level, view).filter(|_| level > 0)?;
+        self.info.params.color.then_some(())?;
+        self.cached((level, view, true), || s.dense_color(level))
+    }
+
+    /// The cache entry `key`, made by `decode` if missing.
+    fn cached(
+        &self,
+        key: (usize, usize, bool),
+        decode: impl FnOnce() -> Vec<f32>,
+    ) -> Option<std::sync::Arc<Vec<f32>>> {
         let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(at) = cache.iter().position(|(k, _)| *k == key) {
             let hit = cache.remove(at);
@@ -352,7 +371,7 @@ impl Imposter {
             return Some(slice);
         }
         drop(cache);
-        let slice = std::sync::Arc::new(s.dense(level));
+        let slice = std::sync::Arc::new(decode());
         let bytes = |c: &[Decoded]| -> usize { c.iter().map(|(_, v)| v.len() * 4).sum() };
         let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());
         if slice.len() * 4 <= DECODED_CACHE_BYTES {

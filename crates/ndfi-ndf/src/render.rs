@@ -155,6 +155,26 @@ fn shade_view_into(
             brdf,
             lighting,
         )];
+        if level == 0 {
+            if let Some(s) = imp.sparse_slice(level, view) {
+                // Straight from the entries, as for the counts below.
+                let (d, sp) = &rads[0];
+                shade_pixels_from(
+                    w,
+                    out,
+                    || (),
+                    |_, x, y| s.shade_color_pixel(x, y, d, sp, bg),
+                );
+                return Some(());
+            }
+        }
+        if let (Some(counts), Some(color)) = (
+            imp.decoded_slice(level, view),
+            imp.decoded_color_slice(level, view),
+        ) {
+            shade_colored_blocks_into(&counts, &color, w, w, w.max(1), &rads, bg, out);
+            return Some(());
+        }
         let counts = imp.view_slice(level, view)?;
         let color = imp.color_slice(level, view)?;
         shade_colored_blocks_into(&counts, &color, w, w, w.max(1), &rads, bg, out);

@@ -35,7 +35,7 @@ use serde_json::Value;
 
 use crate::error::{NdfError, Result};
 use crate::header::{header_json, keys, TensorEntry, STATE_COMPLETE, STATE_PARTIAL};
-use ndfi_shade::{shade_pixel, BinRadiance, SparseDot};
+use ndfi_shade::{shade_pixel, BinRadiance, SparseColorDot, SparseDot};
 
 use crate::layout::Dtype;
 
@@ -718,6 +718,28 @@ impl<'a> SliceRef<'a> {
         if let Some((bin, n)) = run {
             dot.add(bin, ndf_value(n, full), rad);
         }
+        dot.shade(background)
+    }
+
+    /// Level-0 pixel `(x, y)` of a coloured file shaded with the per-bin
+    /// diffuse `d` and specular `s` radiances, the bits the dense coloured
+    /// kernel gives (the counts form: one entry a bin, its sums beside it).
+    pub fn shade_color_pixel(
+        &self,
+        x: usize,
+        y: usize,
+        d: &BinRadiance,
+        s: &BinRadiance,
+        background: [f32; 4],
+    ) -> [f32; 4] {
+        let full = full_count(self.p.spp, 0);
+        let mut dot = SparseColorDot::new(self.b2());
+        let col = self.d.color.map_or(&[][..], |c| &self.map[c as usize..]);
+        let sum = |i: usize| f32::from_le_bytes(col[4 * i..4 * i + 4].try_into().expect("4 bytes"));
+        self.for_entries(x, y, |b, k, e| {
+            let c = [sum(3 * e), sum(3 * e + 1), sum(3 * e + 2)];
+            dot.add(b, ndf_value(k, full), c, d, s);
+        });
         dot.shade(background)
     }
 

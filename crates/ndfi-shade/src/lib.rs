@@ -29,7 +29,8 @@ pub use light::{az_el_direction, DirectionalLight, Lighting};
 pub use phong::Phong;
 pub use slice::{
     bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, shade_pixel,
-    shade_pixels_from, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance, SparseDot,
+    shade_pixels_from, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance,
+    SparseColorDot, SparseDot,
 };
 
 use ndfi_math::Vec3;

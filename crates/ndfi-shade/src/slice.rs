@@ -561,6 +561,50 @@ impl SparseDot {
     }
 }
 
+/// [`shade_colored_blocks_into`]'s pixel from its non-empty bins in
+/// ascending order: each bin's `C_c·D_c + NDF·S_c` goes to the partial sum
+/// [`dot2`] gives it and the coverage is summed in bin order, so a bin with
+/// nothing adds exactly nothing and the result is the dense one bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub struct SparseColorDot {
+    acc: [[f32; LANES]; 3],
+    cov: f32,
+    /// Bins before the remainder that `dot2` adds to its first sum.
+    whole: usize,
+}
+
+impl SparseColorDot {
+    pub fn new(b2: usize) -> SparseColorDot {
+        SparseColorDot {
+            acc: [[0.0; LANES]; 3],
+            cov: 0.0,
+            whole: b2 / LANES * LANES,
+        }
+    }
+    /// Adds bin `bin` with NDF `n` and colour sums `c` (linear RGB), shaded
+    /// by the per-bin diffuse `d` and specular `s` radiances.
+    #[inline(always)]
+    pub fn add(&mut self, bin: usize, n: f32, c: [f32; 3], d: &BinRadiance, s: &BinRadiance) {
+        let k = if bin < self.whole { bin % LANES } else { 0 };
+        self.acc[0][k] += c[0] * d.r[bin] + n * s.r[bin];
+        self.acc[1][k] += c[1] * d.g[bin] + n * s.g[bin];
+        self.acc[2][k] += c[2] * d.b[bin] + n * s.b[bin];
+        self.cov += n;
+    }
+    /// The pixel over `background`, as the dense coloured kernel gives it.
+    #[inline]
+    pub fn shade(self, background: [f32; 4]) -> [f32; 4] {
+        let t = |a: [f32; LANES]| ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+        let open = 1.0 - self.cov;
+        [
+            t(self.acc[0]) + open * background[0],
+            t(self.acc[1]) + open * background[1],
+            t(self.acc[2]) + open * background[2],
+            self.cov + open * background[3],
+        ]
+    }
+}
+
 /// `(r, g, b, coverage)` over the background, as every shading kernel
 /// composites a pixel.
 #[inline(always)]
