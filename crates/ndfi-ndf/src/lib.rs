@@ -38,7 +38,7 @@ pub use header::{
     MAX_HEADER_BYTES,
 };
 pub use layout::{level_resolutions, level_sizes, Dtype, MAX_RES, MAX_VIEWS};
-pub use live::{LiveCache, LiveNdf, LiveParams, PERSPECTIVE_BLOCK};
+pub use live::{LiveNdf, LiveParams, PERSPECTIVE_BLOCK};
 pub use params::{BakeParams, Repr, MAX_SLICE_BYTES, MAX_SPP, UP};
 pub use render::{
     levels_for, render_imposter, render_imposter_into, shade_view, views_for, MipChoice, ViewInterp,

@@ -345,32 +345,25 @@ fn shading_at_a_levels_size_is_that_level() {
     }
 }
 
-/// The cache keeps an NDF across relights and zoom-outs of the same view
-/// and resamples for anything else.
+/// A live NDF serves relights and zoom-outs of its own view from its mips
+/// and nothing else; its memory estimate is what it allocates.
 #[test]
-fn the_cache_reuses_for_smaller_sizes_and_resamples_for_new_cameras() {
-    use ndfi_ndf::LiveCache;
+fn a_live_ndf_serves_smaller_sizes_of_its_view_only() {
     let set = random_spheres(200, 1);
     let scene = Scene::new(&set);
     let frame = scene.frame();
     let p = LiveParams::default();
     let cam = Camera::ortho(frame, ViewBasis::from_az_el(30.0, 20.0), 64, 48);
-    let mut cache = LiveCache::new();
-    let (live, kept) = cache.prepare(&cam, &p);
-    assert!(!kept);
-    while live.refine(&scene) {}
-    // Zooming out (a smaller billboard of the same view): kept, mips used.
-    assert!(cache.prepare(&cam.with_resolution(32, 24), &p).1);
-    assert!(cache.prepare(&cam.with_resolution(64, 48), &p).1);
-    assert!(cache.get().unwrap().converged());
-    // Larger, another aspect, another direction or other bins: resampled.
-    assert!(!cache.serves(&cam.with_resolution(128, 96), &p));
-    assert!(!cache.serves(&cam.with_resolution(64, 47), &p));
+    let live = LiveNdf::sample(&scene, &cam, &p);
+    // Zooming out (a smaller billboard of the same view): served by mips.
+    assert!(live.serves(&cam.with_resolution(32, 24), &p));
+    assert!(live.serves(&cam, &p));
+    // Larger, another aspect, another direction or other bins: not.
+    assert!(!live.serves(&cam.with_resolution(128, 96), &p));
+    assert!(!live.serves(&cam.with_resolution(64, 47), &p));
     let turned = Camera::ortho(frame, ViewBasis::from_az_el(31.0, 20.0), 64, 48);
-    assert!(!cache.serves(&turned, &p));
-    assert!(!cache.serves(&cam, &LiveParams { bins: 4, ..p }));
-    let (fresh, kept) = cache.prepare(&turned, &p);
-    assert!(!kept && !fresh.converged() && fresh.spp_taken() == 0);
+    assert!(!live.serves(&turned, &p));
+    assert!(!live.serves(&cam, &LiveParams { bins: 4, ..p }));
     // The estimate is what is allocated.
     let n = LiveNdf::new(&cam, &p);
     assert_eq!(LiveNdf::bytes_for(&cam, &p, false), n.memory_bytes() as u64);

@@ -8,8 +8,7 @@
 //! * Shading inputs never enter here: a relight, BRDF, environment,
 //!   exposure or background change re-shades the NDF held.
 //! * Zooming out (the same view at a smaller size of the same aspect) is
-//!   shaded at once from the held NDF's mips, as [`ndfi::ndf::LiveCache`]
-//!   keeps it. Once the camera rests there, the NDF of exactly that camera
+//!   shaded at once from the held NDF's mips ([`LiveNdf::serves`]). Once the camera rests there, the NDF of exactly that camera
 //!   is sampled beside it and replaces it when converged, so that the image
 //!   at rest is always the one `ndfi render --method ndf` writes for the
 //!   printed line (a mip shaded at another size is not).
