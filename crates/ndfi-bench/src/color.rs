@@ -2,13 +2,13 @@
 //! the file size, and shading frame rates with colour.
 
 use anyhow::Result;
-use ndfi::ndf::{bake_views, render_imposter, BakeParams, Imposter, MipChoice, ViewInterp};
+use ndfi::ndf::{bake_views, render_imposter, BakeParams, Imposter, MipChoice, Repr, ViewInterp};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::Scene;
 use ndfi::shade::{DirectionalLight, Lighting, Phong};
 
-use crate::report::{median, time_runs, Figure, Section, Target};
+use crate::report::{median, time_runs, Figure, Section, Target, MIB};
 use crate::{Ctx, Scratch, Which};
 
 /// The shocked slab coloured per particle by height (a smooth ramp, as a
@@ -80,8 +80,34 @@ pub fn color(ctx: &Ctx) -> Result<Section> {
         "×",
         bytes(&colored) / bytes(&plain),
     ));
-    // Shading: one coloured file, its level-0 side and 512² through the mips.
     let dir = Scratch::new("color")?;
+    // The sparse files (the default of `ndfi bake`), written: colour adds
+    // three f32 sums to each stored entry, and forces the counts form.
+    let mut sparse_bytes = Vec::new();
+    for p in [&plain, &colored] {
+        let p = BakeParams {
+            repr: Repr::Sparse,
+            ..p.clone()
+        };
+        let path = dir.path("sparse.ndf");
+        let sum = ndfi::ndf::bake(&set, &p, &path, &|_, _| {})?;
+        sparse_bytes.push(sum.file_bytes as f64);
+        let _ = std::fs::remove_file(&path);
+    }
+    s.push(Figure::once(
+        "sparse file, colour / no colour",
+        "×",
+        sparse_bytes[1] / sparse_bytes[0],
+    ));
+    s.note(format!(
+        "files: dense f32 {:.1} / {:.1} MiB, sparse {:.1} / {:.1} MiB (no colour / colour)",
+        bytes(&plain) / MIB,
+        bytes(&colored) / MIB,
+        sparse_bytes[0] / MIB,
+        sparse_bytes[1] / MIB
+    ));
+    // Shading: one coloured file, its level-0 side and 512² through the mips.
+
     let path = dir.path("color.ndf");
     let p512 = BakeParams {
         res: ctx.size(512, 256),
@@ -89,6 +115,12 @@ pub fn color(ctx: &Ctx) -> Result<Section> {
         ..colored.clone()
     };
     ndfi::ndf::bake(&set, &p512, &path, &|_, _| {})?;
+    let sparse_path = dir.path("color-sparse.ndf");
+    let sparse512 = BakeParams {
+        repr: Repr::Sparse,
+        ..p512.clone()
+    };
+    ndfi::ndf::bake(&set, &sparse512, &sparse_path, &|_, _| {})?;
     let imp = Imposter::open(&path)?;
     let omega = imp.info().view_grid().direction(0, 0);
     let light = Lighting::new(
@@ -98,25 +130,28 @@ pub fn color(ctx: &Ctx) -> Result<Section> {
     );
     let brdf = Phong::normalized([0.5; 3], [0.5; 3], 10.0);
     let side = p512.res;
-    let (secs, _) = time_runs(runs, || {
-        render_imposter(
-            &imp,
-            omega,
-            side,
-            &brdf,
-            &light,
-            MipChoice::Auto,
-            ViewInterp::Nearest,
-        )
-    });
-    s.push(
-        Figure::new(
-            format!("shade {side}² B 8 with colour"),
-            "fps",
-            secs.iter().map(|t| 1.0 / t).collect(),
-        )
-        .target_if(!ctx.quick, Target::AtLeast(60.0)),
-    );
+    let sparse = Imposter::open(&sparse_path)?;
+    for (imp, repr) in [(&imp, Repr::Dense), (&sparse, Repr::Sparse)] {
+        let (secs, _) = time_runs(runs, || {
+            render_imposter(
+                imp,
+                omega,
+                side,
+                &brdf,
+                &light,
+                MipChoice::Auto,
+                ViewInterp::Nearest,
+            )
+        });
+        s.push(
+            Figure::new(
+                format!("shade {side}² B 8 with colour, {}", repr.name()),
+                "fps",
+                secs.iter().map(|t| 1.0 / t).collect(),
+            )
+            .target_if(!ctx.quick, Target::AtLeast(60.0)),
+        );
+    }
     s.note("colour: per-particle RGB by height; the bake is the compute-only loop (no file), the same as `bake`'s compute figure");
     Ok(s)
 }

@@ -3,8 +3,10 @@
 //! consumer (ground truth, bake, live NDF, viewer, POV-Ray export) draws
 //! the same colours from `ParticleSet::color` (docs/design.md §3.9).
 //!
-//! * `file`: the file's own colours (every MMPLD colour type, intensity
-//!   through its range) — the reader already stored them.
+//! * `file`: the file's own colours (every MMPLD RGB colour type and list
+//!   colour) — the reader already stored them. An MMPLD intensity
+//!   (FLOAT_I, DOUBLE_I) is no colour: such a file reads white unless
+//!   coloured by `intensity`.
 //! * `type`: a palette per particle type, d3's Tableau10 (colorous), type
 //!   `t` taking entry `(t − 1) mod 10`.
 //! * `element`: Jmol's CPK colours of the element each type is labelled
@@ -91,7 +93,7 @@ impl ColorBy {
     pub fn help(&self) -> &'static str {
         match self {
             ColorBy::File => {
-                "the file's own colours (MMPLD colour types, intensity through its range)"
+                "the file's own colours (MMPLD RGB colour types and list colours; an intensity file is white, --color-by intensity maps it)"
             }
             ColorBy::Type => "a palette entry per particle type (Tableau10)",
             ColorBy::Intensity => "the MMPLD per-particle value through --colormap over --range",

@@ -185,8 +185,9 @@ impl Camera {
     }
 
     /// Orthographic image-plane coordinates `(u, v)` (world units along
-    /// right/up' relative to `c`) of image point `(px, py)`; every sample
-    /// position of an orthographic view goes through here.
+    /// right/up' relative to `c`) of the centred point `(a, b)` (see
+    /// [`Self::centred`]); every sample position of an orthographic view
+    /// goes through here.
     #[inline]
     pub(crate) fn ortho_uv(c: &OrthoCamera, a: f64, b: f64) -> (f64, f64) {
         let half = c.frame.radius / c.zoom;
