@@ -1,0 +1,3 @@
+//! Shared fixtures of the ndfi-particles integration tests.
+
+pub mod mmpld_bytes;
