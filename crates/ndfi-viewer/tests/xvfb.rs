@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::image::read_image;
 use ndfi::math::{Image, NormalMapping, Vec3};
-use ndfi::ndf::{bake, render_imposter, BakeParams, LiveNdf, LiveParams, MipChoice};
+use ndfi::ndf::{bake, render_imposter, BakeParams, LiveNdf, LiveParams, MipChoice, Repr};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::{read_path, RadiusRule, ReadOptions};
 use ndfi::raycast::{Camera, Scene, ViewBasis};
@@ -124,7 +124,8 @@ fn work_dir(name: &str) -> PathBuf {
     d
 }
 
-/// A tiny imposter: a checkered sphere shell, 32² × 4×4 views × 4×4 bins.
+/// A tiny imposter: a checkered sphere shell, 32² × 4×4 views × 4×4 bins,
+/// in the sparse form `ndfi bake` writes by default.
 fn tiny_imposter(dir: &Path) -> PathBuf {
     let set = SynthKind::parse("sphere-checker", 4000)
         .unwrap()
@@ -134,6 +135,7 @@ fn tiny_imposter(dir: &Path) -> PathBuf {
         views: 4,
         bins: 4,
         spp: 2,
+        repr: Repr::Sparse,
         ..BakeParams::default()
     };
     let out = dir.join("tiny.ndf");
