@@ -518,6 +518,91 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     Ok((info, metadata, storage))
 }
 
+/// Checks a header's tensor table against the one expected (`what` names
+/// it in the message): as many tensors, each with exactly its dtype, shape
+/// and contiguous data offsets in the given order, inside the file, and no
+/// bytes after the last. Returns each tensor's absolute offset. Dense and
+/// sparse files both go through here.
+pub(crate) fn check_table(
+    path: &Path,
+    root: &BTreeMap<String, Value>,
+    expected: &[TensorEntry],
+    what: &str,
+    data_start: u64,
+    file_len: u64,
+) -> Result<Vec<u64>> {
+    let err = |offset: u64, m: String| NdfError::format(path, Some(offset), m);
+    let stated = root.len() - 1;
+    if stated != expected.len() {
+        return Err(err(
+            8,
+            format!(
+                "header has {stated} tensors, expected {} for {what}",
+                expected.len()
+            ),
+        ));
+    }
+    let data_len = file_len - data_start;
+    let mut at = 0u64;
+    let mut offsets = Vec::with_capacity(expected.len());
+    let numbers = |v: &Value| -> Option<Vec<u64>> {
+        v.as_array()
+            .and_then(|s| s.iter().map(Value::as_u64).collect())
+    };
+    for e in expected {
+        let name = &e.name;
+        let t = root
+            .get(name)
+            .ok_or_else(|| err(8, format!("header has no tensor `{name}`")))?;
+        if t["dtype"].as_str() != Some(e.dtype) {
+            return Err(err(
+                8,
+                format!(
+                    "tensor `{name}` has dtype {}, expected {}",
+                    t["dtype"], e.dtype
+                ),
+            ));
+        }
+        if numbers(&t["shape"]).as_deref() != Some(&e.shape[..]) {
+            return Err(err(
+                8,
+                format!(
+                    "tensor `{name}` has shape {}, expected {:?}",
+                    t["shape"], e.shape
+                ),
+            ));
+        }
+        let end = at + e.bytes;
+        if numbers(&t["data_offsets"]).as_deref() != Some(&[at, end][..]) {
+            return Err(err(
+                8,
+                format!(
+                    "tensor `{name}` has data_offsets {}, expected [{at}, {end}] (contiguous, in file order)",
+                    t["data_offsets"]
+                ),
+            ));
+        }
+        if end > data_len {
+            return Err(err(
+                file_len,
+                format!(
+                    "tensor `{name}` ends at byte offset {} but the file ends here (truncated)",
+                    data_start + end
+                ),
+            ));
+        }
+        offsets.push(data_start + at);
+        at = end;
+    }
+    if at != data_len {
+        return Err(err(
+            data_start + at,
+            format!("{} bytes after the last tensor", data_len - at),
+        ));
+    }
+    Ok(offsets)
+}
+
 /// The levels (counts, then colour sums) of a dense file, every tensor
 /// checked against the layout of `p` and the bytes present.
 fn dense_tensors(
@@ -527,77 +612,25 @@ fn dense_tensors(
     data_start: u64,
     file_len: u64,
 ) -> Result<(Vec<LevelInfo>, Vec<LevelInfo>, Layout)> {
-    let err = |offset: u64, m: String| NdfError::format(path, Some(offset), m);
-    let meta_err = |m: String| err(8, m);
-    let (res, color, dtype) = (p.res, p.color, p.dtype);
+    let meta_err = |m: String| NdfError::format(path, Some(8), m);
+    let (res, color) = (p.res, p.color);
     let layout = p.layout();
-    let offsets = layout
-        .offsets()
+    let tensors = layout
+        .tensors()
         .ok_or_else(|| meta_err("tensor sizes overflow 64 bits".into()))?;
-    let tensors = root.len() - 1;
-    if tensors != offsets.len() {
-        return Err(meta_err(format!(
-            "header has {tensors} tensors, expected {} for res {res}{}",
-            offsets.len(),
-            if color { " with colour" } else { "" }
-        )));
-    }
-    let data_len = file_len - data_start;
-    let mut levels = Vec::with_capacity(offsets.len());
-    for (l, &(a, b)) in offsets.iter().enumerate() {
-        let name = layout.tensor_name(l);
-        let t = root
-            .get(&name)
-            .ok_or_else(|| meta_err(format!("header has no tensor `{name}`")))?;
-        let shape: Option<Vec<u64>> = t["shape"]
-            .as_array()
-            .and_then(|s| s.iter().map(Value::as_u64).collect());
-        if t["dtype"].as_str() != Some(dtype.name()) {
-            return Err(meta_err(format!(
-                "tensor `{name}` has dtype {}, metadata says {}",
-                t["dtype"],
-                dtype.name()
-            )));
-        }
-        if shape.as_deref() != Some(&layout.shape(l)[..]) {
-            return Err(meta_err(format!(
-                "tensor `{name}` has shape {}, expected {:?}",
-                t["shape"],
-                layout.shape(l)
-            )));
-        }
-        let offs: Option<Vec<u64>> = t["data_offsets"]
-            .as_array()
-            .and_then(|s| s.iter().map(Value::as_u64).collect());
-        if offs.as_deref() != Some(&[a, b][..]) {
-            return Err(meta_err(format!(
-                "tensor `{name}` has data_offsets {}, expected [{a}, {b}] (contiguous, in level order)",
-                t["data_offsets"]
-            )));
-        }
-        if b > data_len {
-            return Err(err(
-                data_start + data_len,
-                format!(
-                    "tensor `{name}` ends at byte offset {} but the file ends here (truncated)",
-                    data_start + b
-                ),
-            ));
-        }
-        levels.push(LevelInfo {
+    let what = format!("res {res}{}", if color { " with colour" } else { "" });
+    let offsets = check_table(path, root, &tensors, &what, data_start, file_len)?;
+    let mut levels: Vec<LevelInfo> = offsets
+        .iter()
+        .zip(&tensors)
+        .enumerate()
+        .map(|(l, (&offset, t))| LevelInfo {
             res: layout.level_res[l % layout.level_res.len()],
-            offset: data_start + a,
-            bytes: b - a,
-        });
-    }
+            offset,
+            bytes: t.bytes,
+        })
+        .collect();
     // Counts first, then (with colour) the colour sums of the same levels.
     let color_levels = levels.split_off(layout.level_res.len());
-    let end = offsets.last().map_or(0, |o| o.1);
-    if end != data_len {
-        return Err(err(
-            data_start + end,
-            format!("{} bytes after the last tensor", data_len - end),
-        ));
-    }
     Ok((levels, color_levels, layout))
 }

@@ -34,7 +34,7 @@ use ndfi_atomic::AtomicFile;
 use serde_json::Value;
 
 use crate::error::{NdfError, Result};
-use crate::header::{header_json, keys, TensorEntry, STATE_COMPLETE, STATE_PARTIAL};
+use crate::header::{check_table, header_json, keys, TensorEntry, STATE_COMPLETE, STATE_PARTIAL};
 use ndfi_shade::{shade_pixel, BinRadiance, SparseColorDot, SparseDot};
 
 use crate::layout::Dtype;
@@ -379,68 +379,17 @@ pub(crate) fn parse_tensors(
         )));
     }
     let expected = tensors(p, form, entries);
-    let stated = root.len() - 1;
-    if stated != expected.len() {
-        return Err(err(format!(
-            "header has {stated} tensors, expected {} for a sparse file in the {} form{}",
-            expected.len(),
-            form.name(),
-            if p.color { " with colour" } else { "" }
-        )));
-    }
-    let data_len = file_len - data_start;
-    let mut at = 0u64;
-    let mut offsets = BTreeMap::new();
-    for e in &expected {
-        let t = root
-            .get(&e.name)
-            .ok_or_else(|| err(format!("header has no tensor `{}`", e.name)))?;
-        if t["dtype"].as_str() != Some(e.dtype) {
-            return Err(err(format!(
-                "tensor `{}` has dtype {}, expected {}",
-                e.name, t["dtype"], e.dtype
-            )));
-        }
-        let shape: Option<Vec<u64>> = t["shape"]
-            .as_array()
-            .and_then(|s| s.iter().map(Value::as_u64).collect());
-        if shape.as_deref() != Some(&e.shape[..]) {
-            return Err(err(format!(
-                "tensor `{}` has shape {}, expected {:?}",
-                e.name, t["shape"], e.shape
-            )));
-        }
-        let end = at + e.bytes;
-        let offs: Option<Vec<u64>> = t["data_offsets"]
-            .as_array()
-            .and_then(|s| s.iter().map(Value::as_u64).collect());
-        if offs.as_deref() != Some(&[at, end][..]) {
-            return Err(err(format!(
-                "tensor `{}` has data_offsets {}, expected [{at}, {end}] (contiguous, in file order)",
-                e.name, t["data_offsets"]
-            )));
-        }
-        if end > data_len {
-            return Err(NdfError::format(
-                path,
-                Some(file_len),
-                format!(
-                    "tensor `{}` ends at byte offset {} but the file ends here (truncated)",
-                    e.name,
-                    data_start + end
-                ),
-            ));
-        }
-        offsets.insert(e.name.as_str(), (data_start + at, e.bytes));
-        at = end;
-    }
-    if at != data_len {
-        return Err(NdfError::format(
-            path,
-            Some(data_start + at),
-            format!("{} bytes after the last tensor", data_len - at),
-        ));
-    }
+    let what = format!(
+        "a sparse file in the {} form{}",
+        form.name(),
+        if p.color { " with colour" } else { "" }
+    );
+    let at = check_table(path, root, &expected, &what, data_start, file_len)?;
+    let offsets: BTreeMap<&str, (u64, u64)> = expected
+        .iter()
+        .zip(at)
+        .map(|(e, at)| (e.name.as_str(), (at, e.bytes)))
+        .collect();
     let color = offsets.get(COLOR).copied();
     Ok(SparseData {
         info: SparseInfo { form, entries },
