@@ -36,6 +36,21 @@ fn python_or_skip() -> Option<String> {
     py
 }
 
+/// Runs `script` with `py` and returns its standard output; a failing
+/// script fails the test with its error.
+fn run_python(py: &str, script: &str) -> String {
+    let out = Command::new(py)
+        .args(["-c", script])
+        .output()
+        .expect("run python");
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
 #[test]
 fn numpy_loads_the_imposter_in_one_line() {
     let Some(py) = python_or_skip() else {
@@ -81,16 +96,7 @@ print(json.dumps(out))
         path = imp.path().to_string_lossy(),
         levels = info.levels.len()
     );
-    let out = Command::new(&py)
-        .args(["-c", &script])
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = run_python(&py, &script);
     let got: Vec<(Vec<u64>, String, f64, f64)> = serde_json::from_str(text.trim()).unwrap();
     assert_eq!(got.len(), expect.len());
     for ((shape, dtype, total, probe), (res, etotal, eprobe)) in got.iter().zip(&expect) {
@@ -145,16 +151,7 @@ print(list(a.shape), float(a.astype("float64").sum()))
 "#,
         path = imp.path().to_string_lossy()
     );
-    let out = Command::new(&py)
-        .args(["-c", &script])
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = run_python(&py, &script);
     let (shape, sum) = text.trim().rsplit_once(' ').unwrap();
     assert_eq!(shape, "[2, 2, 12, 12, 3, 4, 4]");
     let sum: f64 = sum.parse().unwrap();
@@ -164,8 +161,9 @@ print(list(a.shape), float(a.astype("float64").sum()))
     );
 }
 
-/// A sparse level loads as one scipy CSR matrix in one line (the metadata's
-/// `repr_definition`), whose dense form is the Rust reader's slices.
+/// A sparse file's level 0 loads as one scipy CSR matrix in one line (the
+/// README's), and numpy's 2×2 block sums of it are level 1, bit for bit
+/// the Rust reader's values.
 #[test]
 fn scipy_loads_a_sparse_level_in_one_line() {
     let Some(py) = python_or_skip() else {
@@ -181,38 +179,31 @@ fn scipy_loads_a_sparse_level_in_one_line() {
         ..BakeParams::default()
     };
     let imp = bake_open(&set, &params, "scipy_sparse.ndf");
-    // Level 1 (6×6 pixels): sum, and one pixel of view 3.
     let total: f64 = (0..4)
         .map(|v| {
-            imp.view_slice(1, v)
+            imp.view_slice(0, v)
                 .unwrap()
                 .iter()
                 .map(|x| *x as f64)
                 .sum::<f64>()
         })
         .sum();
+    // Level 1 (6×6 pixels), pixel (4, 2) of view 3 (j 1, i 1).
     let probe = imp.pixel(1, 3, 4, 2).unwrap();
     let script = format!(
         r#"
 from safetensors.numpy import load_file
-import scipy.sparse
+import numpy as np, scipy.sparse
 t = load_file({path:?})
-m = scipy.sparse.csr_matrix((t["level1.counts"], t["level1.indices"], t["level1.indptr"]), shape=(2*2*6*6, 16))
-ndf = m.toarray().astype("float32") / (3 * 3 * 4)
-print(float(ndf.astype("float64").sum()), " ".join(repr(float(x)) for x in ndf[3*36 + 2*6 + 4]))
+counts = scipy.sparse.csr_matrix((t.get("level0.counts", np.ones(len(t["level0.bins"]), np.uint32)), t["level0.bins"], t["level0.indptr"]), shape=(2*2*12*12, 16))
+c = counts.toarray().reshape(2, 2, 12, 12, 16)
+ndf0 = c.astype("float32") / np.float32(3 * 3)
+ndf1 = c.reshape(2, 2, 6, 2, 6, 2, 16).sum(axis=(3, 5)).astype("float32") / np.float32(3 * 3 * 4)
+print(float(ndf0.astype("float64").sum()), " ".join(repr(float(x)) for x in ndf1[1, 1, 2, 4]))
 "#,
         path = imp.path().to_string_lossy()
     );
-    let out = Command::new(&py)
-        .args(["-c", &script])
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = run_python(&py, &script);
     let mut it = text.split_whitespace().map(|t| t.parse::<f64>().unwrap());
     let sum = it.next().unwrap();
     assert!(
