@@ -91,10 +91,11 @@ impl UInt {
     /// Appends `v` (which must fit) little-endian, `n` times.
     #[inline]
     fn put_n(self, out: &mut Vec<u8>, v: u64, n: u64) {
-        match self {
+        match (self, n) {
             // The common widths of bins and counts, without a copy loop.
-            UInt::U8 => out.resize(out.len() + n as usize, v as u8),
-            _ => (0..n).for_each(|_| out.extend_from_slice(&v.to_le_bytes()[..self.size()])),
+            (UInt::U8, 1) => out.push(v as u8),
+            (UInt::U8, _) => out.resize(out.len() + n as usize, v as u8),
+            (_, _) => (0..n).for_each(|_| out.extend_from_slice(&v.to_le_bytes()[..self.size()])),
         }
     }
     #[inline]
@@ -155,11 +156,13 @@ pub(crate) fn ndf_value(count: u64, full: u64) -> f32 {
 /// The integer count a level-0 value stands for, or `None` if it is not a
 /// count over `S²` (a file that is not a bake, or an f16 one of too many
 /// samples to round back: f16 holds counts over `S²` exactly up to S 32).
-#[inline]
+#[inline(always)]
 fn level0_count(v: f32, s2: u32) -> Option<u64> {
     let x = v * s2 as f32;
-    let k = x.round();
-    ((0.0..=s2 as f32).contains(&k) && (x - k).abs() < 0.25).then_some(k as u64)
+    // Rounding by truncation of x + ½ (no libm call on baseline x86-64);
+    // a NaN or negative x fails the checks below.
+    let k = (x + 0.5) as u32;
+    (x > -0.25 && k <= s2 && (x - k as f32).abs() < 0.25).then_some(k as u64)
 }
 
 /// Integer counts of levels `1..` of one view from its level-0 slice (the
@@ -829,7 +832,7 @@ impl SparseWriter {
             // Most pixels of most views are empty: skip them on their bits.
             if bins.iter().fold(0, |a, v| a | v.to_bits()) != 0 {
                 for (b, &v) in bins.iter().enumerate() {
-                    if v == 0.0 {
+                    if v.to_bits() == 0 {
                         continue;
                     }
                     let k = level0_count(v, s2).ok_or_else(|| {
@@ -837,6 +840,10 @@ impl SparseWriter {
                             "view {view}, pixel {px}, bin {b}: {v} is not a count over S² = {s2}"
                         ))
                     })?;
+                    if k == 0 {
+                        // -0.0, say, from a converted file: no samples.
+                        continue;
+                    }
                     t.bins.put_n(&mut st.bufs[SAMPLE_BINS], b as u64, k);
                     t.bins.put(&mut st.bufs[COUNT_BINS], b as u64);
                     t.counts.put(&mut st.bufs[COUNT_COUNTS], k);
