@@ -57,6 +57,15 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // Rust ignores SIGPIPE, so printing to a closed pipe (`ndfi bench | head`)
+    // would panic; the default action ends the process quietly, as any Unix
+    // filter does. Files are written through their own handles, not stdout.
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any thread exists; setting a
+    // signal's disposition to SIG_DFL has no other precondition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
