@@ -182,24 +182,13 @@ fn povray(case: &Case, dir: &Path) -> Image {
     );
     let full = ndfi::image::read_image(&dir.join("out.png")).unwrap();
     assert_eq!((full.width, full.height), (W * S, W * S));
-    let mut img = Image::new(W, W, [0.0, 0.0, 0.0, 1.0]);
-    let inv = 1.0 / (S * S) as f64;
-    for y in 0..W {
-        for x in 0..W {
-            let mut sum = [0.0f64; 3];
-            for j in 0..S {
-                for i in 0..S {
-                    let p = full.get(x * S + i, y * S + j);
-                    (0..3).for_each(|c| sum[c] += p[c] as f64);
-                }
-            }
-            img.set(
-                x,
-                y,
-                [0, 1, 2, 3].map(|c| if c < 3 { (sum[c] * inv) as f32 } else { 1.0 }),
-            );
-        }
+    // S×S box means, S a power of two: halvings by the project's 2×2 box.
+    assert!(S.is_power_of_two());
+    let mut img = full;
+    while img.width > W {
+        img = img.downsample2x2();
     }
+    img.pixels.iter_mut().for_each(|p| p[3] = 1.0);
     img
 }
 

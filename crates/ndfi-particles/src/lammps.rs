@@ -374,14 +374,7 @@ fn parse_atoms(
         .filter(|&i| roles[i] == Column::Ignore && !names[..i].contains(&names[i]))
         .collect();
     let listed: Vec<&str> = candidates.iter().map(|&i| names[i].as_str()).collect();
-    notes.push((
-        "value columns".into(),
-        if listed.is_empty() {
-            "none".into()
-        } else {
-            format!("{} (--color-by NAME)", listed.join(" "))
-        },
-    ));
+    notes.push(text::value_columns_note(&listed));
     let value_columns = listed.iter().map(|c| c.to_string()).collect();
     if let Some(want) = &opts.column {
         text::choose_value_column(&names, &mut roles, &candidates, want)

@@ -87,6 +87,17 @@ impl<'a> Lines<'a> {
 }
 
 /// A `Format` error at a 1-based line.
+/// The `value columns` note of `ndfi info`: the columns `--color-by NAME`
+/// may colour by, as the LAMMPS and extended-XYZ readers list them.
+pub(crate) fn value_columns_note(listed: &[&str]) -> (String, String) {
+    let text = if listed.is_empty() {
+        "none".into()
+    } else {
+        format!("{} (--color-by NAME)", listed.join(" "))
+    };
+    ("value columns".into(), text)
+}
+
 pub(crate) fn line_err(path: &Path, line: u64, message: impl Into<String>) -> ParticleError {
     ParticleError::format(path, Location::Line(line), message)
 }

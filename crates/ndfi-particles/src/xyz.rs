@@ -378,14 +378,7 @@ fn properties_layout(spec: &str) -> std::result::Result<Layout, String> {
         notes.push(("ignored columns".into(), ignored.join(" ")));
     }
     let listed: Vec<&str> = values.iter().map(|&i: &usize| names[i].as_str()).collect();
-    notes.push((
-        "value columns".into(),
-        if listed.is_empty() {
-            "none".into()
-        } else {
-            format!("{} (--color-by NAME)", listed.join(" "))
-        },
-    ));
+    notes.push(text::value_columns_note(&listed));
     Ok(Layout {
         names,
         columns,

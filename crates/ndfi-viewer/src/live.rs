@@ -370,14 +370,13 @@ mod tests {
         camera(lv.scene().frame(), AzEl { az, el: 20.0 }, w)
     }
 
+    /// Level 0 of `ndf`, as bits.
+    fn level0_bits(ndf: &LiveNdf) -> Vec<u32> {
+        ndf.level(0).unwrap().iter().map(|v| v.to_bits()).collect()
+    }
+
     fn level0(lv: &LiveView) -> Vec<u32> {
-        lv.ndf()
-            .unwrap()
-            .level(0)
-            .unwrap()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect()
+        level0_bits(lv.ndf().unwrap())
     }
 
     #[test]
@@ -399,13 +398,7 @@ mod tests {
 
     /// Level 0 of the one-shot NDF of `cam`, as bits.
     fn one_shot_level0(lv: &LiveView, cam: &Camera) -> Vec<u32> {
-        let one_shot = LiveNdf::sample(lv.scene(), cam, lv.params());
-        one_shot
-            .level(0)
-            .unwrap()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect()
+        level0_bits(&LiveNdf::sample(lv.scene(), cam, lv.params()))
     }
 
     #[test]
