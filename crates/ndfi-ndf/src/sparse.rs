@@ -79,13 +79,11 @@ impl UInt {
     /// Element `i` of little-endian `bytes` (which must hold it).
     #[inline]
     pub fn get(self, bytes: &[u8], i: usize) -> u64 {
-        let s = self.size();
-        let b = &bytes[i * s..(i + 1) * s];
         match self {
-            UInt::U8 => b[0] as u64,
-            UInt::U16 => u16::from_le_bytes([b[0], b[1]]) as u64,
-            UInt::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64,
-            UInt::U64 => u64::from_le_bytes(b.try_into().expect("8 bytes")),
+            UInt::U8 => u8::at(bytes, i),
+            UInt::U16 => u16::at(bytes, i),
+            UInt::U32 => u32::at(bytes, i),
+            UInt::U64 => u64::at(bytes, i),
         }
     }
     /// Appends `v` (which must fit) little-endian, `n` times.
@@ -107,16 +105,16 @@ impl UInt {
 /// A little-endian unsigned element read from the map by index (the
 /// widths of [`UInt`], and [`One`] for the samples form's implicit counts).
 trait Le {
-    fn at(bytes: &[u8], i: usize) -> usize;
+    fn at(bytes: &[u8], i: usize) -> u64;
 }
 
 macro_rules! le {
     ($($t:ty),*) => {$(
         impl Le for $t {
             #[inline(always)]
-            fn at(bytes: &[u8], i: usize) -> usize {
+            fn at(bytes: &[u8], i: usize) -> u64 {
                 const N: usize = std::mem::size_of::<$t>();
-                <$t>::from_le_bytes(bytes[i * N..i * N + N].try_into().expect("N bytes")) as usize
+                <$t>::from_le_bytes(bytes[i * N..i * N + N].try_into().expect("N bytes")) as u64
             }
         }
     )*};
@@ -127,7 +125,7 @@ le!(u8, u16, u32, u64);
 struct One;
 impl Le for One {
     #[inline(always)]
-    fn at(_: &[u8], _: usize) -> usize {
+    fn at(_: &[u8], _: usize) -> u64 {
         1
     }
 }
@@ -626,12 +624,13 @@ impl<'a> SliceRef<'a> {
         let counts = d.counts.map_or(&[][..], |c| &self.map[c as usize..]);
         for y0 in rows {
             let first = (self.view * w0 + y0) * w0;
-            let mut start = P::at(ptr, first);
+            // Entry indices fit usize: they index the mapped file.
+            let mut start = P::at(ptr, first) as usize;
             for x0 in 0..w << level {
-                let end = P::at(ptr, first + x0 + 1);
+                let end = P::at(ptr, first + x0 + 1) as usize;
                 let px = &mut out[(x0 >> level) * b2..][..b2];
                 for e in start..end {
-                    px[B::at(bins, e)] += C::at(counts, e) as f32;
+                    px[B::at(bins, e) as usize] += C::at(counts, e) as f32;
                 }
                 start = end;
             }
