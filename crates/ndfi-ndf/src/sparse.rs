@@ -655,7 +655,7 @@ impl<'a> SliceRef<'a> {
             self.pixel_into(level, x, y, scratch);
             return shade_pixel(scratch, rad, background);
         }
-        let mut dot = SparseDot::new(self.b2());
+        let mut dot = SparseDot::new();
         // Equal bins arrive together (repeats in the samples form).
         let mut run: Option<(usize, u64)> = None;
         self.for_entries(x, y, |b, k, _| match &mut run {

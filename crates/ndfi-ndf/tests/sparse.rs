@@ -59,6 +59,13 @@ fn cases() -> Vec<(&'static str, ParticleSet, BakeParams)> {
             coloured(40, 4),
             p(10, 2, 3, 5, true, Dtype::F32),
         ),
+        // 36 bins: a remainder of 4 past the 8-lane part, which the
+        // coloured kernel sums apart from the lanes.
+        (
+            "b6_colour",
+            coloured(50, 6),
+            p(12, 2, 6, 2, true, Dtype::F32),
+        ),
     ]
 }
 

@@ -515,37 +515,27 @@ fn tree(a: [f32; LANES]) -> f32 {
 }
 
 /// [`dot4`] of a histogram given by its non-zero bins, in ascending bin
-/// order: each goes to the partial sum the dense loop gives it, and a zero
-/// bin adds nothing there (`x + 0·r = x` for finite radiance), so the result
-/// is the dense one bit for bit at the cost of the bins present.
-#[derive(Clone, Copy, Debug)]
+/// order: bin `b` goes to partial sum `b mod LANES`, as in the dense loop
+/// (its remainder bins too, since the whole part is a multiple of
+/// [`LANES`]), and a zero bin adds nothing there (`x + 0·r = x` for finite
+/// radiance), so the result is the dense one bit for bit at the cost of the
+/// bins present.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct SparseDot {
     ar: [f32; LANES],
     ag: [f32; LANES],
     ab: [f32; LANES],
     ac: [f32; LANES],
-    /// Bins before the remainder that the dense loop adds one by one.
-    full: usize,
 }
 
 impl SparseDot {
-    pub fn new(b2: usize) -> SparseDot {
-        SparseDot {
-            ar: [0.0; LANES],
-            ag: [0.0; LANES],
-            ab: [0.0; LANES],
-            ac: [0.0; LANES],
-            full: b2 / LANES * LANES,
-        }
+    pub fn new() -> SparseDot {
+        SparseDot::default()
     }
     /// Adds bin `bin` holding `h` (bins must come in ascending order).
     #[inline(always)]
     pub fn add(&mut self, bin: usize, h: f32, rad: &BinRadiance) {
-        let k = if bin < self.full {
-            bin % LANES
-        } else {
-            bin - self.full
-        };
+        let k = bin % LANES;
         self.ar[k] += h * rad.r[bin];
         self.ag[k] += h * rad.g[bin];
         self.ab[k] += h * rad.b[bin];
