@@ -57,7 +57,19 @@ impl InputArgs {
     /// errors name the file and location. A colour map's range is printed
     /// (to stderr), so the user knows what the colours mean.
     pub fn read_with_legend(&self, path: &Path) -> Result<(ParticleSet, Option<Legend>)> {
-        let (set, legend) = self.spec().read(path).map_err(anyhow::Error::msg)?;
+        self.read_share_with_legend(path, None)
+    }
+
+    /// [`Self::read_with_legend`] of one process's share of the particles.
+    pub fn read_share_with_legend(
+        &self,
+        path: &Path,
+        share: Option<ndfi::particles::Share>,
+    ) -> Result<(ParticleSet, Option<Legend>)> {
+        let (set, legend) = self
+            .spec()
+            .read_share(path, share)
+            .map_err(anyhow::Error::msg)?;
         if let Some(Legend::Ramp { title, map, lo, hi }) = &legend {
             // An automatic range is the values' own f32 extremes: print them
             // as f32, without the digits their widening to f64 shows.

@@ -10,6 +10,8 @@ use std::time::Instant;
 use ndfi_math::{NormalBins, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
 use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
+
+use crate::hits::ViewHits;
 use rayon::prelude::*;
 
 use crate::error::{NdfError, Result};
@@ -37,6 +39,32 @@ pub struct BakeSummary {
     /// Memory held by the scene (spheres and tree).
     pub scene_bytes: u64,
     pub seconds: f64,
+}
+
+impl BakeSummary {
+    /// Of a bake of `params` into `out` that wrote `file`, sampling a scene
+    /// of `scene_bytes`, started at `start`.
+    pub fn new(
+        out: &Path,
+        params: &BakeParams,
+        file: FileBake,
+        scene_bytes: u64,
+        start: Instant,
+    ) -> BakeSummary {
+        let views = (params.views as usize).pow(2);
+        let per_side = params.res as u64 * params.spp as u64;
+        BakeSummary {
+            path: out.to_path_buf(),
+            level_res: level_resolutions(params.res),
+            views,
+            file_bytes: file.file_bytes,
+            samples: views as u64 * per_side * per_side,
+            hits: file.hits,
+            peak_slice_bytes: params.peak_slice_bytes(),
+            scene_bytes,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
 }
 
 /// The orthographic camera of view direction `omega`, framed by `frame`
@@ -415,6 +443,52 @@ fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
 /// counts, then its colour sums). Runs on a thread of its own.
 pub type ViewConsumer<'a> = dyn FnMut(usize, &[&[f32]]) -> Result<()> + Send + 'a;
 
+/// Where the per-view loop takes a view's samples from.
+pub enum ViewSource<'a> {
+    /// Sampled here, from a scene of the whole dataset.
+    Scene(Sampler<'a>),
+    /// Sampled elsewhere (another process of a distributed bake).
+    Hits(ViewHits),
+}
+
+impl ViewSamples for ViewSource<'_> {
+    fn camera(&self) -> &Camera {
+        match self {
+            ViewSource::Scene(s) => ViewSamples::camera(s),
+            ViewSource::Hits(h) => ViewSamples::camera(h),
+        }
+    }
+    fn spp(&self) -> u32 {
+        match self {
+            ViewSource::Scene(s) => ViewSamples::spp(s),
+            ViewSource::Hits(h) => ViewSamples::spp(h),
+        }
+    }
+    fn band_pixels(&self) -> u32 {
+        match self {
+            ViewSource::Scene(s) => ViewSamples::band_pixels(s),
+            ViewSource::Hits(h) => ViewSamples::band_pixels(h),
+        }
+    }
+    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
+        match self {
+            ViewSource::Scene(s) => ViewSamples::view_normals(s, rows, sink),
+            ViewSource::Hits(h) => ViewSamples::view_normals(h, rows, sink),
+        }
+    }
+    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
+        match self {
+            ViewSource::Scene(s) => ViewSamples::view_samples(s, rows, sink),
+            ViewSource::Hits(h) => ViewSamples::view_samples(h, rows, sink),
+        }
+    }
+}
+
+/// What [`bake_views_from`] asks for each view `k`, in order, on the
+/// caller's thread or a rayon worker: the view's samples, prepared while
+/// view `k - 1` is binned.
+pub type ViewPreparer<'a, 's> = dyn Fn(usize) -> Result<ViewSource<'s>> + Sync + 'a;
+
 /// The per-view loop of every bake, for the file ([`bake`]) and for
 /// compute-only consumers (benchmarks): samples, bins and mip-maps each view
 /// of `params` over `scene` (framed by `scene.frame()`) in file order, and
@@ -433,16 +507,48 @@ pub fn bake_views(
     consume: &mut ViewConsumer<'_>,
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
-    params.validate()?;
     if params.color != albedo.is_some() || albedo.is_some_and(|a| a.len() != scene.len()) {
         return Err(NdfError::Params(
             "colour needs one albedo per particle of the scene, and only with `color`".into(),
         ));
     }
-    let bins = NormalBins::new(params.mapping, params.bins);
+    bake_views_from(
+        params,
+        albedo,
+        &scene_views(scene, params),
+        consume,
+        progress,
+    )
+}
+
+/// The views of `params` sampled from `scene` (framed by `scene.frame()`):
+/// the [`ViewPreparer`] of a one-process bake.
+pub fn scene_views<'s>(
+    scene: &'s Scene,
+    params: &BakeParams,
+) -> impl Fn(usize) -> Result<ViewSource<'s>> + Sync + 's {
     let directions = ViewGrid::new(params.views, params.hemisphere).directions();
-    let total = directions.len();
-    let frame = scene.frame();
+    let (frame, res, spp) = (scene.frame(), params.res, params.spp);
+    move |k| {
+        let cam = view_camera(frame, directions[k], res);
+        Ok(ViewSource::Scene(scene.sampler(&cam, spp)))
+    }
+}
+
+/// [`bake_views`] of views from anywhere: `prepare(k)` gives view `k`'s
+/// samples (its camera must be [`view_camera`] of the view's direction).
+/// `albedo` (by particle index) colours the [`ViewSource::Scene`] views; a
+/// [`ViewSource::Hits`] view carries its own.
+pub fn bake_views_from(
+    params: &BakeParams,
+    albedo: Option<&[[f32; 3]]>,
+    prepare: &ViewPreparer<'_, '_>,
+    consume: &mut ViewConsumer<'_>,
+    progress: &dyn Fn(usize, usize),
+) -> Result<u64> {
+    params.validate()?;
+    let bins = NormalBins::new(params.mapping, params.bins);
+    let total = (params.views as usize).pow(2);
     let b2 = bins.len();
     // Where the f32 mean chain could round, the levels are rewritten as
     // count / (S²·4^l), the value both representations hold.
@@ -490,36 +596,30 @@ pub fn bake_views(
         let mut run = || -> Result<()> {
             let mut free = Vec::with_capacity(BUFFER_SETS);
             let mut done = 0;
-            let prepare = |k: usize| {
-                scene.sampler(&view_camera(frame, directions[k], params.res), params.spp)
-            };
             let mut next = (total > 0).then(|| prepare(0));
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
                         let set = ViewSlices::new(&sizes[..kept], b2);
-                        free.push(if albedo.is_some() {
-                            set.with_color()
-                        } else {
-                            set
-                        });
+                        free.push(if params.color { set.with_color() } else { set });
                     } else {
                         take_back(&mut free, &mut done)?;
                     }
                 }
                 let mut set = free.pop().expect("a free set");
-                let sampler = next.take().expect("prepared");
+                let source = next.take().expect("prepared")?;
+                let view_albedo = view_albedo(params.color, albedo, &source)?;
                 let ViewSlices {
                     levels,
                     zero,
                     color,
                 } = &mut set;
-                let color = albedo.map(|albedo| ColorLevels {
+                let color = view_albedo.map(|albedo| ColorLevels {
                     albedo,
                     levels: color,
                 });
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&sampler, &bins, levels, zero, color),
+                    || bake_sampled(&source, &bins, levels, zero, color),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
@@ -543,6 +643,94 @@ pub fn bake_views(
         }
         result.map(|()| hits)
     })
+}
+
+/// The albedos a view's sample ids index: `albedo` for a scene's view, a
+/// view's own for hits from elsewhere; none without colour.
+fn view_albedo<'a>(
+    color: bool,
+    albedo: Option<&'a [[f32; 3]]>,
+    source: &'a ViewSource<'_>,
+) -> Result<Option<&'a [[f32; 3]]>> {
+    Ok(match source {
+        _ if !color => None,
+        ViewSource::Scene(_) => Some(albedo.ok_or_else(|| {
+            NdfError::Params("a coloured bake of a scene needs its albedos".into())
+        })?),
+        ViewSource::Hits(h) if h.albedo().len() == h.normals().len() => Some(h.albedo()),
+        ViewSource::Hits(_) => {
+            return Err(NdfError::Params(
+                "a coloured bake needs an albedo for every hit".into(),
+            ))
+        }
+    })
+}
+
+/// What an imposter file records of the dataset it was baked from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DatasetInfo {
+    pub particles: u64,
+    /// [`ParticleSet::checksum`] of the whole set.
+    pub checksum: u64,
+    /// The framing sphere of every view.
+    pub frame: BoundingSphere,
+}
+
+impl DatasetInfo {
+    /// Of a whole set in memory.
+    pub fn of(set: &ParticleSet) -> DatasetInfo {
+        DatasetInfo {
+            particles: set.len() as u64,
+            checksum: set.checksum(),
+            frame: set.bounding_sphere(),
+        }
+    }
+}
+
+/// What [`bake_to_file`] did: hits counted and the file's size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FileBake {
+    pub hits: u64,
+    pub file_bytes: u64,
+}
+
+/// The file half of every bake: writes the views `prepare` gives (see
+/// [`bake_views_from`]) of `dataset` into the imposter file `out`, as
+/// `out.partial` renamed when complete, each view written while the next
+/// is computed. Once `stop` is set it stops with
+/// [`NdfError::Interrupted`] before the next view is written; any failure
+/// removes the partial file.
+pub fn bake_to_file(
+    dataset: &DatasetInfo,
+    params: &BakeParams,
+    out: &Path,
+    albedo: Option<&[[f32; 3]]>,
+    prepare: &ViewPreparer<'_, '_>,
+    progress: &dyn Fn(usize, usize),
+    stop: &AtomicBool,
+) -> Result<FileBake> {
+    params.validate()?;
+    let bins = NormalBins::new(params.mapping, params.bins);
+    let meta = header::encode(dataset, params, &bins);
+    let mut writer = ImposterSink::create(out, meta, params)?;
+    let mut write = |k: usize, tensors: &[&[f32]]| {
+        if stop.load(Ordering::Relaxed) {
+            return Err(NdfError::Interrupted);
+        }
+        writer.write_view(k, tensors)
+    };
+    let hits = match bake_views_from(params, albedo, prepare, &mut write, progress) {
+        Ok(hits) => hits,
+        Err(e) => {
+            writer.abandon();
+            return Err(e);
+        }
+    };
+    writer.finish()?;
+    let file_bytes = std::fs::metadata(out)
+        .map_err(|e| NdfError::io(out, e))?
+        .len();
+    Ok(FileBake { hits, file_bytes })
 }
 
 /// Bakes `set` into the imposter file `out` (written as `out.partial`, renamed
@@ -574,40 +762,23 @@ pub fn bake_interruptible(
         return Err(NdfError::Params("the particle set is empty".into()));
     }
     let start = Instant::now();
-    let frame = set.bounding_sphere();
-    let scene = Scene::with_frame(set, frame);
-    let bins = NormalBins::new(params.mapping, params.bins);
-    let meta = header::encode(set, params, frame, &bins);
-    let mut writer = ImposterSink::create(out, meta, params)?;
-    let mut write = |k: usize, tensors: &[&[f32]]| {
-        if stop.load(Ordering::Relaxed) {
-            return Err(NdfError::Interrupted);
-        }
-        writer.write_view(k, tensors)
-    };
+    let dataset = DatasetInfo::of(set);
+    let scene = Scene::with_frame(set, dataset.frame);
     let albedo = params.color.then(|| set.albedos());
-    let hits = match bake_views(&scene, params, albedo.as_deref(), &mut write, progress) {
-        Ok(hits) => hits,
-        Err(e) => {
-            writer.abandon();
-            return Err(e);
-        }
-    };
-    writer.finish()?;
-    let file_bytes = std::fs::metadata(out)
-        .map_err(|e| NdfError::io(out, e))?
-        .len();
-    let views = (params.views as usize).pow(2);
-    let per_side = params.res as u64 * params.spp as u64;
-    Ok(BakeSummary {
-        path: out.to_path_buf(),
-        level_res: level_resolutions(params.res),
-        views,
-        file_bytes,
-        samples: views as u64 * per_side * per_side,
-        hits,
-        peak_slice_bytes: params.peak_slice_bytes(),
-        scene_bytes: scene.memory_bytes() as u64,
-        seconds: start.elapsed().as_secs_f64(),
-    })
+    let file = bake_to_file(
+        &dataset,
+        params,
+        out,
+        albedo.as_deref(),
+        &scene_views(&scene, params),
+        progress,
+        stop,
+    )?;
+    Ok(BakeSummary::new(
+        out,
+        params,
+        file,
+        scene.memory_bytes() as u64,
+        start,
+    ))
 }

@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
-use ndfi_particles::{BoundingSphere, ParticleSet};
+use ndfi_particles::BoundingSphere;
+
+use crate::bake::DatasetInfo;
 use serde_json::Value;
 
 use crate::error::{NdfError, Result};
@@ -157,11 +159,11 @@ pub(crate) fn set_storage(m: &mut BTreeMap<String, String>, p: &BakeParams) {
 }
 
 pub(crate) fn encode(
-    set: &ParticleSet,
+    dataset: &DatasetInfo,
     p: &BakeParams,
-    frame: BoundingSphere,
     bins: &NormalBins,
 ) -> BTreeMap<String, String> {
+    let frame = dataset.frame;
     let v3 = |v: Vec3| format!("{} {} {}", v.x, v.y, v.z);
     let mut m = BTreeMap::new();
     let mut put = |k: &str, v: String| {
@@ -223,8 +225,8 @@ pub(crate) fn encode(
     put(keys::CENTER, v3(frame.center));
     put(keys::RADIUS, frame.radius.to_string());
     put(keys::UP, v3(UP));
-    put(keys::CHECKSUM, format!("fnv1a64:{:016x}", set.checksum()));
-    put(keys::PARTICLES, set.len().to_string());
+    put(keys::CHECKSUM, format!("fnv1a64:{:016x}", dataset.checksum));
+    put(keys::PARTICLES, dataset.particles.to_string());
     put(keys::SOURCE, p.source.clone());
     if let Some(legend) = &p.color_legend {
         put(keys::COLOR_LEGEND, legend.clone());

@@ -17,6 +17,7 @@ mod effective;
 mod error;
 mod format;
 mod header;
+mod hits;
 mod layout;
 mod live;
 mod params;
@@ -24,8 +25,9 @@ mod render;
 mod sparse;
 
 pub use bake::{
-    bake, bake_interruptible, bake_view, bake_views, downsample_ndf, downsample_ndf_into,
-    downsample_rect_into, view_camera, BakeSummary, ViewConsumer,
+    bake, bake_interruptible, bake_to_file, bake_view, bake_views, bake_views_from, downsample_ndf,
+    downsample_ndf_into, downsample_rect_into, scene_views, view_camera, BakeSummary, DatasetInfo,
+    FileBake, ViewConsumer, ViewPreparer, ViewSource,
 };
 pub use convert::convert;
 pub use effective::{
@@ -37,6 +39,7 @@ pub use header::{
     keys, ImposterInfo, LevelInfo, FORMAT_NAME, FORMAT_VERSION, FORMAT_VERSION_SPARSE,
     MAX_HEADER_BYTES,
 };
+pub use hits::ViewHits;
 pub use layout::{level_resolutions, level_sizes, Dtype, MAX_RES, MAX_VIEWS};
 pub use live::{LiveNdf, LiveParams, PERSPECTIVE_BLOCK};
 pub use params::{BakeParams, Repr, MAX_SLICE_BYTES, MAX_SPP, UP};

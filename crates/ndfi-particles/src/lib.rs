@@ -17,4 +17,6 @@ pub mod xyz;
 pub use error::{Location, ParticleError, Result};
 pub use limits::Limits;
 pub use read::{read_bytes, read_path, Format, RadiusRule, ReadOptions, DEFAULT_RADIUS};
-pub use set::{BoundingSphere, ListInfo, ParticleSet, Scale, SourceInfo, ValueColumn};
+pub use set::{
+    BoundingSphere, Checksum, ListInfo, ParticleSet, Scale, Share, SourceInfo, ValueColumn,
+};

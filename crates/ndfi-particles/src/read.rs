@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::error::{Location, ParticleError, Result};
 use crate::limits::Limits;
-use crate::set::ParticleSet;
+use crate::set::{ParticleSet, Share};
 use crate::{lammps, mmpld, xyz};
 
 /// Radius assumed for formats that store none, when the user gives none.
@@ -26,6 +26,10 @@ pub struct ReadOptions {
     /// skipped, so memory grows by one value a particle. An unknown name is
     /// an error listing the file's columns.
     pub column: Option<String>,
+    /// Keep only this process's share of the particles (a distributed
+    /// bake). MMPLD decodes only the share's records; text formats are
+    /// parsed whole and then cut.
+    pub share: Option<Share>,
 }
 
 /// How radii are assigned after reading: `global` replaces every radius;
@@ -228,8 +232,8 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
             })
         }
         Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
-        Some(Format::LammpsDump) => lammps::parse(path, &bytes, opts)?,
-        Some(Format::Xyz) => xyz::parse(path, &bytes, opts)?,
+        Some(Format::LammpsDump) => cut_to_share(lammps::parse(path, &bytes, opts)?, opts),
+        Some(Format::Xyz) => cut_to_share(xyz::parse(path, &bytes, opts)?, opts),
         None => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
@@ -240,6 +244,14 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
     opts.radius.apply(&mut set, path)?;
     set.validate(path)?;
     Ok(set)
+}
+
+/// A whole set cut to `opts.share`, if any.
+fn cut_to_share(mut set: ParticleSet, opts: &ReadOptions) -> ParticleSet {
+    if let Some(share) = opts.share {
+        set.keep_range(share.range(set.len() as u64));
+    }
+    set
 }
 
 #[cfg(test)]

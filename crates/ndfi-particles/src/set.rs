@@ -357,13 +357,23 @@ impl ParticleSet {
     pub fn bounding_sphere(&self) -> BoundingSphere {
         let (lo, hi) = self.bounding_box();
         let center = (lo + hi) * 0.5;
+        BoundingSphere {
+            center,
+            radius: self.radius_about(center),
+        }
+    }
+
+    /// `max_i (|p_i − center| + r_i)` in f64 (0 for an empty set): the
+    /// radius of [`Self::bounding_sphere`] about its centre. A maximum, so
+    /// the shares of a set give the whole's as the largest of theirs.
+    pub fn radius_about(&self, center: Vec3) -> f64 {
         let radii = self.radii();
         let mut radius: f64 = 0.0;
         for (i, r) in radii.iter().enumerate() {
             let d = (Vec3::from_f32(self.position(i)) - center).length() + *r as f64;
             radius = radius.max(d);
         }
-        BoundingSphere { center, radius }
+        radius
     }
 
     /// (min, mean, max) of the radii; `None` for an empty set.
@@ -465,25 +475,97 @@ impl ParticleSet {
     /// A 64-bit FNV-1a checksum of the particle count, the positions and every
     /// particle's radius (its own or its list's), as little-endian bytes, so
     /// it is stable across platforms; imposter files record it to tie a bake
-    /// to its dataset.
+    /// to its dataset. The bytes go in as [`Checksum`] takes them: the count,
+    /// then every x, every y, every z, every radius.
     pub fn checksum(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bytes: &[u8]| {
-            for b in bytes {
-                h ^= *b as u64;
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        };
-        eat(&(self.len() as u64).to_le_bytes());
-        for a in [&self.x, &self.y, &self.z] {
-            for v in a.iter() {
-                eat(&v.to_le_bytes());
-            }
+        let mut h = Checksum::of_count(self.len() as u64);
+        for a in [&self.x[..], &self.y, &self.z, &self.radii()] {
+            h.eat(a);
         }
-        for r in self.radii().iter() {
-            eat(&r.to_le_bytes());
+        h.0
+    }
+
+    /// Keeps only the particles of `range` (clamped to the set), with their
+    /// attributes and the parts of their lists; list ranges are renumbered
+    /// from 0 and lists left empty dropped.
+    pub fn keep_range(&mut self, range: Range<usize>) {
+        let n = self.len();
+        let range = range.start.min(n)..range.end.clamp(range.start.min(n), n);
+        fn cut<T>(v: &mut Vec<T>, r: &Range<usize>) {
+            v.truncate(r.end);
+            v.drain(..r.start);
+            v.shrink_to_fit();
         }
+        for a in [&mut self.x, &mut self.y, &mut self.z] {
+            cut(a, &range);
+        }
+        if let Some(v) = &mut self.radius {
+            cut(v, &range);
+        }
+        if let Some(v) = &mut self.color {
+            cut(v, &range);
+        }
+        if let Some(v) = &mut self.intensity {
+            cut(v, &range);
+        }
+        if let Some(v) = &mut self.kind {
+            cut(v, &range);
+        }
+        if let Some(c) = &mut self.column {
+            cut(&mut c.values, &range);
+        }
+        self.lists.retain_mut(|l| {
+            let (a, b) = (l.range.start.max(range.start), l.range.end.min(range.end));
+            l.range = a.saturating_sub(range.start)..b.max(a) - range.start;
+            a < b
+        });
+    }
+}
+
+/// One process's part of a dataset split across `ranks` processes: the
+/// contiguous run of particles [`Share::range`] gives, so that particle `i`
+/// of the share is particle `range.start + i` of the whole.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Share {
+    pub rank: u32,
+    pub ranks: u32,
+}
+
+impl Share {
+    /// Particles `⌊n·rank/ranks⌋ .. ⌊n·(rank+1)/ranks⌋` of `n`: the shares of
+    /// all ranks tile `0..n` in order and differ in size by at most one.
+    pub fn range(&self, n: u64) -> Range<usize> {
+        let at = |r: u32| (n as u128 * r as u128 / self.ranks.max(1) as u128) as usize;
+        at(self.rank)..at(self.rank + 1)
+    }
+}
+
+/// The running state of [`ParticleSet::checksum`], so that processes holding
+/// consecutive shares of a set can compute the checksum of the whole by
+/// passing it along.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Checksum(pub u64);
+
+impl Checksum {
+    /// The state after the particle count, the first thing hashed.
+    pub fn of_count(n: u64) -> Checksum {
+        let mut h = Checksum(0xcbf2_9ce4_8422_2325);
+        h.eat_bytes(&n.to_le_bytes());
         h
+    }
+
+    /// Takes `values` as little-endian bytes, in order.
+    pub fn eat(&mut self, values: &[f32]) {
+        for v in values {
+            self.eat_bytes(&v.to_le_bytes());
+        }
+    }
+
+    fn eat_bytes(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= *b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
     }
 }
 

@@ -27,4 +27,4 @@ pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
 pub use render::{render, render_pyramid, render_rows, ColorSource};
 pub use sample::{sample_offset, sample_offsets, Strata};
 pub use sampler::Sampler;
-pub use scene::{Hit, Scene};
+pub use scene::{Depth, Hit, Scene};

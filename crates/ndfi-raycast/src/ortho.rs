@@ -30,7 +30,7 @@ use crate::bvh::{order_bits, Cluster, Prim};
 use crate::camera::{Camera, OrthoCamera};
 use crate::geom::{dot, f32v, grid_cells, grid_span, V3};
 use crate::sample::Strata;
-use crate::scene::{Hit, Scene, CLUSTER};
+use crate::scene::{Depth, Hit, Scene, CLUSTER};
 use simd::{prefetch, Avx2, Band, Disc, ZBuffer, LANES};
 
 /// Target samples in one band's z-buffer (8 bytes each, key and slot:
@@ -570,7 +570,7 @@ impl<'a> OrthoView<'a> {
         rows: Range<u32>,
         sink: &mut impl FnMut(u32, u32, &[[f32; 2]]),
     ) {
-        self.plane_samples(rows, |n, _| n, sink)
+        self.plane_samples(rows, None, |n, _, _| n, sink)
     }
 
     /// [`Self::view_normals`] with each hit's particle index beside its
@@ -583,7 +583,8 @@ impl<'a> OrthoView<'a> {
         let (mut normals, mut ids) = (Vec::new(), Vec::new());
         self.plane_samples(
             rows,
-            |n, slot| (n, self.scene.prims[slot as usize].id),
+            None,
+            |n, slot, _| (n, self.scene.prims[slot as usize].id),
             &mut |x, y, samples: &[([f32; 2], u32)]| {
                 normals.clear();
                 ids.clear();
@@ -594,12 +595,29 @@ impl<'a> OrthoView<'a> {
         )
     }
 
-    /// The hits' plane normals, each passed with its winner's slot through
-    /// `wrap` (which may ignore the slot at no cost).
-    fn plane_samples<T>(
+    /// [`crate::Sampler::view_depths`]: every sample's z-buffer key, winner
+    /// and plane normal, misses included.
+    pub(crate) fn view_depths(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Depth])) {
+        self.plane_samples(
+            rows,
+            Some(Depth::MISS),
+            |normal, slot, key| Depth {
+                key,
+                id: self.scene.prims[slot as usize].id,
+                normal,
+            },
+            sink,
+        )
+    }
+
+    /// The hits' plane normals, each passed with its winner's slot and
+    /// z-buffer key through `wrap` (which may ignore them at no cost); a
+    /// miss pushes `miss`, or nothing without one.
+    fn plane_samples<T: Copy>(
         &self,
         rows: Range<u32>,
-        wrap: impl Fn([f32; 2], u32) -> T,
+        miss: Option<T>,
+        wrap: impl Fn([f32; 2], u32, f32) -> T,
         sink: &mut impl FnMut(u32, u32, &[T]),
     ) {
         // Neighbouring samples mostly share a winner: its projected disc is
@@ -607,15 +625,16 @@ impl<'a> OrthoView<'a> {
         let mut last = (u32::MAX, [0.0f32; 3]);
         self.emit_rows(
             rows,
-            true,
+            miss.is_none(),
             |v, key, slot, col, row, out| {
                 if key == f32::INFINITY {
+                    out.extend(miss);
                     return;
                 }
                 if last.0 != slot {
                     last = (slot, v.plane_disc(&v.scene.prims[slot as usize]));
                 }
-                out.push(wrap(v.plane_normal(last.1, col, row), slot));
+                out.push(wrap(v.plane_normal(last.1, col, row), slot, key));
             },
             sink,
         )

@@ -8,7 +8,7 @@ use std::ops::Range;
 use crate::camera::{Camera, PerspectiveCamera};
 use crate::ortho::OrthoView;
 use crate::sample::Strata;
-use crate::scene::{Hit, Scene};
+use crate::scene::{Depth, Hit, Scene};
 use crate::splat;
 
 impl Scene {
@@ -140,6 +140,31 @@ impl<'a> Sampler<'a> {
                         ids.push(h.particle);
                     }
                     sink(x, y, &normals, &ids);
+                })
+            }
+        }
+    }
+
+    /// Every sample of rows `rows`, misses included: `S²` [`Depth`]s a pixel
+    /// in sample order, the same winners and normals as
+    /// [`Self::view_samples`]. This is what the depth compositing of a
+    /// dataset split across processes merges.
+    pub fn view_depths(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Depth])) {
+        match &self.view {
+            View::Ortho(v) => v.view_depths(rows, sink),
+            View::Perspective(_) => {
+                let mut depths = Vec::with_capacity((self.s * self.s) as usize);
+                self.trace_rows(rows, &mut |x, y, hits| {
+                    depths.clear();
+                    depths.extend(hits.iter().map(|h| match h {
+                        Some(h) => Depth {
+                            key: h.t,
+                            id: h.particle,
+                            normal: [h.view_normal.x as f32, h.view_normal.y as f32],
+                        },
+                        None => Depth::MISS,
+                    }));
+                    sink(x, y, &depths);
                 })
             }
         }

@@ -29,6 +29,44 @@ pub struct Hit {
     pub view_normal: Vec3,
 }
 
+/// One sample of a view as the depth test left it: what compositing the
+/// views of several scenes (the shares of one dataset) needs. The nearest
+/// of several scenes' samples by `(key, id)` is the sample one scene of all
+/// their spheres gives, bit for bit: keys and normals are functions of the
+/// sample and the winning sphere alone, and equal keys go to the lower id
+/// in both.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Depth {
+    /// Depth-test key, lower is nearer (orthographic: the surface point's
+    /// `-ω` depth relative to the frame centre; perspective: the distance
+    /// from the eye); `INFINITY` for a miss.
+    pub key: f32,
+    /// Particle index of the winner (its global id), `u32::MAX` for a miss.
+    pub id: u32,
+    /// View-plane normal `(n_x, n_y)` of the hit, as
+    /// [`crate::Sampler::view_normals`] gives it; zeros for a miss.
+    pub normal: [f32; 2],
+}
+
+impl Depth {
+    pub const MISS: Depth = Depth {
+        key: f32::INFINITY,
+        id: u32::MAX,
+        normal: [0.0; 2],
+    };
+
+    pub fn is_hit(&self) -> bool {
+        self.key != f32::INFINITY
+    }
+
+    /// Whether this sample wins over `other`: nearer, or as near with the
+    /// lower id.
+    #[inline]
+    pub fn wins_over(&self, other: &Depth) -> bool {
+        self.key < other.key || (self.key == other.key && self.id < other.id)
+    }
+}
+
 /// Most spheres in one [`Cluster`]: small enough that hidden ones cost
 /// little, large enough that culling them per band is cheap.
 pub(crate) const CLUSTER: usize = 64;
@@ -53,6 +91,20 @@ impl Scene {
     /// Builds with an explicit frame (its centre is the coordinate origin of
     /// all rays and must be the cameras' frame centre).
     pub fn with_frame(set: &ParticleSet, frame: BoundingSphere) -> Scene {
+        Scene::with_frame_ids(set, frame, 0)
+    }
+
+    /// [`Self::with_frame`] of one share of a larger dataset: particle `i`
+    /// of `set` is particle `first_id + i` of the whole, and hits name it so
+    /// (ties between equally near spheres go to the lower of these ids).
+    ///
+    /// # Panics
+    /// If an id would not fit in `u32`.
+    pub fn with_frame_ids(set: &ParticleSet, frame: BoundingSphere, first_id: u32) -> Scene {
+        assert!(
+            first_id as u64 + set.len() as u64 <= u32::MAX as u64,
+            "particle ids fit in u32"
+        );
         let radii = set.radii();
         let c = frame.center;
         // Offsets are taken in f64 so far-away datasets keep their precision.
@@ -65,7 +117,7 @@ impl Scene {
                     (set.z[i] as f64 - c.z) as f32,
                 ],
                 r: radii[i],
-                id: i as u32,
+                id: first_id + i as u32,
             })
             .collect();
         let nodes = bvh::build(&mut prims);

@@ -825,7 +825,21 @@ impl InputSpec {
         &self,
         path: &Path,
     ) -> Result<(crate::particles::ParticleSet, Option<crate::color::Legend>), String> {
-        let mut set = self.read_uncolored(path)?;
+        self.read_share(path, None)
+    }
+
+    /// [`Self::read`] of one process's share of the particles (all of them
+    /// without one); colours are applied to the share alone.
+    pub fn read_share(
+        &self,
+        path: &Path,
+        share: Option<crate::particles::Share>,
+    ) -> Result<(crate::particles::ParticleSet, Option<crate::color::Legend>), String> {
+        let opts = crate::particles::ReadOptions {
+            share,
+            ..self.read_options()
+        };
+        let mut set = crate::particles::read_path(path, &opts).map_err(|e| e.to_string())?;
         let legend = self
             .color
             .apply(&mut set)

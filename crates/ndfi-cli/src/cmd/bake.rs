@@ -2,8 +2,10 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
+use ndfi::color::Legend;
 use ndfi::math::NormalMapping;
-use ndfi::ndf::{bake_interruptible, BakeParams, Dtype, Repr};
+use ndfi::ndf::{bake_interruptible, BakeParams, BakeSummary, Dtype, Repr};
+use ndfi_mpi::Split;
 
 use clap::builder::TypedValueParser;
 
@@ -72,15 +74,35 @@ pub struct Args {
     /// colour for every particle is not baked).
     #[arg(long)]
     pub no_colors: bool,
+    /// Under mpirun or srun: how the processes divide the bake (needs an
+    /// ndfi built with the `mpi` feature; README "Baking on a cluster").
+    /// The file is byte-identical to a one-process bake either way.
+    #[arg(long, value_parser = split_parser())]
+    pub split: Option<Split>,
     #[command(flatten)]
     pub input: InputArgs,
+}
+
+/// `--split`'s names and help, from [`Split`].
+fn split_parser() -> impl TypedValueParser<Value = Split> {
+    choice_parser(&Split::ALL, Split::name, |s| Some(s.help()))
+}
+
+/// Whether this process was started by an MPI launcher (Open MPI, MPICH,
+/// Intel MPI, or Slurm's PMI/PMIx): then a bake runs as one job of many
+/// processes even without `--split`.
+#[cfg(feature = "mpi")]
+fn launched_by_mpi() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "PMI_RANK"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some())
 }
 
 /// Installs the handler whose first Ctrl-C (SIGINT, SIGTERM or SIGHUP) sets
 /// the returned flag: the bake then stops before its next view and removes
 /// its partial file. A second one ends the process at once (the partial
 /// file, left then, reads as incomplete).
-fn stop_on_interrupt() -> &'static AtomicBool {
+pub(crate) fn stop_on_interrupt() -> &'static AtomicBool {
     static STOP: AtomicBool = AtomicBool::new(false);
     let installed = ctrlc::set_handler(|| {
         if STOP.swap(true, Ordering::Relaxed) {
@@ -96,45 +118,40 @@ fn stop_on_interrupt() -> &'static AtomicBool {
     &STOP
 }
 
+/// An error another process of the same job has already reported: the
+/// process fails without repeating it.
+#[derive(Debug)]
+pub struct Quiet;
+
+impl std::fmt::Display for Quiet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("failed (reported by another process of the job)")
+    }
+}
+
+impl std::error::Error for Quiet {}
+
 /// The shell's convention for a process ended by SIGINT.
 pub const INTERRUPTED_EXIT: u8 = 130;
 
 pub fn run(args: Args) -> Result<()> {
     // Installed before any work, so that an early Ctrl-C is caught too.
     let stop = stop_on_interrupt();
+    #[cfg(feature = "mpi")]
+    if args.split.is_some() || launched_by_mpi() {
+        return super::bake_mpi::run(args, stop);
+    }
+    if args.split.is_some() {
+        anyhow::bail!(
+            "--split needs an ndfi built with the `mpi` feature \
+             (cargo install --path crates/ndfi-cli --features mpi; README \"Baking on a cluster\")"
+        );
+    }
     let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
     let color = !args.no_colors && set.has_varying_colors();
-    let params = BakeParams {
-        res: args.res,
-        views: args.views,
-        hemisphere: args.hemisphere,
-        bins: args.bins,
-        spp: args.spp,
-        mapping: args.mapping,
-        dtype: args.dtype,
-        repr: args.repr,
-        color,
-        source: args
-            .data
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        // For `ndfi shade --legend`; only what the baked colours mean.
-        color_legend: legend.filter(|_| color).map(|l| l.to_metadata()),
-    };
-    params.validate()?;
-    let views = (params.views as u64).pow(2);
-    eprintln!(
-        "baking {} particles: {views} views, {}² pixels, {}² bins, {}² samples/pixel; {} file (dense: {:.1} MiB), peak slice memory {:.1} MiB",
-        set.len(),
-        params.res,
-        params.bins,
-        params.spp,
-        params.repr.name(),
-        params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
-        params.peak_slice_bytes() as f64 / 1048576.0,
-    );
-    let pb = progress::bar(views, "bake");
+    let params = args.params(color, legend);
+    announce(&params, set.len() as u64);
+    let pb = progress::bar((params.views as u64).pow(2), "bake");
     pb.set_message("views");
     let summary = bake_interruptible(
         &set,
@@ -145,6 +162,53 @@ pub fn run(args: Args) -> Result<()> {
     )
     .with_context(|| format!("baking {}", args.output.display()))?;
     pb.finish_and_clear();
+    report(&summary);
+    Ok(())
+}
+
+impl Args {
+    /// The bake's parameters; `color`: bake the particles' colours, whose
+    /// colour-map `legend` (if any) the file records.
+    pub(crate) fn params(&self, color: bool, legend: Option<Legend>) -> BakeParams {
+        let args = self;
+        BakeParams {
+            res: args.res,
+            views: args.views,
+            hemisphere: args.hemisphere,
+            bins: args.bins,
+            spp: args.spp,
+            mapping: args.mapping,
+            dtype: args.dtype,
+            repr: args.repr,
+            color,
+            source: args
+                .data
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            // For `ndfi shade --legend`; only what the baked colours mean.
+            color_legend: legend.filter(|_| color).map(|l| l.to_metadata()),
+        }
+    }
+}
+
+/// The line a bake starts with.
+pub(crate) fn announce(params: &BakeParams, particles: u64) {
+    let views = (params.views as u64).pow(2);
+    eprintln!(
+        "baking {} particles: {views} views, {}² pixels, {}² bins, {}² samples/pixel; {} file (dense: {:.1} MiB), peak slice memory {:.1} MiB",
+        particles,
+        params.res,
+        params.bins,
+        params.spp,
+        params.repr.name(),
+        params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
+        params.peak_slice_bytes() as f64 / 1048576.0,
+    );
+}
+
+/// The line a finished bake ends with.
+pub(crate) fn report(summary: &BakeSummary) {
     eprintln!(
         "{}: {} levels ({}…1), {:.1} MiB, {:.2} s, {:.1} M samples/s, {:.1}% of samples hit",
         summary.path.display(),
@@ -155,5 +219,4 @@ pub fn run(args: Args) -> Result<()> {
         summary.samples as f64 / summary.seconds / 1e6,
         100.0 * summary.hits as f64 / summary.samples.max(1) as f64
     );
-    Ok(())
 }

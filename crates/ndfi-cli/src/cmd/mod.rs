@@ -1,4 +1,6 @@
 pub mod bake;
+#[cfg(feature = "mpi")]
+pub mod bake_mpi;
 pub mod compare;
 pub mod convert;
 pub mod demo;

@@ -71,7 +71,31 @@ pub fn parse(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSe
                 ),
             ));
         }
-        let part = decode_list(path, bytes, list)?;
+        // A share decodes only its run of each list: a mapped file then
+        // reads only those pages.
+        let list = match opts.share {
+            None => list.clone(),
+            Some(share) => {
+                let wanted = share.range(frame.lists.iter().map(ListLayout::particles).sum());
+                let first = frame.lists[..i]
+                    .iter()
+                    .map(|l| l.particles() as usize)
+                    .sum();
+                let (a, b) = (
+                    wanted.start.max(first),
+                    wanted.end.min(first + list.particles() as usize),
+                );
+                if a >= b {
+                    continue;
+                }
+                ListLayout {
+                    count: (b - a) as u64,
+                    data_offset: list.data_offset + (a - first) * list.stride(),
+                    ..list.clone()
+                }
+            }
+        };
+        let part = decode_list(path, bytes, &list)?;
         // The first list moves in whole; later ones go through `append`, which
         // materialises attributes that only some lists store.
         if set.lists.is_empty() {
@@ -276,6 +300,7 @@ impl FileHeader {
 }
 
 /// One list header and where its particle data lies.
+#[derive(Clone)]
 struct ListLayout {
     vertex: VertexType,
     colour: ColourType,

@@ -1,0 +1,144 @@
+//! `ndfi bake` as one job of many processes (`mpirun`, `srun`): rank 0
+//! reports and writes; every rank reads what its split needs.
+
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Result;
+use ndfi::color::ColorBy;
+use ndfi::ndf::NdfError;
+use ndfi::particles::Share;
+use ndfi_mpi::job::{Job, JobSummary};
+use ndfi_mpi::Split;
+
+use super::bake::{announce, report, Args, Quiet, INTERRUPTED_EXIT};
+use crate::progress;
+
+pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
+    let job = Job::init().map_err(anyhow::Error::msg)?;
+    let (rank, ranks) = (job.rank(), job.size());
+    let split = args.split.unwrap_or(Split::Views);
+    let share = (split == Split::Data).then_some(Share { rank, ranks });
+    // Every rank sees the same arguments, so all refuse alike.
+    if share.is_some() && args.input.color_by != ColorBy::File {
+        if rank != 0 {
+            return Err(anyhow::Error::new(Quiet));
+        }
+        anyhow::bail!(
+            "--split data takes the file's colours only (--color-by file): a palette legend or \
+             a colour map's automatic range would need every rank's particles"
+        );
+    }
+    let read = args
+        .input
+        .read_share_with_legend(&args.data, share)
+        .map(|(set, legend)| {
+            // A share may be empty (fewer particles than ranks); the whole may not.
+            if share.is_none() && set.is_empty() {
+                Err(anyhow::anyhow!(
+                    "{}: the file holds no particles",
+                    args.data.display()
+                ))
+            } else {
+                Ok((set, legend))
+            }
+        })
+        .and_then(|r| r);
+    // Agreed before the file exists: the first failing rank says why.
+    if let Some(first) = job.first_failure(read.is_err()) {
+        return Err(match read {
+            Err(e) if first == rank => e.context(format!("rank {rank} of {ranks}")),
+            // Told once, by the rank that failed first.
+            _ => anyhow::Error::new(Quiet),
+        });
+    }
+    let (set, legend) = read.expect("agreed ok");
+    let varying = match split {
+        Split::Views => set.has_varying_colors(),
+        Split::Data => job.colors_vary(&set),
+    };
+    let params = args.params(!args.no_colors && varying, legend);
+    params.validate()?;
+    let particles = match split {
+        Split::Views => set.len() as u64,
+        Split::Data => job.particles(&set),
+    };
+    let root = rank == 0;
+    let pb = progress::bar(
+        if root {
+            (params.views as u64).pow(2)
+        } else {
+            0
+        },
+        "bake",
+    );
+    if root {
+        announce(&params, particles);
+        eprintln!(
+            "  as {ranks} MPI processes, split by {}{}",
+            split.name(),
+            match split {
+                Split::Views => String::new(),
+                Split::Data => format!(" (this rank holds {} particles)", set.len()),
+            }
+        );
+        pb.set_message("views");
+    } else {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let result = job.bake(
+        split,
+        &set,
+        &params,
+        &args.output,
+        &|done, _| pb.set_position(done as u64),
+        stop,
+    );
+    match result {
+        Ok(Some(summary)) => {
+            pb.finish_and_clear();
+            report(&summary.bake);
+            report_job(&summary, split);
+            Ok(())
+        }
+        Ok(None) => Ok(()),
+        Err(e) => {
+            let interrupted = matches!(e, NdfError::Interrupted);
+            if !root && interrupted {
+                // Rank 0 stops too (the stop is agreed on, or it hears of
+                // it); it removes its partial file and then ends the job.
+                job.wait_for_root();
+            }
+            pb.abandon();
+            let e = anyhow::Error::new(e).context(format!(
+                "baking {} (rank {rank} of {ranks})",
+                args.output.display()
+            ));
+            eprintln!("error: {e:#}");
+            // Rank 0 has removed its partial file: end every rank now, so
+            // that none waits for a message that will not come.
+            job.abort(if interrupted {
+                INTERRUPTED_EXIT.into()
+            } else {
+                1
+            })
+        }
+    }
+}
+
+fn report_job(s: &JobSummary, split: Split) {
+    let mib = |b: u64| b as f64 / 1048576.0;
+    let rss: Vec<String> = s
+        .peak_rss
+        .iter()
+        .map(|&b| format!("{:.0}", mib(b)))
+        .collect();
+    let sent: u64 = s.sent.iter().sum();
+    eprintln!(
+        "  {} ranks, split by {}: peak RSS per rank {} MiB; {:.1} MiB sent, {:.2} MiB a view",
+        s.ranks,
+        split.name(),
+        rss.join(" / "),
+        mib(sent),
+        mib(sent) / s.bake.views.max(1) as f64
+    );
+}
