@@ -178,7 +178,7 @@ impl Job {
             let prepare = |k: usize| -> Result<ViewSource<'_>> {
                 let cam = camera(k);
                 match split {
-                    Split::Views if k as u32 % ranks == 0 => own(k),
+                    Split::Views if (k as u32).is_multiple_of(ranks) => own(k),
                     Split::Views => exchange
                         .receive_hits(k as u32 % ranks, cam)
                         .map(ViewSource::Hits),
