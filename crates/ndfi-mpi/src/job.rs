@@ -10,6 +10,7 @@
 //! - a rank that dies is noticed by the MPI runtime, which ends the job.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use mpi::collective::SystemOperation;
@@ -27,8 +28,8 @@ use ndfi_particles::{Checksum, ParticleSet};
 use ndfi_raycast::{Camera, Scene};
 
 use crate::{
-    checksum_phase, frame_center, frame_of, peak_rss_bytes, sample_words, share_box, share_samples,
-    tile_rows, unpack, Split, CHECKSUM_PHASES,
+    checksum_phase, frame_center, frame_of, peak_rss_bytes, view_owners, share_box, share_hits, tile_ranges,
+    tile_rows, Split, TileMerge, CHECKSUM_PHASES,
 };
 
 /// Status word leading a message of hits.
@@ -140,10 +141,11 @@ impl Job {
         stop: &AtomicBool,
     ) -> Result<Option<JobSummary>> {
         params.validate()?;
+        // Sample indices are u32 words.
         let samples_per_view = (params.res as u64 * params.spp as u64).pow(2);
-        if samples_per_view * sample_words(params.color) as u64 > i32::MAX as u64 {
+        if samples_per_view > u32::MAX as u64 {
             return Err(NdfError::Params(format!(
-                "{samples_per_view} samples a view are too many for one MPI message; \
+                "{samples_per_view} samples a view are too many for a distributed bake; \
                  lower --res or --spp"
             )));
         }
@@ -167,20 +169,22 @@ impl Job {
         let camera = |k: usize| view_camera(dataset.frame, directions[k], params.res);
         let total = directions.len();
         let (rank, ranks) = (self.rank(), self.size());
+        let owners = view_owners(total, ranks);
         let exchange = Exchange {
             params,
             ranks,
             rank,
             sent: &sent,
+            merge: Mutex::new(TileMerge::default()),
         };
         let result = if rank == 0 {
             let own = scene_views(&scene, params);
             let prepare = |k: usize| -> Result<ViewSource<'_>> {
                 let cam = camera(k);
                 match split {
-                    Split::Views if (k as u32).is_multiple_of(ranks) => own(k),
+                    Split::Views if owners[k] == 0 => own(k),
                     Split::Views => exchange
-                        .receive_hits(k as u32 % ranks, cam)
+                        .receive_hits(owners[k], cam)
                         .map(ViewSource::Hits),
                     Split::Data => exchange
                         .composite(&scene, cam, albedo.as_deref(), first_id, stop)
@@ -201,7 +205,7 @@ impl Job {
             let run = || -> Result<()> {
                 match split {
                     Split::Views => {
-                        for k in (rank as usize..total).step_by(ranks as usize) {
+                        for k in (0..total).filter(|&k| owners[k] == rank) {
                             if stop.load(Ordering::Relaxed) {
                                 exchange.send_stopped();
                                 return Err(NdfError::Interrupted);
@@ -316,6 +320,8 @@ struct Exchange<'a> {
     ranks: u32,
     rank: u32,
     sent: &'a AtomicU64,
+    /// This rank's tile, reused view after view (no fresh pages to fault in).
+    merge: Mutex<TileMerge>,
 }
 
 impl Exchange<'_> {
@@ -386,8 +392,8 @@ impl Exchange<'_> {
     }
 
     /// One view of a data-parallel bake, on every rank: agree on stopping,
-    /// sample the share, swap tiles, composite this rank's tile, gather the
-    /// tiles on rank 0 (which gets the whole view's hits).
+    /// sample the share, swap each tile's hits, composite this rank's tile,
+    /// gather the tiles on rank 0 (which gets the whole view's hits).
     fn composite(
         &self,
         scene: &Scene,
@@ -406,46 +412,53 @@ impl Exchange<'_> {
         if any_stop != 0 {
             return Err(NdfError::Interrupted);
         }
-        let color = albedo.is_some();
-        let words = sample_words(color);
-        let spp = self.params.spp;
-        let per_row = (cam.width() * spp * spp) as usize * words;
-        let mine = share_samples(scene, &cam, spp, albedo, first_id);
-        let tiles: Vec<_> = (0..self.ranks)
-            .map(|j| tile_rows(cam.height(), self.ranks, j))
-            .collect();
-        let counts: Vec<i32> = tiles.iter().map(|t| (t.len() * per_row) as i32).collect();
-        let displs: Vec<i32> = tiles
+        let (color, spp, p) = (albedo.is_some(), self.params.spp, self.ranks as usize);
+        let mine = share_hits(scene, &cam, spp, albedo, first_id);
+        let ranges = tile_ranges(&mine, color, &cam, spp, self.ranks);
+        let count = |n: usize| -> Result<i32> {
+            i32::try_from(n).map_err(|_| {
+                NdfError::Params("a tile's hits are too many for one MPI message".into())
+            })
+        };
+        let send_counts = ranges
             .iter()
-            .map(|t| (t.start as usize * per_row) as i32)
-            .collect();
-        let own = &tiles[self.rank as usize];
-        let tile_words = own.len() * per_row;
-        let mut theirs = vec![0u32; tile_words * self.ranks as usize];
-        let recv_counts = vec![tile_words as i32; self.ranks as usize];
-        let recv_displs: Vec<i32> = (0..self.ranks as usize)
-            .map(|r| (r * tile_words) as i32)
-            .collect();
+            .map(|r| count(r.len()))
+            .collect::<Result<Vec<_>>>()?;
+        let send_displs = ranges
+            .iter()
+            .map(|r| count(r.start))
+            .collect::<Result<Vec<_>>>()?;
+        let mut recv_counts = vec![0i32; p];
+        world.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
+        let total: usize = recv_counts.iter().map(|&c| c as usize).sum();
+        let recv_displs = recv_counts
+            .iter()
+            .scan(0usize, |at, &c| {
+                let d = *at;
+                *at += c as usize;
+                Some(count(d))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut theirs = vec![0u32; total];
         world.all_to_all_varcount_into(
-            &Partition::new(&mine[..], &counts[..], &displs[..]),
+            &Partition::new(&mine[..], &send_counts[..], &send_displs[..]),
             &mut PartitionMut::new(&mut theirs[..], &recv_counts[..], &recv_displs[..]),
         );
-        self.count((mine.len() - tile_words) * 4);
+        let own = ranges[self.rank as usize].len();
+        self.count((mine.len() - own) * 4);
         drop(mine);
-        let parts: Vec<_> = (0..self.ranks as usize)
-            .map(|r| unpack(&theirs[r * tile_words..(r + 1) * tile_words], color))
-            .collect();
+        let rows = tile_rows(cam.height(), self.ranks, self.rank);
+        let tile = {
+            let mut merge = self.merge.lock().expect("one view at a time");
+            merge.reset(&cam, spp, rows, color);
+            for (&d, &c) in recv_displs.iter().zip(&recv_counts) {
+                merge
+                    .merge(&theirs[d as usize..d as usize + c as usize])
+                    .map_err(|m| NdfError::Params(format!("hits from another rank: {m}")))?;
+            }
+            merge.hits(cam, spp)?
+        };
         drop(theirs);
-        let depths: Vec<_> = parts.iter().map(|p| &p.0[..]).collect();
-        let albedos: Vec<_> = parts.iter().map(|p| &p.1[..]).collect();
-        let tile = ViewHits::composite(
-            cam,
-            spp,
-            own.clone(),
-            &depths,
-            color.then_some(&albedos[..]),
-        )?;
-        drop(parts);
         if self.rank != 0 {
             self.send_hits(&tile);
             return Ok(None);

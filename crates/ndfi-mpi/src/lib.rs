@@ -9,19 +9,20 @@
 //!   [`Share`] of the particles (a contiguous run in file order). Every
 //!   process samples every view over its share, keeping each sample's depth
 //!   key, winner id and normal ([`ndfi_raycast::Depth`]); the view's pixel
-//!   rows are cut into `P` [`tile_rows`], each process gathers its tile from
-//!   all (one all-to-all) and keeps the nearest sample by `(key, id)`
-//!   ([`ndfi_ndf::ViewHits::composite`]); rank 0 gathers the composited
+//!   rows are cut into `P` [`tile_rows`], each process gathers the hits of
+//!   its tile from all (one all-to-all) and keeps the nearest sample by
+//!   `(key, id)` ([`TileMerge`]); rank 0 gathers the composited
 //!   tiles and bins them. Histograms are never summed across processes, so
 //!   a hidden sample is never counted.
 //!
 //! This crate without its `mpi` feature is the transport-free part (shares,
-//! tiles, sampling a share, packing samples into words), which its tests
+//! tiles, sampling a share, packing and merging hits), which its tests
 //! check by compositing several shares in one process. The `mpi` feature
 //! adds [`job`], the MPI driver.
 
 use std::ops::Range;
 
+use ndfi_ndf::ViewHits;
 use ndfi_particles::{BoundingSphere, Checksum, ParticleSet};
 use ndfi_raycast::{Camera, Depth, Scene};
 use rayon::prelude::*;
@@ -62,6 +63,14 @@ impl Split {
     }
 }
 
+/// Which rank samples each view in the view split: view `k` goes to rank
+/// `k mod P`. (Rank 0 also bins every view and writes the file; giving it
+/// a quarter or 1.5× of the others' views measured slower on the 1M slab at
+/// P = 2, 2.07 s and 2.04 s against 1.75 s.)
+pub fn view_owners(views: usize, ranks: u32) -> Vec<u32> {
+    (0..views).map(|k| (k % ranks.max(1) as usize) as u32).collect()
+}
+
 /// Pixel rows `⌊h·j/P⌋ .. ⌊h·(j+1)/P⌋` of a view `h` rows high: tile `j`
 /// of `ranks`, the rows process `j` composites. The tiles cover `0..h` in
 /// order.
@@ -70,97 +79,165 @@ pub fn tile_rows(h: u32, ranks: u32, j: u32) -> Range<u32> {
     at(j)..at(j + 1)
 }
 
-/// 32-bit words a packed sample takes: key, id, normal; then its albedo
-/// with colour.
-pub fn sample_words(color: bool) -> usize {
+/// 32-bit words a packed hit takes: its sample index in the view, then
+/// [`Depth`]'s key bits, id and the normal's two f32 bits, then with colour
+/// its albedo's three.
+pub fn hit_words(color: bool) -> usize {
     if color {
-        7
+        8
     } else {
-        4
+        5
     }
 }
 
-/// One process's samples of a view over its share, every sample (misses
-/// included), `S²` a pixel in sample order, pixels row-major, packed as
-/// [`sample_words`] 32-bit words each: `Depth::key` bits, `Depth::id`,
-/// the normal's two f32 bits, and with `albedo` (by share index) the hit
-/// particle's albedo (zeros for a miss). Ids are global: the scene was
-/// built with [`Scene::with_frame_ids`]. An empty scene misses everywhere.
-pub fn share_samples(
+/// One process's hits of a view over its share, packed as [`hit_words`]
+/// each, in sample order (pixels row-major, `S²` samples a pixel): only
+/// the samples that hit a sphere of the share, which is what the other
+/// processes need to composite (most samples of a share miss). Ids are
+/// global (the scene was built with [`Scene::with_frame_ids`]); `albedo`
+/// is by share index. An empty scene has no hits.
+pub fn share_hits(
     scene: &Scene,
     cam: &Camera,
     spp: u32,
     albedo: Option<&[[f32; 3]]>,
     first_id: u32,
 ) -> Vec<u32> {
-    let (w, h) = (cam.width() as usize, cam.height());
-    let s2 = spp as usize * spp as usize;
-    let words = sample_words(albedo.is_some());
-    let mut out = vec![0u32; w * h as usize * s2 * words];
     if scene.is_empty() {
-        for sample in out.chunks_exact_mut(words) {
-            pack(&Depth::MISS, None, sample);
-        }
-        return out;
+        return Vec::new();
     }
+    let (w, h) = (cam.width(), cam.height());
+    let s2 = spp * spp;
     let sampler = scene.sampler(cam, spp);
-    let band = sampler.band_pixels().max(1) as usize;
-    out.par_chunks_mut(band * w * s2 * words)
-        .enumerate()
-        .for_each(|(b, chunk)| {
-            let y0 = (b * band) as u32;
-            let rows = y0..y0 + (chunk.len() / (w * s2 * words)) as u32;
+    let band = sampler.band_pixels().max(1);
+    let bands: Vec<Vec<u32>> = (0..h.div_ceil(band))
+        .into_par_iter()
+        .map(|b| {
+            let mut out = Vec::new();
+            let rows = b * band..((b + 1) * band).min(h);
             sampler.view_depths(rows, &mut |x, y, depths| {
-                let p = (y - y0) as usize * w + x as usize;
-                let at = &mut chunk[p * s2 * words..(p + 1) * s2 * words];
-                for (d, sample) in depths.iter().zip(at.chunks_exact_mut(words)) {
-                    let color = albedo.map(|a| {
-                        if d.is_hit() {
-                            a[(d.id - first_id) as usize]
-                        } else {
-                            [0.0; 3]
-                        }
-                    });
-                    pack(d, color, sample);
+                let first = (y * w + x) * s2;
+                for (i, d) in depths.iter().enumerate().filter(|(_, d)| d.is_hit()) {
+                    out.extend([
+                        first + i as u32,
+                        d.key.to_bits(),
+                        d.id,
+                        d.normal[0].to_bits(),
+                        d.normal[1].to_bits(),
+                    ]);
+                    if let Some(a) = albedo {
+                        out.extend(a[(d.id - first_id) as usize].map(f32::to_bits));
+                    }
                 }
             });
-        });
-    out
-}
-
-fn pack(d: &Depth, albedo: Option<[f32; 3]>, out: &mut [u32]) {
-    out[0] = d.key.to_bits();
-    out[1] = d.id;
-    out[2] = d.normal[0].to_bits();
-    out[3] = d.normal[1].to_bits();
-    if let Some(a) = albedo {
-        for (o, v) in out[4..7].iter_mut().zip(a) {
-            *o = v.to_bits();
-        }
-    }
-}
-
-/// The samples and albedos of words packed by [`share_samples`].
-pub fn unpack(words: &[u32], color: bool) -> (Vec<Depth>, Vec<[f32; 3]>) {
-    let n = sample_words(color);
-    let f = f32::from_bits;
-    let depths = words
-        .chunks_exact(n)
-        .map(|w| Depth {
-            key: f(w[0]),
-            id: w[1],
-            normal: [f(w[2]), f(w[3])],
+            out
         })
         .collect();
-    let albedo = if color {
-        words
-            .chunks_exact(n)
-            .map(|w| [f(w[4]), f(w[5]), f(w[6])])
-            .collect()
-    } else {
-        Vec::new()
+    bands.concat()
+}
+
+/// Where each tile's hits lie in `packed` ([`share_hits`]' order): word
+/// ranges, one per tile of [`tile_rows`].
+pub fn tile_ranges(
+    packed: &[u32],
+    color: bool,
+    cam: &Camera,
+    spp: u32,
+    ranks: u32,
+) -> Vec<Range<usize>> {
+    let n = hit_words(color);
+    let hits = packed.len() / n;
+    let per_row = cam.width() * spp * spp;
+    let start = |j: u32| {
+        let first = tile_rows(cam.height(), ranks, j).start * per_row;
+        // Sample indices ascend, so a tile's hits are one run.
+        let mut lo = 0;
+        let mut hi = hits;
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if packed[mid * n] < first {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo * n
     };
-    (depths, albedo)
+    (0..ranks)
+        .map(|j| {
+            start(j)..if j + 1 == ranks {
+                hits * n
+            } else {
+                start(j + 1)
+            }
+        })
+        .collect()
+}
+
+/// The nearest sample of every process at each sample of one tile: each
+/// sample keeps the least `(key, id)` of the hits merged into it
+/// ([`Depth::wins_over`], a strict order on distinct ids, so the order in
+/// which processes' hits arrive does not matter). Kept between views.
+#[derive(Default)]
+pub struct TileMerge {
+    /// First sample index of the tile in its view.
+    first: usize,
+    rows: Range<u32>,
+    depths: Vec<Depth>,
+    albedo: Vec<[f32; 3]>,
+}
+
+impl TileMerge {
+    /// Empties it for tile `rows` of a view of `cam` at `spp`.
+    pub fn reset(&mut self, cam: &Camera, spp: u32, rows: Range<u32>, color: bool) {
+        let per_row = (cam.width() * spp * spp) as usize;
+        let samples = rows.len() * per_row;
+        self.first = rows.start as usize * per_row;
+        self.rows = rows;
+        self.depths.clear();
+        self.depths.resize(samples, Depth::MISS);
+        self.albedo.clear();
+        if color {
+            self.albedo.resize(samples, [0.0; 3]);
+        }
+    }
+
+    /// Takes one process's packed hits of this tile.
+    ///
+    /// # Errors
+    /// Words that are not whole hits, or a sample outside the tile.
+    pub fn merge(&mut self, packed: &[u32]) -> Result<(), String> {
+        let color = !self.albedo.is_empty();
+        let n = hit_words(color);
+        if !packed.len().is_multiple_of(n) {
+            return Err(format!("{} words are not whole hits of {n}", packed.len()));
+        }
+        let f = f32::from_bits;
+        for hit in packed.chunks_exact(n) {
+            let i = (hit[0] as usize)
+                .checked_sub(self.first)
+                .filter(|&i| i < self.depths.len())
+                .ok_or_else(|| format!("sample {} is outside the tile", hit[0]))?;
+            let d = Depth {
+                key: f(hit[1]),
+                id: hit[2],
+                normal: [f(hit[3]), f(hit[4])],
+            };
+            if d.wins_over(&self.depths[i]) {
+                self.depths[i] = d;
+                if color {
+                    self.albedo[i] = [f(hit[5]), f(hit[6]), f(hit[7])];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The tile's composited hits.
+    pub fn hits(&self, cam: Camera, spp: u32) -> ndfi_ndf::Result<ViewHits> {
+        let albedo = (!self.albedo.is_empty()).then_some(&self.albedo[..]);
+        ViewHits::from_samples(cam, spp, self.rows.clone(), &self.depths, albedo)
+    }
 }
 
 /// The reducible parts of a share's framing: its sphere box (empty shares

@@ -9,8 +9,8 @@ use std::sync::atomic::AtomicBool;
 
 use ndfi_math::{SplitMix64, ViewGrid};
 use ndfi_mpi::{
-    checksum_phase, color_facts, colors_vary, frame_center, frame_of, sample_words, share_box,
-    share_samples, tile_rows, unpack, Share, CHECKSUM_PHASES,
+    checksum_phase, color_facts, colors_vary, frame_center, frame_of, share_box, share_hits,
+    tile_ranges, tile_rows, Share, TileMerge, CHECKSUM_PHASES,
 };
 use ndfi_ndf::{
     bake, bake_to_file, view_camera, BakeParams, DatasetInfo, Repr, ViewHits, ViewSource,
@@ -130,30 +130,30 @@ fn bake_by_shares(path: &std::path::Path, ranks: u32, params: &BakeParams, out: 
     let albedos: Vec<Vec<[f32; 3]>> = shares.iter().map(|s| s.albedos()).collect();
     let directions = ViewGrid::new(params.views, params.hemisphere).directions();
     let color = params.color;
-    let words = sample_words(color);
     let prepare = |k: usize| {
         let cam = view_camera(dataset.frame, directions[k], params.res);
-        let samples: Vec<Vec<u32>> = (0..ranks as usize)
+        let hits: Vec<Vec<u32>> = (0..ranks as usize)
             .map(|r| {
                 let albedo = color.then_some(&albedos[r][..]);
-                share_samples(&scenes[r], &cam, params.spp, albedo, firsts[r])
+                share_hits(&scenes[r], &cam, params.spp, albedo, firsts[r])
             })
             .collect();
-        let per_row = (cam.width() * params.spp * params.spp) as usize * words;
+        let ranges: Vec<_> = hits
+            .iter()
+            .map(|h| tile_ranges(h, color, &cam, params.spp, ranks))
+            .collect();
+        let mut merge = TileMerge::default();
         let tiles = (0..ranks)
             .map(|j| {
-                let rows = tile_rows(cam.height(), ranks, j);
-                let (a, b) = (rows.start as usize * per_row, rows.end as usize * per_row);
-                let parts: Vec<_> = samples.iter().map(|s| unpack(&s[a..b], color)).collect();
-                let depths: Vec<_> = parts.iter().map(|p| &p.0[..]).collect();
-                let albedos: Vec<_> = parts.iter().map(|p| &p.1[..]).collect();
-                ViewHits::composite(
-                    cam,
-                    params.spp,
-                    rows,
-                    &depths,
-                    color.then_some(&albedos[..]),
-                )
+                merge.reset(&cam, params.spp, tile_rows(cam.height(), ranks, j), color);
+                // The ranks' hits in an order other than rank order: the
+                // merge must not depend on it.
+                for r in (0..ranks as usize).rev() {
+                    merge
+                        .merge(&hits[r][ranges[r][j as usize].clone()])
+                        .unwrap();
+                }
+                merge.hits(cam, params.spp)
             })
             .collect::<ndfi_ndf::Result<Vec<_>>>()?;
         Ok(ViewSource::Hits(ViewHits::concat(tiles)?))

@@ -107,47 +107,35 @@ impl ViewHits {
         ViewHits::concat(parts).expect("bands in order")
     }
 
-    /// The nearest of several processes' samples of rows `rows`, sample for
-    /// sample: `depths[r]` holds process `r`'s `S²` [`Depth`]s a pixel (every
-    /// sample, misses included) and, with colour, `albedos[r]` the albedo
-    /// of each of those samples. The winner is the lowest `(key, id)`
-    /// ([`Depth::wins_over`]), as one scene of all the spheres would pick it.
-    pub fn composite(
+    /// From every sample of rows `rows`, misses included: `S²` [`Depth`]s a
+    /// pixel in sample order, pixels row-major, and with colour each
+    /// sample's albedo (what compositing several processes' samples by
+    /// [`Depth::wins_over`] leaves).
+    pub fn from_samples(
         cam: Camera,
         spp: u32,
         rows: Range<u32>,
-        depths: &[&[Depth]],
-        albedos: Option<&[&[[f32; 3]]]>,
+        depths: &[Depth],
+        albedo: Option<&[[f32; 3]]>,
     ) -> Result<ViewHits> {
         let s2 = spp as usize * spp as usize;
         let samples = rows.len() * cam.width() as usize * s2;
-        if (depths.is_empty() && samples > 0)
-            || depths.iter().any(|d| d.len() != samples)
-            || albedos
-                .is_some_and(|a| a.len() != depths.len() || a.iter().any(|a| a.len() != samples))
-        {
+        if depths.len() != samples || albedo.is_some_and(|a| a.len() != samples) {
             return Err(NdfError::Params(format!(
-                "view hits: every process must give {samples} samples for rows {rows:?}"
+                "view hits: {} samples for the {samples} of rows {rows:?}",
+                depths.len()
             )));
         }
         let mut out = ViewHits::empty(cam, spp, rows);
         let mut normals = Vec::with_capacity(s2);
         let mut colors = Vec::with_capacity(s2);
-        for p in 0..samples / s2.max(1) {
+        for (p, pixel) in depths.chunks_exact(s2.max(1)).enumerate() {
             normals.clear();
             colors.clear();
-            for i in p * s2..(p + 1) * s2 {
-                let mut best = (0, depths[0][i]);
-                for (r, d) in depths.iter().enumerate().skip(1) {
-                    if d[i].wins_over(&best.1) {
-                        best = (r, d[i]);
-                    }
-                }
-                if best.1.is_hit() {
-                    normals.push(best.1.normal);
-                    if let Some(a) = albedos {
-                        colors.push(a[best.0][i]);
-                    }
+            for (i, d) in pixel.iter().enumerate() {
+                if d.is_hit() {
+                    normals.push(d.normal);
+                    colors.extend(albedo.map(|a| a[p * s2 + i]));
                 }
             }
             out.push_normals(&normals, colors.iter().copied());

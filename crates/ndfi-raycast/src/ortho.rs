@@ -596,7 +596,7 @@ impl<'a> OrthoView<'a> {
     }
 
     /// [`crate::Sampler::view_depths`]: every sample's z-buffer key, winner
-    /// and plane normal, misses included.
+    /// and plane normal, misses included, of each pixel with a hit.
     pub(crate) fn view_depths(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Depth])) {
         self.plane_samples(
             rows,
@@ -612,7 +612,8 @@ impl<'a> OrthoView<'a> {
 
     /// The hits' plane normals, each passed with its winner's slot and
     /// z-buffer key through `wrap` (which may ignore them at no cost); a
-    /// miss pushes `miss`, or nothing without one.
+    /// miss pushes `miss`, or nothing without one. A pixel without a hit
+    /// gets no samples at all.
     fn plane_samples<T: Copy>(
         &self,
         rows: Range<u32>,
@@ -625,7 +626,7 @@ impl<'a> OrthoView<'a> {
         let mut last = (u32::MAX, [0.0f32; 3]);
         self.emit_rows(
             rows,
-            miss.is_none(),
+            true,
             |v, key, slot, col, row, out| {
                 if key == f32::INFINITY {
                     out.extend(miss);

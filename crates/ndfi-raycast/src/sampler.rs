@@ -145,10 +145,11 @@ impl<'a> Sampler<'a> {
         }
     }
 
-    /// Every sample of rows `rows`, misses included: `S²` [`Depth`]s a pixel
-    /// in sample order, the same winners and normals as
-    /// [`Self::view_samples`]. This is what the depth compositing of a
-    /// dataset split across processes merges.
+    /// Every sample of the pixels of rows `rows` that hold a hit, misses
+    /// included: `S²` [`Depth`]s a pixel in sample order, the same winners
+    /// and normals as [`Self::view_samples`]; a pixel without a hit gets an
+    /// empty slice. This is what the depth compositing of a dataset split
+    /// across processes merges.
     pub fn view_depths(&self, rows: Range<u32>, sink: &mut impl FnMut(u32, u32, &[Depth])) {
         match &self.view {
             View::Ortho(v) => v.view_depths(rows, sink),
@@ -156,6 +157,9 @@ impl<'a> Sampler<'a> {
                 let mut depths = Vec::with_capacity((self.s * self.s) as usize);
                 self.trace_rows(rows, &mut |x, y, hits| {
                     depths.clear();
+                    if hits.iter().all(Option::is_none) {
+                        return sink(x, y, &depths);
+                    }
                     depths.extend(hits.iter().map(|h| match h {
                         Some(h) => Depth {
                             key: h.t,
