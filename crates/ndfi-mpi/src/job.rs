@@ -28,8 +28,8 @@ use ndfi_particles::{Checksum, ParticleSet};
 use ndfi_raycast::{Camera, Scene};
 
 use crate::{
-    checksum_phase, frame_center, frame_of, peak_rss_bytes, view_owners, share_box, share_hits, tile_ranges,
-    tile_rows, Split, TileMerge, CHECKSUM_PHASES,
+    checksum_phase, frame_center, frame_of, peak_rss_bytes, share_box, share_hits, tile_ranges,
+    tile_rows, view_owners, Split, TileMerge, CHECKSUM_PHASES,
 };
 
 /// Status word leading a message of hits.
@@ -183,9 +183,7 @@ impl Job {
                 let cam = camera(k);
                 match split {
                     Split::Views if owners[k] == 0 => own(k),
-                    Split::Views => exchange
-                        .receive_hits(owners[k], cam)
-                        .map(ViewSource::Hits),
+                    Split::Views => exchange.receive_hits(owners[k], cam).map(ViewSource::Hits),
                     Split::Data => exchange
                         .composite(&scene, cam, albedo.as_deref(), first_id, stop)
                         .map(|h| ViewSource::Hits(h.expect("rank 0 gathers"))),

@@ -68,7 +68,9 @@ impl Split {
 /// a quarter or 1.5× of the others' views measured slower on the 1M slab at
 /// P = 2, 2.07 s and 2.04 s against 1.75 s.)
 pub fn view_owners(views: usize, ranks: u32) -> Vec<u32> {
-    (0..views).map(|k| (k % ranks.max(1) as usize) as u32).collect()
+    (0..views)
+        .map(|k| (k % ranks.max(1) as usize) as u32)
+        .collect()
 }
 
 /// Pixel rows `⌊h·j/P⌋ .. ⌊h·(j+1)/P⌋` of a view `h` rows high: tile `j`
