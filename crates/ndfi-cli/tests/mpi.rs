@@ -141,15 +141,7 @@ fn both_splits_write_the_one_process_file() {
         for ranks in [2, 3] {
             for split in ["views", "data"] {
                 let out = scratch(&format!("mpi_{i}_{split}_{ranks}.ndf"));
-                let mut args = vec![
-                    "bake",
-                    data.to_str().unwrap(),
-                    "-o",
-                    out.to_str().unwrap(),
-                    "--split",
-                    split,
-                ];
-                args.extend(opts);
+                let args = bake_args(data, &out, split, opts);
                 let o = run(&mut mpirun(ranks, "same", &args));
                 let e = String::from_utf8_lossy(&o.stderr).into_owned();
                 assert!(
@@ -171,6 +163,20 @@ fn both_splits_write_the_one_process_file() {
     }
 }
 
+/// `bake DATA -o OUT --split SPLIT` and `extra`.
+fn bake_args<'a>(data: &'a Path, out: &'a Path, split: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec![
+        "bake",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--split",
+        split,
+    ];
+    a.extend(extra);
+    a
+}
+
 /// A bake long enough to interrupt (seconds on any machine), started with
 /// `tag` on every rank.
 fn long_bake(tag: &str, split: &str, out: &Path) -> (Child, PathBuf) {
@@ -182,18 +188,7 @@ fn long_bake(tag: &str, split: &str, out: &Path) -> (Child, PathBuf) {
     let child = mpirun(
         2,
         tag,
-        &[
-            "bake",
-            data.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--split",
-            split,
-            "--res",
-            "384",
-            "--views",
-            "24",
-        ],
+        &bake_args(&data, out, split, &["--res", "384", "--views", "24"]),
     )
     .stdout(Stdio::null())
     .stderr(Stdio::piped())
@@ -331,14 +326,7 @@ fn a_read_failure_is_told_once_and_writes_nothing() {
         let o = run(&mut mpirun(
             3,
             "missing",
-            &[
-                "bake",
-                missing.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-                "--split",
-                split,
-            ],
+            &bake_args(&missing, &out, split, &[]),
         ));
         let e = String::from_utf8_lossy(&o.stderr).into_owned();
         assert!(!o.status.success(), "{e}");

@@ -103,10 +103,9 @@ fn dataset_of(shares: &[ParticleSet]) -> (DatasetInfo, Vec<u32>) {
     )
 }
 
-/// The data-parallel bake of `path`'s particles in `ranks` shares, in one
-/// process: every view's samples of every share, tiles composited.
-fn bake_by_shares(path: &std::path::Path, ranks: u32, params: &BakeParams, out: &std::path::Path) {
-    let shares: Vec<ParticleSet> = (0..ranks)
+/// Every rank's share of `path`, as each rank reads it.
+fn read_shares(path: &std::path::Path, ranks: u32) -> Vec<ParticleSet> {
+    (0..ranks)
         .map(|rank| {
             let opts = ReadOptions {
                 share: Some(Share { rank, ranks }),
@@ -114,7 +113,13 @@ fn bake_by_shares(path: &std::path::Path, ranks: u32, params: &BakeParams, out: 
             };
             read_path(path, &opts).unwrap()
         })
-        .collect();
+        .collect()
+}
+
+/// The data-parallel bake of `path`'s particles in `ranks` shares, in one
+/// process: every view's samples of every share, tiles composited.
+fn bake_by_shares(path: &std::path::Path, ranks: u32, params: &BakeParams, out: &std::path::Path) {
+    let shares = read_shares(path, ranks);
     let (dataset, firsts) = dataset_of(&shares);
     let facts: Vec<_> = shares.iter().map(color_facts).collect();
     assert_eq!(
@@ -319,15 +324,7 @@ fn shares_tile_the_whole_file() {
     for file in [&mmpld_file, &xyz, &dump] {
         let whole = read_path(file, &ReadOptions::default()).unwrap();
         for ranks in [1u32, 2, 3, 8] {
-            let shares: Vec<ParticleSet> = (0..ranks)
-                .map(|rank| {
-                    let opts = ReadOptions {
-                        share: Some(Share { rank, ranks }),
-                        ..Default::default()
-                    };
-                    read_path(file, &opts).unwrap()
-                })
-                .collect();
+            let shares = read_shares(file, ranks);
             let (dataset, _) = dataset_of(&shares);
             assert_eq!(
                 dataset,
