@@ -227,76 +227,10 @@ pub fn type_color(t: u32) -> [f32; 3] {
     srgb8(colorous::TABLEAU10[i])
 }
 
-/// Jmol's CPK colour (sRGB hex) of an element symbol, any letter case;
-/// the elements MD datasets commonly hold.
-const JMOL: [(&str, u32); 58] = [
-    ("H", 0xFFFFFF),
-    ("He", 0xD9FFFF),
-    ("Li", 0xCC80FF),
-    ("Be", 0xC2FF00),
-    ("B", 0xFFB5B5),
-    ("C", 0x909090),
-    ("N", 0x3050F8),
-    ("O", 0xFF0D0D),
-    ("F", 0x90E050),
-    ("Ne", 0xB3E3F5),
-    ("Na", 0xAB5CF2),
-    ("Mg", 0x8AFF00),
-    ("Al", 0xBFA6A6),
-    ("Si", 0xF0C8A0),
-    ("P", 0xFF8000),
-    ("S", 0xFFFF30),
-    ("Cl", 0x1FF01F),
-    ("Ar", 0x80D1E3),
-    ("K", 0x8F40D4),
-    ("Ca", 0x3DFF00),
-    ("Sc", 0xE6E6E6),
-    ("Ti", 0xBFC2C7),
-    ("V", 0xA6A6AB),
-    ("Cr", 0x8A99C7),
-    ("Mn", 0x9C7AC7),
-    ("Fe", 0xE06633),
-    ("Co", 0xF090A0),
-    ("Ni", 0x50D050),
-    ("Cu", 0xC88033),
-    ("Zn", 0x7D80B0),
-    ("Ga", 0xC28F8F),
-    ("Ge", 0x668F8F),
-    ("As", 0xBD80E3),
-    ("Se", 0xFFA100),
-    ("Br", 0xA62929),
-    ("Kr", 0x5CB8D1),
-    ("Rb", 0x702EB0),
-    ("Sr", 0x00FF00),
-    ("Y", 0x94FFFF),
-    ("Zr", 0x94E0E0),
-    ("Nb", 0x73C2C9),
-    ("Mo", 0x54B5B5),
-    ("Ag", 0xC0C0C0),
-    ("Cd", 0xFFD98F),
-    ("In", 0xA67573),
-    ("Sn", 0x668080),
-    ("Sb", 0x9E63B5),
-    ("Te", 0xD47A00),
-    ("I", 0x940094),
-    ("Xe", 0x429EB0),
-    ("Cs", 0x57178F),
-    ("Ba", 0x00C900),
-    ("W", 0x2194D6),
-    ("Pt", 0xD0D0E0),
-    ("Au", 0xFFD123),
-    ("Hg", 0xB8B8D0),
-    ("Pb", 0x575961),
-    ("U", 0x008FFF),
-];
-
 /// Jmol's colour of element `symbol` (any letter case) as linear RGB, or
-/// `None` for a label the table lacks.
+/// `None` for a label the element table lacks.
 pub fn element_color(symbol: &str) -> Option<[f32; 3]> {
-    let hex = JMOL
-        .iter()
-        .find(|(s, _)| s.eq_ignore_ascii_case(symbol.trim()))?
-        .1;
+    let hex = ndfi_particles::elements::element(symbol)?.jmol;
     Some([hex >> 16, (hex >> 8) & 0xFF, hex & 0xFF].map(|v| srgb_to_linear(v as f32 / 255.0)))
 }
 

@@ -362,6 +362,7 @@ fn parse_atoms(
             "id" => Column::Id,
             "type" => Column::Type,
             "element" if !has_type => Column::Label,
+            "element" => Column::TypeLabel,
             _ => match radius_col {
                 Some((r, role)) if r == i => role,
                 _ => Column::Ignore,
@@ -405,7 +406,32 @@ fn parse_atoms(
         notes.push(("types".into(), rows.labels.describe()));
         set.kind_labels = Some(rows.labels.labels().to_vec());
     }
-    if radius_col.is_none() {
+    if !rows.type_labels.is_empty() {
+        // Types keep their numbers; the element column names them.
+        let max = rows.type_labels.keys().max().copied().unwrap_or(0);
+        let names: Vec<String> = (1..=max)
+            .map(|t| {
+                rows.type_labels
+                    .get(&t)
+                    .cloned()
+                    .unwrap_or_else(|| t.to_string())
+            })
+            .collect();
+        let described: Vec<String> = rows
+            .type_labels
+            .iter()
+            .map(|(t, l)| format!("{t}={l}"))
+            .collect();
+        notes.push(("types".into(), described.join(", ")));
+        set.kind_labels = Some(names);
+    }
+    let element_radii = radius_col.is_none() && crate::elements::radii_from_labels(&mut set);
+    if element_radii {
+        notes.push((
+            "radius".into(),
+            "no radius column: van der Waals radii of the elements (Å; Alvarez 2013), 0.5 where the label is no element".into(),
+        ));
+    } else if radius_col.is_none() {
         notes.push((
             "radius".into(),
             format!("no radius column: default {DEFAULT_RADIUS}, use --radius or --radius-by-type"),

@@ -4,10 +4,13 @@
 //! Readers validate everything they return: positions are finite and radii are
 //! positive, so code downstream of a reader never has to fail on user input.
 
+pub mod elements;
 mod error;
+pub mod gro;
 pub mod lammps;
 mod limits;
 pub mod mmpld;
+pub mod pdb;
 mod read;
 mod set;
 pub mod synth;
@@ -16,7 +19,10 @@ pub mod xyz;
 
 pub use error::{Location, ParticleError, Result};
 pub use limits::Limits;
-pub use read::{read_bytes, read_path, Format, RadiusRule, ReadOptions, DEFAULT_RADIUS};
+pub use read::{
+    compression_of, read_bytes, read_path, Compression, Format, RadiusRule, ReadOptions,
+    DEFAULT_RADIUS,
+};
 pub use set::{
     BoundingSphere, Checksum, ListInfo, ParticleSet, Scale, Share, SourceInfo, ValueColumn,
 };

@@ -100,10 +100,13 @@ pub enum Format {
     Mmpld,
     LammpsDump,
     Xyz,
+    Gro,
+    Pdb,
+    Cif,
 }
 
 impl Format {
-    /// Detects the format from the first bytes (after gzip decompression for
+    /// Detects the format from the first bytes (after decompression for
     /// text formats) and the file name.
     pub fn detect(path: &Path, head: &[u8]) -> Option<Format> {
         if head.starts_with(b"MMPLD") {
@@ -113,7 +116,10 @@ impl Format {
             .file_name()
             .map(|n| n.to_string_lossy().to_lowercase())
             .unwrap_or_default();
-        let name = name.strip_suffix(".gz").unwrap_or(&name);
+        let name = Compression::SUFFIXES
+            .iter()
+            .find_map(|s| name.strip_suffix(s))
+            .unwrap_or(&name);
         if name.ends_with(".mmpld") {
             return Some(Format::Mmpld);
         }
@@ -123,8 +129,26 @@ impl Format {
         if name.ends_with(".xyz") || name.ends_with(".extxyz") {
             return Some(Format::Xyz);
         }
+        if name.ends_with(".gro") {
+            return Some(Format::Gro);
+        }
+        if name.ends_with(".pdb") || name.ends_with(".ent") {
+            return Some(Format::Pdb);
+        }
+        if name.ends_with(".cif") || name.ends_with(".mmcif") {
+            return Some(Format::Cif);
+        }
+        if crate::pdb::sniff_cif(head) {
+            return Some(Format::Cif);
+        }
+        if crate::pdb::sniff_pdb(head) {
+            return Some(Format::Pdb);
+        }
         if name.contains("dump") || name.ends_with(".lammpstrj") || name.ends_with(".lammps") {
             return Some(Format::LammpsDump);
+        }
+        if crate::gro::sniff(head) {
+            return Some(Format::Gro);
         }
         // An XYZ file starts with a particle count on its own line.
         let first = head.split(|b| *b == b'\n').next().unwrap_or(&[]);
@@ -138,19 +162,84 @@ impl Format {
     }
 }
 
-/// Reads the whole file, transparently gunzipping `.gz` files. The size
-/// of the decompressed stream is bounded by `limits.max_alloc_bytes`.
+/// How a particle file is compressed, told by its first bytes (not its
+/// name), so that `dump.lammpstrj` compressed without renaming reads too.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    None,
+    Gzip,
+    Bzip2,
+    Xz,
+    Zstd,
+}
+
+impl Compression {
+    /// Detects the compression from a file's first bytes (6 suffice).
+    pub fn detect(head: &[u8]) -> Compression {
+        match head {
+            [0x1f, 0x8b, ..] => Compression::Gzip,
+            [b'B', b'Z', b'h', b'1'..=b'9', ..] => Compression::Bzip2,
+            [0xfd, b'7', b'z', b'X', b'Z', 0x00, ..] => Compression::Xz,
+            [0x28, 0xb5, 0x2f, 0xfd, ..] => Compression::Zstd,
+            _ => Compression::None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Compression::None => "none",
+            Compression::Gzip => "gzip",
+            Compression::Bzip2 => "bzip2",
+            Compression::Xz => "xz",
+            Compression::Zstd => "zstd",
+        }
+    }
+
+    /// The file name suffixes these streams carry, stripped before the
+    /// particle format is told by name.
+    const SUFFIXES: [&'static str; 5] = [".gz", ".bz2", ".xz", ".zst", ".zstd"];
+}
+
+/// Counts the bytes read through it: where a broken compressed stream was
+/// found.
+struct Counted<R> {
+    inner: R,
+    read: std::rc::Rc<std::cell::Cell<u64>>,
+}
+
+impl<R: Read> Read for Counted<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read.set(self.read.get() + n as u64);
+        Ok(n)
+    }
+}
+
+/// The compression of the file at `path`, from its first bytes.
+pub fn compression_of(path: &Path) -> Result<Compression> {
+    let mut head = [0u8; 6];
+    let mut file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
+    let mut n = 0;
+    while n < head.len() {
+        match file.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(ParticleError::io(path, e)),
+        }
+    }
+    Ok(Compression::detect(&head[..n]))
+}
+
+/// Reads the whole file, decompressing gzip, bzip2, xz and zstd streams
+/// (told by content; concatenated members too). The decompressed size is
+/// bounded by `limits.max_alloc_bytes`; a broken stream is an error naming
+/// the compressed byte offset where it was found.
 pub fn read_bytes(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
+    let compression = compression_of(path)?;
     let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
     let mut out = Vec::new();
-    let gz = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
-    let res = if gz {
-        flate2::read::MultiGzDecoder::new(file)
-            .take(limits.max_alloc_bytes.saturating_add(1))
-            .read_to_end(&mut out)
-    } else {
+    if compression == Compression::None {
         let len = file.metadata().map(|m| m.len()).unwrap_or(0);
         if len > limits.max_alloc_bytes {
             return Err(ParticleError::format(
@@ -165,13 +254,55 @@ pub fn read_bytes(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
         out.reserve_exact(len as usize);
         let mut file = file;
         file.read_to_end(&mut out)
+            .map_err(|e| ParticleError::io(path, e))?;
+        return Ok(out);
+    }
+    let read = std::rc::Rc::new(std::cell::Cell::new(0u64));
+    let counted = std::io::BufReader::with_capacity(
+        1 << 16,
+        Counted {
+            inner: file,
+            read: read.clone(),
+        },
+    );
+    let mut stream: Box<dyn Read> = match compression {
+        Compression::Gzip => Box::new(flate2::bufread::MultiGzDecoder::new(counted)),
+        Compression::Bzip2 => Box::new(bzip2::bufread::MultiBzDecoder::new(counted)),
+        Compression::Xz => Box::new(liblzma::bufread::XzDecoder::new_multi_decoder(counted)),
+        Compression::Zstd => Box::new(ruzstd::decoding::StreamingDecoder::new(counted).map_err(
+            |e| {
+                ParticleError::format(
+                    path,
+                    Location::Offset(0),
+                    format!("broken zstd stream: {e}"),
+                )
+            },
+        )?),
+        Compression::None => unreachable!("handled above"),
     };
-    res.map_err(|e| ParticleError::io(path, e))?;
+    stream
+        .by_ref()
+        .take(limits.max_alloc_bytes.saturating_add(1))
+        .read_to_end(&mut out)
+        .map_err(|e| {
+            ParticleError::format(
+                path,
+                Location::Offset(read.get()),
+                format!(
+                    "broken {} stream (at or before this compressed byte, after {} decompressed bytes): {e}",
+                    compression.name(),
+                    out.len()
+                ),
+            )
+        })?;
     if out.len() as u64 > limits.max_alloc_bytes {
         return Err(ParticleError::format(
             path,
             Location::File,
-            "decompressed data exceeds the allocation limit",
+            format!(
+                "decompressed data exceeds the allocation limit of {} bytes",
+                limits.max_alloc_bytes
+            ),
         ));
     }
     Ok(out)
@@ -200,13 +331,11 @@ impl std::ops::Deref for FileBytes {
 /// Large uncompressed files are mapped (checked against the same limit as
 /// a copy); everything else goes through [`read_bytes`].
 fn load(path: &Path, limits: &Limits) -> Result<FileBytes> {
-    let gz = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let compressed = compression_of(path)? != Compression::None;
     let len = std::fs::metadata(path)
         .map_err(|e| ParticleError::io(path, e))?
         .len();
-    if gz || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
+    if compressed || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
         return read_bytes(path, limits).map(FileBytes::Owned);
     }
     let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
@@ -231,13 +360,25 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
                 ),
             })
         }
+        Some(Format::Gro | Format::Pdb | Format::Cif) if opts.column.is_some() => {
+            return Err(ParticleError::Unsupported {
+                path: path.into(),
+                message: format!(
+                    "this file has no per-particle value columns (asked for `{}`); colour by `element` or `type`",
+                    opts.column.as_deref().unwrap_or_default()
+                ),
+            })
+        }
         Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
         Some(Format::LammpsDump) => cut_to_share(lammps::parse(path, &bytes, opts)?, opts),
         Some(Format::Xyz) => cut_to_share(xyz::parse(path, &bytes, opts)?, opts),
+        Some(Format::Gro) => cut_to_share(crate::gro::parse(path, &bytes, opts)?, opts),
+        Some(Format::Pdb) => cut_to_share(crate::pdb::parse(path, &bytes, opts)?, opts),
+        Some(Format::Cif) => cut_to_share(crate::pdb::parse_cif(path, &bytes, opts)?, opts),
         None => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
-                message: "unknown particle format (expected .mmpld, a LAMMPS dump or .xyz)".into(),
+                message: "unknown particle format (expected .mmpld, a LAMMPS dump, .xyz, .gro, .pdb or .cif; gzip, bzip2, xz or zstd compressed allowed)".into(),
             })
         }
     };

@@ -272,6 +272,9 @@ pub(crate) enum Column {
     Type,
     /// Text label mapped to a 1-based type (element symbol).
     Label,
+    /// The element symbol of the line's numeric [`Column::Type`] (a LAMMPS
+    /// `element` column beside `type`): names the types.
+    TypeLabel,
     /// Position along an axis; scaled when the table has a cell.
     Pos(usize),
     Radius,
@@ -325,6 +328,8 @@ pub(crate) struct Rows {
     /// Ids, if the table had an id column.
     pub ids: Vec<u64>,
     pub labels: LabelTable,
+    /// With [`Column::TypeLabel`]: the label of each type, by type number.
+    pub type_labels: std::collections::BTreeMap<u32, String>,
 }
 
 /// Reads `n` atom lines of `table` in one pass, validating every value as it
@@ -359,6 +364,7 @@ pub(crate) fn read_rows(
     let mut values: Vec<f32> = Vec::with_capacity(if value_col.is_some() { cap } else { 0 });
     let mut ids: Vec<u64> = Vec::with_capacity(if has_id { cap } else { 0 });
     let mut labels = LabelTable::default();
+    let mut type_labels = std::collections::BTreeMap::new();
     let pos_name = |axis: usize| {
         let c = cols.iter().position(|c| *c == Column::Pos(axis));
         table.names[c.expect("a position column per axis")].as_str()
@@ -376,6 +382,7 @@ pub(crate) fn read_rows(
         let l = as_text(path, ln, l)?;
         let mut toks = l.split_ascii_whitespace();
         let (mut p, mut s) = ([0f32; 3], [0f64; 3]);
+        let mut type_label = None;
         for (c, column) in cols.iter().enumerate() {
             let name = table.names[c].as_str();
             let Some(t) = toks.next() else {
@@ -407,6 +414,7 @@ pub(crate) fn read_rows(
                         ))
                     })?),
                 Column::Label => kind.as_mut().expect("has kind").push(labels.kind(t)),
+                Column::TypeLabel => type_label = Some(t),
                 Column::Radius => radius
                     .as_mut()
                     .expect("has radius")
@@ -430,6 +438,25 @@ pub(crate) fn read_rows(
                     cols.len()
                 ),
             ));
+        }
+        if let (Some(label), Some(&t)) = (type_label, kind.as_ref().and_then(|k| k.last())) {
+            match type_labels.get(&t) {
+                None => {
+                    type_labels.insert(t, label.to_string());
+                }
+                Some(l) if l == label => {}
+                Some(l) => {
+                    return Err(line_err(
+                        path,
+                        ln,
+                        format!(
+                            "type {t} is `{}` here but `{}` on an earlier line",
+                            clip(label),
+                            clip(l)
+                        ),
+                    ))
+                }
+            }
         }
         if let Some(cell) = table.cell {
             let r = cell.map(s);
@@ -456,7 +483,12 @@ pub(crate) fn read_rows(
         name: table.names[c].clone(),
         values,
     });
-    Ok(Rows { set, ids, labels })
+    Ok(Rows {
+        set,
+        ids,
+        labels,
+        type_labels,
+    })
 }
 
 #[cfg(test)]

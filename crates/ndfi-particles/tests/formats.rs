@@ -1,0 +1,348 @@
+//! The structural-biology and GROMACS readers (PDB, mmCIF, `.gro`), the
+//! LAMMPS `element` column, and compressed input (gzip, bzip2, xz, zstd,
+//! told by content): values against the text written, frames, element
+//! radii, bad input at its line or offset, and truncation and byte flips
+//! that never panic.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use ndfi_math::SplitMix64;
+use ndfi_particles::elements::element;
+use ndfi_particles::{read_path, Location, ParticleError, ParticleSet, ReadOptions};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ndfi-formats-tests");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn write(name: &str, bytes: &[u8]) -> PathBuf {
+    let p = scratch(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+fn read(path: &Path, frame: usize) -> Result<ParticleSet, ParticleError> {
+    read_path(
+        path,
+        &ReadOptions {
+            frame,
+            ..Default::default()
+        },
+    )
+}
+
+fn labels(s: &ParticleSet) -> Vec<&str> {
+    let l = s.kind_labels.as_ref().unwrap();
+    s.kind
+        .as_ref()
+        .unwrap()
+        .iter()
+        .map(|&k| l[k as usize - 1].as_str())
+        .collect()
+}
+
+fn positions(s: &ParticleSet) -> Vec<[f32; 3]> {
+    (0..s.len()).map(|i| s.position(i)).collect()
+}
+
+/// An error naming `path` at line `line`, no panic.
+fn assert_line_error(r: Result<ParticleSet, ParticleError>, path: &Path, line: u64, part: &str) {
+    let e = r.expect_err("expected an error");
+    let m = e.to_string();
+    assert!(
+        m.contains(&path.display().to_string()),
+        "file not named: {m}"
+    );
+    assert_eq!(e.location(), Some(Location::Line(line)), "{m}");
+    assert!(m.contains(part), "`{part}` not in: {m}");
+}
+
+/// Truncation at 15 cut points and 300 byte flips: every outcome is an
+/// error naming the file, or a set that validates.
+fn survives_damage(name: &str, bytes: &[u8]) {
+    let mut rng = SplitMix64::new(0xda_4a6e);
+    let mut cases: Vec<Vec<u8>> = (1..=15)
+        .map(|k| bytes[..bytes.len() * k / 16].to_vec())
+        .collect();
+    for _ in 0..300 {
+        let mut b = bytes.to_vec();
+        let at = (rng.next_u64() % b.len() as u64) as usize;
+        b[at] = (rng.next_u64() >> 8) as u8;
+        cases.push(b);
+    }
+    for (i, b) in cases.iter().enumerate() {
+        let p = write(name, b);
+        match read(&p, 0) {
+            Ok(set) => set
+                .validate(&p)
+                .unwrap_or_else(|e| panic!("case {i}: accepted invalid set: {e}")),
+            Err(e) => assert!(e.to_string().contains(name), "case {i}: {e}"),
+        }
+    }
+}
+
+const GRO: &str = "\
+Protein in water t=   0.00000
+    5
+    1ALA      N    1   1.000   2.000   3.000  0.1000 -0.2000  0.3000
+    1ALA     CA    2   1.100   2.100   3.100
+    2SOL     OW    3   0.500   0.600   0.700
+    2SOL    HW1    4   0.550   0.650   0.750
+    3NA      NA    5   4.000   4.000   4.000
+   5.00000   5.00000   5.00000
+Protein in water t=  10.00000
+    5
+    1ALA      N    1   1.010   2.000   3.000
+    1ALA     CA    2   1.110   2.100   3.100
+    2SOL     OW    3   0.510   0.600   0.700
+    2SOL    HW1    4   0.560   0.650   0.750
+    3NA      NA    5   4.010   4.000   4.000
+   5.00000   5.00000   5.00000
+";
+
+#[test]
+fn gro_frames_elements_and_radii() {
+    let p = write("water.gro", GRO.as_bytes());
+    let s = read(&p, 0).unwrap();
+    assert_eq!(s.source.format, "GROMACS gro");
+    assert_eq!(s.source.frames, 2);
+    assert_eq!(positions(&s)[0], [1.0, 2.0, 3.0]);
+    assert_eq!(positions(&s)[4], [4.0, 4.0, 4.0]);
+    assert_eq!(labels(&s), ["N", "C", "O", "H", "Na"]);
+    // Radii in nm, the elements' van der Waals radii.
+    assert_eq!(s.radius_of(2), element("O").unwrap().vdw / 10.0);
+    assert_eq!(s.radius_of(4), element("Na").unwrap().vdw / 10.0);
+    let s1 = read(&p, 1).unwrap();
+    assert_eq!(positions(&s1)[0], [1.01, 2.0, 3.0]);
+    let e = read(&p, 2).unwrap_err().to_string();
+    assert!(e.contains("2 complete frames"), "{e}");
+    // Told by content without its extension.
+    let q = write("water_gro.txt", GRO.as_bytes());
+    assert_eq!(read(&q, 1).unwrap(), s1);
+}
+
+#[test]
+fn gro_bad_input_names_the_line() {
+    let short = GRO.replacen("   2.100   3.100", "   2.100", 1);
+    let p = write("short.gro", short.as_bytes());
+    assert_line_error(read(&p, 0), &p, 4, "before its z coordinate");
+    let nan = GRO.replacen("0.500", "  nan", 1);
+    let p = write("nan.gro", nan.as_bytes());
+    assert_line_error(read(&p, 0), &p, 5, "x");
+    let hostile = GRO.replacen("    5\n", "99999999999\n", 1);
+    let p = write("count.gro", hostile.as_bytes());
+    assert_line_error(read(&p, 0), &p, 2, "exceed");
+    survives_damage("damaged.gro", GRO.as_bytes());
+}
+
+const PDB: &str = "\
+HEADER    TEST PROTEIN
+CRYST1   50.000   50.000   50.000  90.00  90.00  90.00 P 1           1
+MODEL        1
+ATOM      1  N   ALA A   1      11.104   6.134  -6.504  1.00  0.00           N
+ATOM      2  CA  ALA A   1      11.639   6.071  -5.147  1.00  0.00           C
+ATOM      3  CA  ALA A   1      12.000   6.000  -5.000  1.00  0.00
+HETATM    4 ZN    ZN A 101      20.000  20.000  20.000  1.00  0.00          ZN
+HETATM    5  O   HOH A 201      -1.500   2.250   3.125  1.00  0.00           O
+ENDMDL
+MODEL        2
+ATOM      1  N   ALA A   1      11.204   6.134  -6.504  1.00  0.00           N
+ATOM      2  CA  ALA A   1      11.739   6.071  -5.147  1.00  0.00           C
+ATOM      3  CA  ALA A   1      12.100   6.000  -5.000  1.00  0.00
+HETATM    4 ZN    ZN A 101      20.100  20.000  20.000  1.00  0.00          ZN
+HETATM    5  O   HOH A 201      -1.400   2.250   3.125  1.00  0.00           O
+ENDMDL
+END
+";
+
+#[test]
+fn pdb_models_hetatm_and_elements() {
+    let p = write("protein.pdb", PDB.as_bytes());
+    let s = read(&p, 0).unwrap();
+    assert_eq!(s.source.format, "PDB");
+    assert_eq!(s.source.frames, 2);
+    assert_eq!(s.len(), 5, "ATOM and HETATM records");
+    assert_eq!(positions(&s)[4], [-1.5, 2.25, 3.125]);
+    // The third atom states no element: its name `CA` of ALA is a carbon.
+    assert_eq!(labels(&s), ["N", "C", "C", "Zn", "O"]);
+    assert_eq!(s.radius_of(3), element("Zn").unwrap().vdw);
+    assert_eq!(read(&p, 1).unwrap().position(0), [11.204, 6.134, -6.504]);
+    assert!(read(&p, 2).unwrap_err().to_string().contains("2 models"));
+    // Without MODEL records: one model.
+    let flat: String = PDB
+        .lines()
+        .filter(|l| !l.starts_with("MODEL") && !l.starts_with("ENDMDL"))
+        .take(7)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let q = write("flat_pdb.txt", flat.as_bytes());
+    let f = read(&q, 0).unwrap();
+    assert_eq!(f.source.frames, 1);
+    assert_eq!(positions(&f), positions(&s));
+}
+
+#[test]
+fn pdb_bad_input_names_the_line() {
+    let missing = PDB.replacen("  6.071  -5.147", "               ", 1);
+    let p = write("missing.pdb", missing.as_bytes());
+    assert_line_error(read(&p, 0), &p, 5, "missing y coordinate");
+    let cut = &PDB[..PDB.find("ENDMDL").unwrap()];
+    let p = write("cut.pdb", cut.as_bytes());
+    let e = read(&p, 0).unwrap_err().to_string();
+    assert!(e.contains("no ENDMDL"), "{e}");
+    survives_damage("damaged.pdb", PDB.as_bytes());
+}
+
+const CIF: &str = "\
+data_TEST
+#
+_entry.id TEST
+#
+loop_
+_atom_site.group_PDB
+_atom_site.id
+_atom_site.type_symbol
+_atom_site.label_atom_id
+_atom_site.label_comp_id
+_atom_site.Cartn_x
+_atom_site.Cartn_y
+_atom_site.Cartn_z
+_atom_site.pdbx_PDB_model_num
+ATOM   1 N  N   ALA 11.104 6.134 -6.504 1
+ATOM   2 C  CA  ALA 11.639 6.071 -5.147 1
+ATOM   3 O  \"O5'\" DA 1.000 2.000 3.000 1
+HETATM 4 ZN ZN  ZN 20.000 20.000
+20.000 1
+ATOM   1 N  N   ALA 11.204 6.134 -6.504 2
+ATOM   2 C  CA  ALA 11.739 6.071 -5.147 2
+ATOM   3 O  \"O5'\" DA 1.100 2.000 3.000 2
+HETATM 4 ZN ZN  ZN 20.100 20.000 20.000 2
+#
+";
+
+#[test]
+fn mmcif_models_quotes_and_wrapped_rows() {
+    let p = write("protein.cif", CIF.as_bytes());
+    let s = read(&p, 0).unwrap();
+    assert_eq!(s.source.format, "mmCIF");
+    assert_eq!(s.source.frames, 2);
+    assert_eq!(labels(&s), ["N", "C", "O", "Zn"]);
+    assert_eq!(
+        positions(&s)[3],
+        [20.0, 20.0, 20.0],
+        "a row wrapped onto two lines"
+    );
+    assert_eq!(read(&p, 1).unwrap().position(2), [1.1, 2.0, 3.0]);
+    let q = write("protein_cif.txt", CIF.as_bytes());
+    assert_eq!(
+        positions(&read(&q, 1).unwrap()),
+        positions(&read(&p, 1).unwrap())
+    );
+}
+
+#[test]
+fn mmcif_bad_input_names_the_line() {
+    let missing = CIF.replacen("11.639", "?", 1);
+    let p = write("missing.cif", missing.as_bytes());
+    assert_line_error(read(&p, 0), &p, 16, "missing Cartn_x coordinate");
+    let cut = &CIF[..CIF.find("20.000\n20.000").unwrap() + 7];
+    let p = write("cut.cif", cut.as_bytes());
+    let e = read(&p, 0).unwrap_err().to_string();
+    assert!(e.contains("cut off"), "{e}");
+    survives_damage("damaged.cif", CIF.as_bytes());
+}
+
+const DUMP: &str = "\
+ITEM: TIMESTEP
+0
+ITEM: NUMBER OF ATOMS
+4
+ITEM: BOX BOUNDS pp pp pp
+0 10
+0 10
+0 10
+ITEM: ATOMS id type element x y z
+1 1 Al 1 1 1
+2 2 O 2 2 2
+3 1 Al 3 3 3
+4 3 Xq 4 4 4
+";
+
+#[test]
+fn lammps_element_column_names_types_and_gives_radii() {
+    let p = write("oxide.dump", DUMP.as_bytes());
+    let s = read(&p, 0).unwrap();
+    assert_eq!(
+        s.kind.as_ref().unwrap(),
+        &[1, 2, 1, 3],
+        "types keep their numbers"
+    );
+    assert_eq!(labels(&s), ["Al", "O", "Al", "Xq"]);
+    assert_eq!(s.radius_of(0), element("Al").unwrap().vdw);
+    assert_eq!(s.radius_of(1), element("O").unwrap().vdw);
+    assert_eq!(
+        s.radius_of(3),
+        ndfi_particles::DEFAULT_RADIUS,
+        "no element: the default"
+    );
+    let clash = DUMP.replacen("3 1 Al", "3 1 O", 1);
+    let p = write("clash.dump", clash.as_bytes());
+    assert_line_error(read(&p, 0), &p, 12, "type 1 is `O` here but `Al`");
+}
+
+/// `DUMP` compressed by each codec's encoder.
+fn compressed() -> Vec<(&'static str, Vec<u8>)> {
+    let data = DUMP.as_bytes();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    gz.write_all(data).unwrap();
+    let mut bz = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::default());
+    bz.write_all(data).unwrap();
+    let mut xz = liblzma::write::XzEncoder::new(Vec::new(), 6);
+    xz.write_all(data).unwrap();
+    let zst = ruzstd::encoding::compress_to_vec(data, ruzstd::encoding::CompressionLevel::Fastest);
+    vec![
+        ("gzip", gz.finish().unwrap()),
+        ("bzip2", bz.finish().unwrap()),
+        ("xz", xz.finish().unwrap()),
+        ("zstd", zst),
+    ]
+}
+
+#[test]
+fn compressed_input_is_told_by_content() {
+    let plain = read(&write("plain.dump", DUMP.as_bytes()), 0).unwrap();
+    for (codec, bytes) in compressed() {
+        // A name that says nothing of the compression.
+        let p = write(&format!("oxide_{codec}.dump"), &bytes);
+        assert_eq!(ndfi_particles::compression_of(&p).unwrap().name(), codec);
+        let s = read(&p, 0).unwrap_or_else(|e| panic!("{codec}: {e}"));
+        assert_eq!(positions(&s), positions(&plain), "{codec}");
+        assert_eq!(labels(&s), labels(&plain), "{codec}");
+        // A cut stream is an error naming the file, never a panic.
+        for k in 1..=15 {
+            let cut = &bytes[..bytes.len() * k / 16];
+            let q = write(&format!("cut_{codec}.dump"), cut);
+            let e = read(&q, 0).expect_err(codec).to_string();
+            assert!(
+                e.contains(&format!("cut_{codec}.dump")),
+                "{codec} cut {k}: {e}"
+            );
+        }
+        survives_damage(&format!("flipped_{codec}.dump"), &bytes);
+    }
+}
+
+#[test]
+fn a_broken_stream_names_its_compressed_offset() {
+    let (_, mut gz) = compressed().remove(0);
+    let mid = gz.len() / 2;
+    gz[mid] ^= 0xff;
+    gz[mid + 1] ^= 0xff;
+    let p = write("broken.dump.gz", &gz);
+    let e = read(&p, 0).unwrap_err();
+    let m = e.to_string();
+    assert!(m.contains("broken gzip stream"), "{m}");
+    assert!(matches!(e.location(), Some(Location::Offset(_))), "{m}");
+}
