@@ -17,9 +17,14 @@ pub use ndfi::spec::{parse_list, parse_rgb, positive_f32};
 
 #[derive(Args, Clone, Debug, Default)]
 pub struct InputArgs {
-    /// Frame (MMPLD) or timestep (LAMMPS, XYZ) to read, 0-based.
+    /// Frame (MMPLD, GRO, XTC), timestep (LAMMPS, XYZ) or model (PDB,
+    /// mmCIF) to read, 0-based.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub frame: usize,
+    /// The atoms (elements, radii) of an XTC trajectory: a .gro, .pdb or
+    /// .cif file of the same atoms in the same order.
+    #[arg(long, value_name = "FILE")]
+    pub topology: Option<std::path::PathBuf>,
     /// Give every particle this radius (overrides the file).
     #[arg(long, value_name = "R", value_parser = positive_f32)]
     pub radius: Option<f32>,
@@ -45,6 +50,7 @@ impl InputArgs {
             frame: Some(self.frame),
             radius: self.radius,
             radius_by_type: self.radius_by_type.clone().unwrap_or_default().0,
+            topology: self.topology.clone(),
             color: ColorSpec {
                 by: self.color_by.clone(),
                 map: self.colormap,

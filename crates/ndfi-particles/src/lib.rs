@@ -15,6 +15,7 @@ mod read;
 mod set;
 pub mod synth;
 mod text;
+pub mod xtc;
 pub mod xyz;
 
 pub use error::{Location, ParticleError, Result};

@@ -30,6 +30,9 @@ pub struct ReadOptions {
     /// bake). MMPLD decodes only the share's records; text formats are
     /// parsed whole and then cut.
     pub share: Option<Share>,
+    /// The atoms of a positions-only trajectory (XTC): a `.gro`, `.pdb` or
+    /// `.cif` file whose first frame gives their elements and radii.
+    pub topology: Option<std::path::PathBuf>,
 }
 
 /// How radii are assigned after reading: `global` replaces every radius;
@@ -103,6 +106,7 @@ pub enum Format {
     Gro,
     Pdb,
     Cif,
+    Xtc,
 }
 
 impl Format {
@@ -111,6 +115,9 @@ impl Format {
     pub fn detect(path: &Path, head: &[u8]) -> Option<Format> {
         if head.starts_with(b"MMPLD") {
             return Some(Format::Mmpld);
+        }
+        if crate::xtc::sniff(head) {
+            return Some(Format::Xtc);
         }
         let name = path
             .file_name()
@@ -360,7 +367,7 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
                 ),
             })
         }
-        Some(Format::Gro | Format::Pdb | Format::Cif) if opts.column.is_some() => {
+        Some(Format::Gro | Format::Pdb | Format::Cif | Format::Xtc) if opts.column.is_some() => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
                 message: format!(
@@ -375,6 +382,7 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
         Some(Format::Gro) => cut_to_share(crate::gro::parse(path, &bytes, opts)?, opts),
         Some(Format::Pdb) => cut_to_share(crate::pdb::parse(path, &bytes, opts)?, opts),
         Some(Format::Cif) => cut_to_share(crate::pdb::parse_cif(path, &bytes, opts)?, opts),
+        Some(Format::Xtc) => cut_to_share(read_xtc(path, &bytes, opts)?, opts),
         None => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
@@ -382,8 +390,80 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
             })
         }
     };
+    let compression = compression_of(path)?;
+    if compression != Compression::None {
+        set.source.notes.insert(
+            0,
+            (
+                "compression".into(),
+                format!(
+                    "{} ({} bytes decompressed)",
+                    compression.name(),
+                    bytes.len()
+                ),
+            ),
+        );
+    }
     opts.radius.apply(&mut set, path)?;
     set.validate(path)?;
+    Ok(set)
+}
+
+/// Frame `opts.frame` of an XTC trajectory, with the atoms of its topology
+/// (read whole, frame 0): positions replaced, in the topology's units (nm
+/// for `.gro`; Å for PDB and mmCIF, so the trajectory's nm are scaled by 10).
+fn read_xtc(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet> {
+    let Some(topology) = &opts.topology else {
+        return Err(ParticleError::Unsupported {
+            path: path.into(),
+            message: "an XTC trajectory holds positions only: give its atoms with --topology FILE (.gro, .pdb or .cif)".into(),
+        });
+    };
+    let topo_opts = ReadOptions {
+        frame: 0,
+        share: None,
+        topology: None,
+        ..opts.clone()
+    };
+    let mut set = read_path(topology, &topo_opts)?;
+    let scale = match set.source.format.as_str() {
+        "GROMACS gro" => 1.0,
+        "PDB" | "mmCIF" => 10.0,
+        other => {
+            return Err(ParticleError::Unsupported {
+                path: topology.clone(),
+                message: format!("a {other} file is no XTC topology (use .gro, .pdb or .cif)"),
+            })
+        }
+    };
+    let f = crate::xtc::read(path, bytes, opts.frame, set.len())?;
+    for (i, p) in f.positions.iter().enumerate() {
+        (set.x[i], set.y[i], set.z[i]) = (p[0] * scale, p[1] * scale, p[2] * scale);
+    }
+    let units = if scale == 1.0 {
+        "nm"
+    } else {
+        "Å (nm × 10, as the topology)"
+    };
+    let mut notes = vec![
+        (
+            "topology".into(),
+            format!("{} ({})", topology.display(), set.source.format),
+        ),
+        ("step, time".into(), format!("{}, {} ps", f.step, f.time)),
+        ("box".into(), format!("{:?} nm", f.boxvec)),
+        ("units".into(), units.into()),
+    ];
+    notes.extend(set.source.notes.drain(..).filter(|(k, _)| k == "types"));
+    set.source = crate::set::SourceInfo {
+        format: "XTC".into(),
+        version: None,
+        frames: f.frames,
+        frame: opts.frame,
+        stated_bbox: None,
+        notes,
+        value_columns: Vec::new(),
+    };
     Ok(set)
 }
 

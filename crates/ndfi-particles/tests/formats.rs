@@ -346,3 +346,122 @@ fn a_broken_stream_names_its_compressed_offset() {
     assert!(m.contains("broken gzip stream"), "{m}");
     assert!(matches!(e.location(), Some(Location::Offset(_))), "{m}");
 }
+
+/// A `.gro` topology of `n` atoms and an XTC of `frames` frames of them
+/// (positions moving by 0.01 nm a frame), written with molly's writer.
+fn xtc_fixture(n: usize, frames: usize) -> (PathBuf, PathBuf, Vec<Vec<[f32; 3]>>) {
+    let mut rng = SplitMix64::new(31);
+    let base: Vec<[f32; 3]> = (0..n)
+        .map(|_| [0; 3].map(|_| rng.next_f32() * 4.0))
+        .collect();
+    let mut gro = format!("xtc topology\n{n:5}\n");
+    for (i, p) in base.iter().enumerate() {
+        let (res, name) = if i % 3 == 0 {
+            ("SOL", "OW")
+        } else {
+            ("SOL", "HW1")
+        };
+        gro.push_str(&format!(
+            "{:5}{res:<5}{name:>5}{:5}{:8.3}{:8.3}{:8.3}\n",
+            i / 3 + 1,
+            i + 1,
+            p[0],
+            p[1],
+            p[2]
+        ));
+    }
+    gro.push_str("   4.00000   4.00000   4.00000\n");
+    let topology = write(&format!("xtc_top_{n}.gro"), gro.as_bytes());
+    let path = scratch(&format!("traj_{n}.xtc"));
+    let mut w = molly::XTCWriter::create(&path).unwrap();
+    let mut all = Vec::new();
+    for f in 0..frames {
+        let pos: Vec<[f32; 3]> = base
+            .iter()
+            .map(|p| p.map(|c| c + 0.01 * f as f32))
+            .collect();
+        let frame = molly::Frame {
+            step: f as u32 * 100,
+            time: f as f32,
+            boxvec: [4.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 4.0],
+            precision: 1000.0,
+            positions: pos.iter().flatten().copied().collect(),
+        };
+        w.write_frame(&frame).unwrap();
+        all.push(pos);
+    }
+    drop(w);
+    (topology, path, all)
+}
+
+fn read_xtc(path: &Path, topology: &Path, frame: usize) -> Result<ParticleSet, ParticleError> {
+    read_path(
+        path,
+        &ReadOptions {
+            frame,
+            topology: Some(topology.to_path_buf()),
+            ..Default::default()
+        },
+    )
+}
+
+#[test]
+fn xtc_frames_with_a_gro_topology() {
+    for n in [7, 1000] {
+        let (topology, path, frames) = xtc_fixture(n, 3);
+        let s = read_xtc(&path, &topology, 2).unwrap();
+        assert_eq!(s.source.format, "XTC");
+        assert_eq!(s.source.frames, 3);
+        assert_eq!(s.len(), n);
+        // XTC keeps 3 decimals of nm (precision 1000); small frames are exact.
+        for (i, want) in frames[2].iter().enumerate() {
+            let got = s.position(i);
+            for k in 0..3 {
+                assert!(
+                    (got[k] - want[k]).abs() <= 0.0006,
+                    "n {n} atom {i}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        assert_eq!(labels(&s)[..2], ["O", "H"]);
+        let e = read_xtc(&path, &topology, 3).unwrap_err().to_string();
+        assert!(e.contains("3 complete frames"), "{e}");
+        let e = read(&path, 0).unwrap_err().to_string();
+        assert!(e.contains("--topology"), "{e}");
+    }
+    // The wrong topology: its atom count is named.
+    let (_, path, _) = xtc_fixture(1000, 2);
+    let (small_top, _, _) = xtc_fixture(7, 1);
+    let e = read_xtc(&path, &small_top, 0).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("has 1000 atoms, but the topology has 7"),
+        "{e}"
+    );
+    assert_eq!(e.location(), Some(Location::Offset(4)));
+}
+
+#[test]
+fn damaged_xtc_never_panics() {
+    let (topology, path, _) = xtc_fixture(500, 3);
+    let bytes = std::fs::read(&path).unwrap();
+    let mut rng = SplitMix64::new(77);
+    let mut cases: Vec<Vec<u8>> = (1..=15)
+        .map(|k| bytes[..bytes.len() * k / 16].to_vec())
+        .collect();
+    for _ in 0..300 {
+        let mut b = bytes.clone();
+        let at = (rng.next_u64() % b.len() as u64) as usize;
+        b[at] = (rng.next_u64() >> 8) as u8;
+        cases.push(b);
+    }
+    for (i, b) in cases.iter().enumerate() {
+        let p = write("damaged.xtc", b);
+        for frame in [0, 2] {
+            match read_xtc(&p, &topology, frame) {
+                Ok(set) => set.validate(&p).unwrap_or_else(|e| panic!("case {i}: {e}")),
+                Err(e) => assert!(e.to_string().contains("damaged.xtc"), "case {i}: {e}"),
+            }
+        }
+    }
+}

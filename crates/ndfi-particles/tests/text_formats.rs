@@ -185,8 +185,12 @@ fn gzipped_files_read_like_plain_ones() {
             frame: if name.ends_with("xyz") { 0 } else { 1 },
             ..Default::default()
         };
-        let from_gz = read_path(&path, &opts).unwrap();
+        let mut from_gz = read_path(&path, &opts).unwrap();
         let _ = std::fs::remove_file(&path);
+        // The same set, and `ndfi info` says how it was stored.
+        let note = from_gz.source.notes.remove(0);
+        assert_eq!(note.0, "compression");
+        assert!(note.1.starts_with("gzip ("), "{note:?}");
         assert_eq!(from_gz, read_path(&fixture(name), &opts).unwrap(), "{name}");
     }
 }

@@ -796,6 +796,8 @@ pub struct InputSpec {
     pub radius: Option<f32>,
     pub radius_by_type: Vec<(u32, f32)>,
     pub color: crate::color::ColorSpec,
+    /// `--topology FILE`: the atoms of an XTC trajectory.
+    pub topology: Option<std::path::PathBuf>,
 }
 
 impl InputSpec {
@@ -809,6 +811,7 @@ impl InputSpec {
                 by_type: self.radius_by_type.clone(),
             },
             column: self.color.column().map(str::to_string),
+            topology: self.topology.clone(),
             ..Default::default()
         }
     }
@@ -863,6 +866,9 @@ impl InputSpec {
         }
         if let Some(f) = self.frame {
             a.extend(["--frame".to_string(), f.to_string()]);
+        }
+        if let Some(t) = &self.topology {
+            a.extend(["--topology".to_string(), t.display().to_string()]);
         }
         let c = &self.color;
         if c.by != crate::color::ColorBy::File {

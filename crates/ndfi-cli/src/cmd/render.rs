@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use ndfi::color::{legend, Legend};
 use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, MAX_SLICE_BYTES};
+use ndfi::particles::BoundingSphere;
 use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
 use ndfi::volume::{
     render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
@@ -103,6 +104,11 @@ pub struct Args {
     /// volume|blend) a note says so and the image is written without it.
     #[arg(long)]
     pub legend: bool,
+    /// An image sequence: frames A through B (inclusive, 0-based) of a
+    /// trajectory, each written as OUT.NNNNN.png (the frame number), all
+    /// framed as frame A is, so that the camera holds still.
+    #[arg(long, value_name = "A..B", value_parser = parse_frames, conflicts_with = "frame")]
+    pub frames: Option<(usize, usize)>,
     #[command(flatten)]
     pub volume: VolumeArgs,
     #[command(flatten)]
@@ -115,7 +121,60 @@ pub struct Args {
     pub shading: ShadingArgs,
 }
 
-pub fn run(args: Args) -> Result<()> {
+/// `A..B` with `A ≤ B`.
+fn parse_frames(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s.split_once("..").ok_or("expected A..B, e.g. 0..99")?;
+    let n = |t: &str| {
+        t.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{t}` is not a frame number"))
+    };
+    let (a, b) = (n(a)?, n(b)?);
+    if a > b {
+        return Err(format!("the first frame {a} is after the last {b}"));
+    }
+    Ok((a, b))
+}
+
+/// `out` with the frame number before its extension: `run.png` → `run.00042.png`.
+fn frame_path(out: &std::path::Path, frame: usize) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = out
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    out.with_file_name(format!("{stem}.{frame:05}{ext}"))
+}
+
+pub fn run(mut args: Args) -> Result<()> {
+    let Some((first, last)) = args.frames else {
+        return render_frame(&args, None).map(|_| ());
+    };
+    let base = args.output.clone();
+    let mut framing = None;
+    for f in first..=last {
+        args.input.frame = f;
+        args.output = frame_path(&base, f);
+        framing = Some(
+            render_frame(&args, framing)
+                .with_context(|| format!("frame {f} of {first}..{last}"))?,
+        );
+    }
+    eprintln!(
+        "{} frames written: {} … {}",
+        last - first + 1,
+        frame_path(&base, first).display(),
+        frame_path(&base, last).display()
+    );
+    Ok(())
+}
+
+/// One image of `args`, framed by `framing` (else its own data's sphere);
+/// returns the framing used.
+fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<BoundingSphere> {
     let height = args.height.unwrap_or(args.res);
     let scale = 1u64 << args.pyramid;
     if (args.res as u64 * scale).max(height as u64 * scale) > 1 << 20 {
@@ -131,7 +190,7 @@ pub fn run(args: Args) -> Result<()> {
     let legend = legend_to_draw(args.legend, legend, drawn);
     let legend = legend.as_ref();
     let t0 = Instant::now();
-    let scene = Scene::new(&set);
+    let scene = Scene::with_frame(&set, framing.unwrap_or_else(|| set.bounding_sphere()));
     let t_build = t0.elapsed();
     let cam = args.view.camera(scene.frame(), args.res, height);
     let spec = args.shading.spec();
@@ -149,9 +208,12 @@ pub fn run(args: Args) -> Result<()> {
     };
     match args.method {
         Method::Direct => {}
-        Method::Ndf => return run_ndf(&args, &set, &scene, &cam, &spec, &lighting, out),
+        Method::Ndf => {
+            return run_ndf(args, &set, &scene, &cam, &spec, &lighting, out).map(|()| scene.frame())
+        }
         Method::Volume | Method::Blend => {
-            return run_volume(&args, &set, &scene, &cam, brdf, &lighting, out)
+            return run_volume(args, &set, &scene, &cam, brdf, &lighting, out)
+                .map(|()| scene.frame())
         }
     }
     let spp = args.spp.unwrap_or(1);
@@ -191,7 +253,7 @@ pub fn run(args: Args) -> Result<()> {
         t_render.as_secs_f64(),
         samples / t_render.as_secs_f64() / 1e6
     );
-    Ok(())
+    Ok(scene.frame())
 }
 
 /// How images are written: the depth, and the legend drawn onto them.
