@@ -185,3 +185,99 @@ mod tests {
         }
     }
 }
+
+/// A PDB file of `n` atoms of a protein-like mix (N, C, O, S, H with their
+/// columns 77–78), as PDB writers lay them out.
+pub fn pdb(n: usize) -> String {
+    let mut rng = SplitMix64::new(43);
+    let mut s = String::from("HEADER    BENCHMARK\nCRYST1  100.000  100.000  100.000  90.00  90.00  90.00 P 1           1\n");
+    const ATOMS: [(&str, &str); 5] = [
+        (" N  ", "N"),
+        (" CA ", "C"),
+        (" C  ", "C"),
+        (" O  ", "O"),
+        (" HA ", "H"),
+    ];
+    for i in 0..n {
+        let (name, el) = ATOMS[i % ATOMS.len()];
+        let p = [0, 1, 2].map(|_| rng.next_f32() * 99.0);
+        writeln!(
+            s,
+            "ATOM  {:5} {name} ALA A{:4}    {:8.3}{:8.3}{:8.3}  1.00  0.00          {el:>2}",
+            i % 100_000,
+            (i / 5) % 10_000,
+            p[0],
+            p[1],
+            p[2]
+        )
+        .expect("String");
+    }
+    s.push_str("END\n");
+    s
+}
+
+/// An mmCIF `_atom_site` table of `n` atoms (the columns the PDB writes).
+pub fn mmcif(n: usize) -> String {
+    let mut rng = SplitMix64::new(44);
+    let mut s = String::from("data_BENCH\n#\nloop_\n");
+    for c in [
+        "group_PDB",
+        "id",
+        "type_symbol",
+        "label_atom_id",
+        "label_alt_id",
+        "label_comp_id",
+        "label_asym_id",
+        "label_entity_id",
+        "label_seq_id",
+        "pdbx_PDB_ins_code",
+        "Cartn_x",
+        "Cartn_y",
+        "Cartn_z",
+        "occupancy",
+        "B_iso_or_equiv",
+        "pdbx_PDB_model_num",
+    ] {
+        writeln!(s, "_atom_site.{c}").expect("String");
+    }
+    const ATOMS: [(&str, &str); 5] = [("N", "N"), ("CA", "C"), ("C", "C"), ("O", "O"), ("HA", "H")];
+    for i in 0..n {
+        let (name, el) = ATOMS[i % ATOMS.len()];
+        let p = [0, 1, 2].map(|_| rng.next_f32() * 99.0);
+        writeln!(
+            s,
+            "ATOM {} {el} {name} . ALA A 1 {} ? {:.3} {:.3} {:.3} 1.00 0.00 1",
+            i + 1,
+            i / 5 + 1,
+            p[0],
+            p[1],
+            p[2]
+        )
+        .expect("String");
+    }
+    s.push_str("#\n");
+    s
+}
+
+/// A GROMACS `.gro` of `n` atoms of water (OW, HW1, HW2), nm.
+pub fn gro(n: usize) -> String {
+    let mut rng = SplitMix64::new(45);
+    let mut s = format!("benchmark water t= 0.0\n{n:5}\n");
+    const NAMES: [&str; 3] = ["OW", "HW1", "HW2"];
+    for i in 0..n {
+        let p = [0, 1, 2].map(|_| rng.next_f32() * 9.9);
+        writeln!(
+            s,
+            "{:5}SOL  {:>5}{:5}{:8.3}{:8.3}{:8.3}",
+            (i / 3 + 1) % 100_000,
+            NAMES[i % 3],
+            (i + 1) % 100_000,
+            p[0],
+            p[1],
+            p[2]
+        )
+        .expect("String");
+    }
+    s.push_str("  10.00000  10.00000  10.00000\n");
+    s
+}

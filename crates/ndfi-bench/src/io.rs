@@ -6,7 +6,7 @@ use anyhow::Result;
 use ndfi::math::SplitMix64;
 use ndfi::particles::mmpld::{self, WriteOptions};
 use ndfi::particles::synth::SynthKind;
-use ndfi::particles::{lammps, read_path, xyz, ParticleSet, ReadOptions};
+use ndfi::particles::{gro, lammps, pdb, read_path, xyz, ParticleSet, ReadOptions};
 
 use crate::data::{ext_xyz, lammps_dump, DumpLayout};
 use crate::report::{rates, reset_peak_rss, status_bytes, time_runs, Figure, Section, Target, MIB};
@@ -56,7 +56,23 @@ pub fn text(ctx: &Ctx) -> Result<Section> {
     let mut s = Section::new(format!("text: parse {n} atoms from memory"));
     let lmp = |b: &[u8]| lammps::parse(Path::new("bench.dump"), b, &opts);
     let xyzp = |b: &[u8]| xyz::parse(Path::new("bench.xyz"), b, &opts);
+    let pdbp = |b: &[u8]| pdb::parse(Path::new("bench.pdb"), b, &opts);
+    let cifp = |b: &[u8]| pdb::parse_cif(Path::new("bench.cif"), b, &opts);
+    let grop = |b: &[u8]| gro::parse(Path::new("bench.gro"), b, &opts);
     type Parse<'a> = &'a dyn Fn(&[u8]) -> ndfi::particles::Result<ParticleSet>;
+    let targeted: [(&str, String, Parse); 3] = [
+        ("PDB ATOM records", crate::data::pdb(n), &pdbp),
+        ("mmCIF _atom_site", crate::data::mmcif(n), &cifp),
+        ("GROMACS .gro", crate::data::gro(n), &grop),
+    ];
+    for (label, text, parse) in targeted {
+        let (secs, got) = time_runs(runs, || parse(text.as_bytes()));
+        anyhow::ensure!(got?.len() == n, "{label}: wrong atom count");
+        s.push(
+            Figure::new(label, "MB/s", rates(text.len() as f64, &secs, 1e-6))
+                .target_if(!ctx.quick, Target::AtLeast(150.0)),
+        );
+    }
     let cases: [(&str, String, Parse); 4] = [
         (
             "LAMMPS dump x y z, ids in order",
@@ -129,4 +145,124 @@ pub fn gen(ctx: &Ctx) -> Result<Section> {
         );
     }
     Ok(s)
+}
+
+/// Compressed input (`read_path` of a compressed LAMMPS dump: decompress,
+/// then parse) against the decompressor alone (`read_bytes`), each in MB of
+/// decompressed text a second; and one frame of a 1M-atom XTC with its
+/// `.gro` topology.
+pub fn formats(ctx: &Ctx) -> Result<Vec<Section>> {
+    use std::io::Write;
+    let n = ctx.size(1_000_000, 100_000);
+    let runs = ctx.runs(Which::Formats);
+    let dir = Scratch::new("formats")?;
+    let text = lammps_dump(n, DumpLayout::Ordered);
+    let raw = text.as_bytes();
+    let opts = ReadOptions::default();
+    let mut s = Section::new(format!(
+        "compressed: a LAMMPS dump of {n} atoms ({:.0} MB)",
+        raw.len() as f64 / 1e6
+    ));
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(6));
+    gz.write_all(raw)?;
+    let mut bz = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::new(6));
+    bz.write_all(raw)?;
+    let mut xz = liblzma::write::XzEncoder::new(Vec::new(), 3);
+    xz.write_all(raw)?;
+    let zst = ruzstd::encoding::compress_to_vec(raw, ruzstd::encoding::CompressionLevel::Fastest);
+    let files = [
+        ("gzip", gz.finish()?),
+        ("bzip2", bz.finish()?),
+        ("xz", xz.finish()?),
+        ("zstd", zst),
+    ];
+    let full = !ctx.quick;
+    for (codec, bytes) in files {
+        let path = dir.path(&format!("dump_{codec}.lammpstrj"));
+        std::fs::write(&path, &bytes)?;
+        let limits = ndfi::particles::Limits::default();
+        read_path(&path, &opts)?; // into the page cache
+        let (dec, got) = time_runs(runs, || ndfi::particles::read_bytes(&path, &limits));
+        anyhow::ensure!(got?.len() == raw.len(), "{codec}: wrong size");
+        let (all, got) = time_runs(runs, || read_path(&path, &opts));
+        anyhow::ensure!(got?.len() == n, "{codec}: wrong atom count");
+        let mb = raw.len() as f64;
+        s.push(Figure::new(
+            format!("{codec}: decompressor alone"),
+            "MB/s",
+            rates(mb, &dec, 1e-6),
+        ));
+        s.push(Figure::new(
+            format!("  {codec}: read (decompress + parse)"),
+            "MB/s",
+            rates(mb, &all, 1e-6),
+        ));
+        let ratio: Vec<f64> = dec.iter().zip(&all).map(|(d, a)| d / a).collect();
+        s.push(
+            Figure::new(format!("  {codec}: read / decompressor speed"), "×", ratio)
+                .target_if(full, Target::AtLeast(0.8)),
+        );
+        s.note(format!(
+            "{codec}: {:.1} MB compressed",
+            bytes.len() as f64 / 1e6
+        ));
+    }
+    s.note("MB are 10⁶ bytes of decompressed text; the stream is decoded into memory, then parsed (no overlap)");
+
+    // XTC: a .gro topology and three frames of n atoms.
+    let mut rng = SplitMix64::new(5);
+    let base: Vec<[f32; 3]> = (0..n)
+        .map(|_| [0; 3].map(|_| rng.next_f32() * 20.0))
+        .collect();
+    let mut topo = format!("bench\n{n:5}\n");
+    for (i, p) in base.iter().enumerate() {
+        use std::fmt::Write;
+        let name = ["OW", "HW1", "HW2"][i % 3];
+        writeln!(
+            topo,
+            "{:5}SOL  {name:>5}{:5}{:8.3}{:8.3}{:8.3}",
+            (i / 3 + 1) % 100_000,
+            (i + 1) % 100_000,
+            p[0],
+            p[1],
+            p[2]
+        )?;
+    }
+    topo.push_str("  20.00000  20.00000  20.00000\n");
+    let top_path = dir.path("topology.gro");
+    std::fs::write(&top_path, &topo)?;
+    let xtc_path = dir.path("traj.xtc");
+    let mut w = molly::XTCWriter::create(&xtc_path)?;
+    for f in 0..3 {
+        w.write_frame(&molly::Frame {
+            step: f,
+            time: f as f32,
+            boxvec: [20.0, 0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 20.0],
+            precision: 1000.0,
+            positions: base.iter().flatten().map(|c| c + 0.01 * f as f32).collect(),
+        })?;
+    }
+    drop(w);
+    let xopts = ReadOptions {
+        frame: 2,
+        topology: Some(top_path.clone()),
+        ..Default::default()
+    };
+    read_path(&xtc_path, &xopts)?;
+    let (secs, got) = time_runs(runs, || read_path(&xtc_path, &xopts));
+    anyhow::ensure!(got?.len() == n, "xtc: wrong atom count");
+    let (top_secs, got) = time_runs(runs, || read_path(&top_path, &ReadOptions::default()));
+    got?;
+    let mut x = Section::new(format!("xtc: frame 2 of a {n}-atom trajectory"));
+    x.push(
+        Figure::new("read one frame with its .gro topology", "s", secs)
+            .target_if(full, Target::AtMost(1.0)),
+    );
+    x.push(Figure::new("  of which the topology", "s", top_secs));
+    x.note(format!(
+        "XTC {:.1} MB (3 frames, precision 1000), topology {:.0} MB; molly decodes the frame",
+        std::fs::metadata(&xtc_path)?.len() as f64 / 1e6,
+        topo.len() as f64 / 1e6
+    ));
+    Ok(vec![s, x])
 }

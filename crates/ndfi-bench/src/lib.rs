@@ -25,8 +25,10 @@ use report::{print_machine, Section};
 pub enum Which {
     /// MMPLD read from the page cache.
     Read,
-    /// LAMMPS dump and extended XYZ parse.
+    /// LAMMPS dump, extended XYZ, PDB, mmCIF and GRO parse.
     Text,
+    /// Compressed input against its decompressor alone, and an XTC frame of 1M atoms.
+    Formats,
     /// 48M-particle slab generation time and peak RSS.
     Gen,
     /// Ray casting: BVH build, rays/s ortho and perspective.
@@ -60,10 +62,11 @@ pub enum Which {
 impl Which {
     /// What a bare `ndfi bench` runs: `gen` first, so its peak RSS is not
     /// raised by earlier figures even where VmHWM cannot be reset.
-    const DEFAULT: [Which; 10] = [
+    const DEFAULT: [Which; 11] = [
         Which::Gen,
         Which::Read,
         Which::Text,
+        Which::Formats,
         Which::Raycast,
         Which::Bake,
         Which::Shade,
@@ -167,6 +170,7 @@ pub fn run(args: Args) -> Result<()> {
         let sections: Vec<Section> = match w {
             Which::Read => vec![io::read(&ctx)?],
             Which::Text => vec![io::text(&ctx)?],
+            Which::Formats => io::formats(&ctx)?,
             Which::Gen => vec![io::gen(&ctx)?],
             Which::Raycast => render::raycast(&ctx),
             Which::Bake => vec![render::bake(&ctx)?],

@@ -28,7 +28,8 @@ pub struct InputArgs {
     /// Give every particle this radius (overrides the file).
     #[arg(long, value_name = "R", value_parser = positive_f32)]
     pub radius: Option<f32>,
-    /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
+    /// Radii by atom type number or label, e.g. `1:1.43,2:0.7` or
+    /// `C:1.7,O:1.52` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     pub radius_by_type: Option<TypeRadii>,
     /// What colours the particles: file, type, element, intensity, or the
@@ -138,7 +139,7 @@ pub fn legend_to_draw(asked: bool, legend: Option<Legend>, colors_drawn: bool) -
 
 /// `--radius-by-type` pairs (a newtype so clap takes the list as one value).
 #[derive(Clone, Debug, Default)]
-pub struct TypeRadii(pub Vec<(u32, f32)>);
+pub struct TypeRadii(pub Vec<(ndfi::particles::TypeKey, f32)>);
 
 fn parse_type_radii(s: &str) -> Result<TypeRadii, String> {
     RadiusRule::parse_by_type(s).map(TypeRadii)

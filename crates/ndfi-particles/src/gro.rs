@@ -81,9 +81,9 @@ pub fn parse(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSe
     Ok(set)
 }
 
-fn parse_frame(
+fn parse_frame<'a>(
     path: &Path,
-    lines: &mut Lines,
+    lines: &mut Lines<'a>,
     opts: &ReadOptions,
     (n, count_line): (u64, u64),
     title: String,
@@ -97,6 +97,7 @@ fn parse_frame(
     let mut kinds = Vec::with_capacity(cap);
     let mut radii = Vec::with_capacity(cap);
     let mut labels = text::LabelTable::default();
+    let mut seen = std::collections::HashMap::new();
     let mut width = None;
     for done in 0..n {
         let Some(l) = lines.next_line() else {
@@ -140,9 +141,16 @@ fn parse_frame(
         let p = [field(0, "x")?, field(1, "y")?, field(2, "z")?];
         let residue = l.get(5..10).unwrap_or_default();
         let name = l.get(10..15).unwrap_or_default().trim();
-        let element = element_of_atom_name(name, residue);
-        kinds.push(labels.kind(element.map_or(name, |e| e.symbol)));
-        radii.push(element.map_or(UNKNOWN_RADIUS_NM, |e| e.vdw / 10.0));
+        // Names repeat (water, residues): each (name, residue) is looked up once.
+        let &mut (kind, radius) = seen.entry((name, residue)).or_insert_with(|| {
+            let element = element_of_atom_name(name, residue);
+            (
+                labels.kind(element.map_or(name, |e| e.symbol)),
+                element.map_or(UNKNOWN_RADIUS_NM, |e| e.vdw / 10.0),
+            )
+        });
+        kinds.push(kind);
+        radii.push(radius);
         set.x.push(p[0]);
         set.y.push(p[1]);
         set.z.push(p[2]);

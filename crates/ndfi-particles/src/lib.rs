@@ -21,7 +21,7 @@ pub mod xyz;
 pub use error::{Location, ParticleError, Result};
 pub use limits::Limits;
 pub use read::{
-    compression_of, read_bytes, read_path, Compression, Format, RadiusRule, ReadOptions,
+    compression_of, read_bytes, read_path, Compression, Format, RadiusRule, ReadOptions, TypeKey,
     DEFAULT_RADIUS,
 };
 pub use set::{

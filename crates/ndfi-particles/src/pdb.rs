@@ -218,9 +218,8 @@ pub fn parse(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSe
 
 /// The tokens of one mmCIF data line: whitespace-separated, `'…'` and
 /// `"…"` quoted (a quote ends a value only before whitespace).
-fn cif_tokens(line: &str) -> std::result::Result<Vec<&str>, String> {
+fn cif_tokens<'a>(line: &'a str, out: &mut Vec<&'a str>) -> std::result::Result<(), String> {
     let b = line.as_bytes();
-    let mut out = Vec::new();
     let mut i = 0;
     while i < b.len() {
         if b[i].is_ascii_whitespace() {
@@ -253,7 +252,7 @@ fn cif_tokens(line: &str) -> std::result::Result<Vec<&str>, String> {
             out.push(&line[start..i]);
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet> {
@@ -300,9 +299,9 @@ pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Partic
     let group = col("group_PDB");
     let model_col = col("pdbx_PDB_model_num");
     let mut atoms = Atoms::new();
-    let mut models: Vec<String> = Vec::new();
+    let mut models: Vec<&str> = Vec::new();
     // Rows may wrap onto several lines: tokens are gathered until a row is whole.
-    let mut row: Vec<String> = Vec::new();
+    let mut row: Vec<&str> = Vec::new();
     let mut row_line = 0;
     let mut next = first_row;
     while let Some((raw, ln)) = next
@@ -328,12 +327,7 @@ pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Partic
         if row.is_empty() {
             row_line = ln;
         }
-        row.extend(
-            cif_tokens(l)
-                .map_err(|m| line_err(path, ln, m))?
-                .into_iter()
-                .map(str::to_string),
-        );
+        cif_tokens(l, &mut row).map_err(|m| line_err(path, ln, m))?;
         if row.len() < names.len() {
             continue;
         }
@@ -344,7 +338,7 @@ pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Partic
                 format!("row has {} values for {} columns", row.len(), names.len()),
             ));
         }
-        let model = model_col.map_or("1", |c| row[c].as_str()).to_string();
+        let model = model_col.map_or("1", |c| row[c]);
         if models.last() != Some(&model) {
             if models.contains(&model) {
                 return Err(line_err(
@@ -357,7 +351,7 @@ pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Partic
         }
         if models.len() - 1 == opts.frame {
             let coord = |c: usize, what: &str| -> Result<f32> {
-                let v = row[c].as_str();
+                let v = row[c];
                 if v == "?" || v == "." {
                     return Err(line_err(
                         path,
@@ -372,13 +366,11 @@ pub fn parse_cif(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Partic
                 coord(cy, "Cartn_y")?,
                 coord(cz, "Cartn_z")?,
             ];
-            let name = atom_name.map_or("", |c| row[c].as_str());
-            let stated = symbol
-                .map(|c| row[c].as_str())
-                .filter(|s| *s != "?" && *s != ".");
+            let name = atom_name.map_or("", |c| row[c]);
+            let stated = symbol.map(|c| row[c]).filter(|s| *s != "?" && *s != ".");
             let e = match stated {
                 Some(s) => element(s),
-                None => element_of_atom_name(name, residue.map_or("", |c| row[c].as_str())),
+                None => element_of_atom_name(name, residue.map_or("", |c| row[c])),
             };
             atoms.hetero += group.is_some_and(|g| row[g] == "HETATM") as u64;
             atoms

@@ -40,7 +40,25 @@ pub struct ReadOptions {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RadiusRule {
     pub global: Option<f32>,
-    pub by_type: Vec<(u32, f32)>,
+    pub by_type: Vec<(TypeKey, f32)>,
+}
+
+/// Which particles a `--radius-by-type` pair names: a type number, or a
+/// type's label (an element symbol, any letter case) in files whose types
+/// are labelled (PDB, mmCIF, GRO, XYZ species, a LAMMPS `element` column).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum TypeKey {
+    Number(u32),
+    Label(String),
+}
+
+impl std::fmt::Display for TypeKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TypeKey::Number(n) => write!(f, "{n}"),
+            TypeKey::Label(l) => f.write_str(l),
+        }
+    }
 }
 
 impl RadiusRule {
@@ -48,18 +66,29 @@ impl RadiusRule {
         self.global.is_none() && self.by_type.is_empty()
     }
 
-    /// Parses `1:1.43,2:0.7` (type:radius pairs).
-    pub fn parse_by_type(s: &str) -> std::result::Result<Vec<(u32, f32)>, String> {
+    /// Parses `1:1.43,2:0.7` or `C:1.7,O:1.52` (type:radius pairs; a type
+    /// is a number or a label).
+    pub fn parse_by_type(s: &str) -> std::result::Result<Vec<(TypeKey, f32)>, String> {
         s.split(',')
             .filter(|p| !p.trim().is_empty())
             .map(|pair| {
                 let (t, r) = pair
                     .split_once(':')
                     .ok_or_else(|| format!("`{pair}` is not TYPE:RADIUS"))?;
-                let t: u32 = t
-                    .trim()
-                    .parse()
-                    .map_err(|_| format!("`{t}` is not an atom type number"))?;
+                let t = t.trim();
+                let key = match t.parse::<u32>() {
+                    Ok(n) => TypeKey::Number(n),
+                    Err(_)
+                        if !t.is_empty()
+                            && t.chars()
+                                .all(|c| c.is_ascii_alphanumeric() || "+-_'".contains(c)) =>
+                    {
+                        TypeKey::Label(t.to_string())
+                    }
+                    Err(_) => {
+                        return Err(format!("`{t}` is neither a type number nor a type label"))
+                    }
+                };
                 let r: f32 = r
                     .trim()
                     .parse()
@@ -67,12 +96,13 @@ impl RadiusRule {
                 if !(r.is_finite() && r > 0.0) {
                     return Err(format!("radius {r} for type {t} must be positive"));
                 }
-                Ok((t, r))
+                Ok((key, r))
             })
             .collect()
     }
 
-    /// Applies the rule to `set`. Fails if `by_type` is given but the set has no types.
+    /// Applies the rule to `set`. Fails if `by_type` is given but the set has
+    /// no types, or names a label the set's types do not have.
     pub fn apply(&self, set: &mut ParticleSet, path: &Path) -> Result<()> {
         if let Some(r) = self.global {
             set.set_global_radius(r);
@@ -86,10 +116,37 @@ impl RadiusRule {
                 message: "--radius-by-type needs atom types, and this file has none".into(),
             });
         };
+        // Labels to type numbers, through the set's labels.
+        let labels = set.kind_labels.clone().unwrap_or_default();
+        let mut numbered = Vec::with_capacity(self.by_type.len());
+        for (key, r) in &self.by_type {
+            match key {
+                TypeKey::Number(n) => numbered.push((*n, *r)),
+                TypeKey::Label(l) => {
+                    let found: Vec<u32> = (1..=labels.len() as u32)
+                        .filter(|&t| labels[t as usize - 1].eq_ignore_ascii_case(l))
+                        .collect();
+                    if found.is_empty() {
+                        return Err(ParticleError::Unsupported {
+                            path: path.into(),
+                            message: format!(
+                                "--radius-by-type: no type is labelled `{l}` (the types: {})",
+                                if labels.is_empty() {
+                                    "unlabelled".to_string()
+                                } else {
+                                    labels.join(", ")
+                                }
+                            ),
+                        });
+                    }
+                    numbered.extend(found.into_iter().map(|t| (t, *r)));
+                }
+            }
+        }
         set.materialize_radii();
         let radii = set.radius.as_mut().expect("materialized");
         for (r, k) in radii.iter_mut().zip(kinds) {
-            if let Some((_, v)) = self.by_type.iter().find(|(t, _)| *t == k) {
+            if let Some((_, v)) = numbered.iter().find(|(t, _)| *t == k) {
                 *r = *v;
             }
         }
@@ -501,11 +558,15 @@ mod tests {
     #[test]
     fn parse_by_type_accepts_pairs_and_rejects_garbage() {
         assert_eq!(
-            RadiusRule::parse_by_type("1:1.43, 2:0.7").unwrap(),
-            vec![(1, 1.43), (2, 0.7)]
+            RadiusRule::parse_by_type("1:1.43, 2:0.7, Fe:1.26").unwrap(),
+            vec![
+                (TypeKey::Number(1), 1.43),
+                (TypeKey::Number(2), 0.7),
+                (TypeKey::Label("Fe".into()), 1.26)
+            ]
         );
         assert!(RadiusRule::parse_by_type("1=1.43").is_err());
-        assert!(RadiusRule::parse_by_type("x:1").is_err());
+        assert!(RadiusRule::parse_by_type("x y:1").is_err());
         assert!(RadiusRule::parse_by_type("1:-2").is_err());
     }
 
@@ -515,7 +576,7 @@ mod tests {
         s.kind = Some(vec![1, 2, 3]);
         let rule = RadiusRule {
             global: None,
-            by_type: vec![(1, 1.43), (2, 0.7)],
+            by_type: vec![(TypeKey::Number(1), 1.43), (TypeKey::Number(2), 0.7)],
         };
         rule.apply(&mut s, Path::new("m")).unwrap();
         assert_eq!(s.radii().as_ref(), &[1.43, 0.7, 0.5]);

@@ -465,3 +465,30 @@ fn damaged_xtc_never_panics() {
         }
     }
 }
+
+#[test]
+fn radius_by_type_takes_element_labels() {
+    let p = write("labels.pdb", PDB.as_bytes());
+    let rule = ndfi_particles::RadiusRule {
+        global: None,
+        by_type: ndfi_particles::RadiusRule::parse_by_type("c:1.0,Zn:0.5").unwrap(),
+    };
+    let opts = ReadOptions {
+        radius: rule,
+        ..Default::default()
+    };
+    let s = read_path(&p, &opts).unwrap();
+    assert_eq!(s.radius_of(1), 1.0, "C, any letter case");
+    assert_eq!(s.radius_of(2), 1.0);
+    assert_eq!(s.radius_of(3), 0.5);
+    assert_eq!(s.radius_of(0), element("N").unwrap().vdw, "N keeps its own");
+    let bad = ReadOptions {
+        radius: ndfi_particles::RadiusRule {
+            global: None,
+            by_type: ndfi_particles::RadiusRule::parse_by_type("Fe:1").unwrap(),
+        },
+        ..Default::default()
+    };
+    let e = read_path(&p, &bad).unwrap_err().to_string();
+    assert!(e.contains("no type is labelled `Fe`") && e.contains("N, C, Zn, O"), "{e}");
+}

@@ -149,7 +149,7 @@ fn lammps_element_column_and_scaled_unwrapped() {
 fn radius_by_type_through_read_path() {
     let opts = ReadOptions {
         radius: RadiusRule {
-            by_type: vec![(1, 1.43)],
+            by_type: vec![(ndfi_particles::TypeKey::Number(1), 1.43)],
             ..Default::default()
         },
         ..Default::default()

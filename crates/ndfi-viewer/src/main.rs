@@ -65,13 +65,19 @@ struct Args {
     #[arg(long, value_name = "on|off", value_parser = on_off)]
     live_refine: Option<bool>,
 
-    /// Frame (MMPLD) or timestep (LAMMPS, XYZ) to read, 0-based.
+    /// Frame (MMPLD, GRO, XTC), timestep (LAMMPS, XYZ) or model (PDB,
+    /// mmCIF) to read, 0-based.
     #[arg(long, value_name = "N")]
     frame: Option<usize>,
+    /// The atoms (elements, radii) of an XTC trajectory: a .gro, .pdb or
+    /// .cif file of the same atoms in the same order.
+    #[arg(long, value_name = "FILE")]
+    topology: Option<std::path::PathBuf>,
     /// Give every particle this radius (overrides the file).
     #[arg(long, value_name = "R", value_parser = positive_f32)]
     radius: Option<f32>,
-    /// Radii by atom type, e.g. `1:1.43,2:0.7` (needs a file with types).
+    /// Radii by atom type number or label, e.g. `1:1.43,2:0.7` or
+    /// `C:1.7,O:1.52` (needs a file with types).
     #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
     radius_by_type: Option<TypeRadii>,
     /// What colours the particles: file | type | element | intensity | the
@@ -150,7 +156,7 @@ struct Args {
 /// `--radius-by-type` pairs (a newtype so clap takes the list as one value),
 /// parsed by the library's [`RadiusRule::parse_by_type`].
 #[derive(Clone, Debug)]
-struct TypeRadii(Vec<(u32, f32)>);
+struct TypeRadii(Vec<(ndfi::particles::TypeKey, f32)>);
 
 fn parse_type_radii(s: &str) -> Result<TypeRadii, String> {
     RadiusRule::parse_by_type(s).map(TypeRadii)
@@ -218,6 +224,7 @@ impl Args {
                     map: self.colormap,
                     range: self.range,
                 },
+                topology: self.topology.clone(),
             },
         }
     }

@@ -221,7 +221,10 @@ mod tests {
             input: InputSpec {
                 frame: Some(2),
                 radius: Some(1.43),
-                radius_by_type: vec![(1, 1.43), (2, 0.7)],
+                radius_by_type: vec![
+                    (ndfi::particles::TypeKey::Number(1), 1.43),
+                    (ndfi::particles::TypeKey::Number(2), 0.7),
+                ],
                 ..InputSpec::default()
             },
         };

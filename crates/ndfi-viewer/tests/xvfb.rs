@@ -389,6 +389,7 @@ fn render_ndf_line(line: &str) -> Image {
                 .unwrap_or_default(),
             range: opt_maybe(&rest, "--range").map(|r| parse_range(r).unwrap()),
         },
+        topology: opt_maybe(&rest, "--topology").map(std::path::PathBuf::from),
     };
     let (set, legend) = input.read(&data).unwrap();
     let scene = Scene::new(&set);

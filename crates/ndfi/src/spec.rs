@@ -794,7 +794,7 @@ pub struct InputSpec {
     /// `--frame N`, when given (0 otherwise).
     pub frame: Option<usize>,
     pub radius: Option<f32>,
-    pub radius_by_type: Vec<(u32, f32)>,
+    pub radius_by_type: Vec<(crate::particles::TypeKey, f32)>,
     pub color: crate::color::ColorSpec,
     /// `--topology FILE`: the atoms of an XTC trajectory.
     pub topology: Option<std::path::PathBuf>,
