@@ -145,47 +145,6 @@ pub fn noisy(img: &Image, amplitude: f32, seed: u64) -> Image {
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use std::path::Path;
-
-    use ndfi::particles::{lammps, xyz, ReadOptions};
-
-    use super::*;
-
-    #[test]
-    fn generated_text_parses_to_every_atom() {
-        let opts = ReadOptions::default();
-        for layout in [
-            DumpLayout::Ordered,
-            DumpLayout::Shuffled,
-            DumpLayout::ScaledTriclinic,
-        ] {
-            let text = lammps_dump(50, layout);
-            let set = lammps::parse(Path::new("t.dump"), text.as_bytes(), &opts).unwrap();
-            assert_eq!(set.len(), 50);
-        }
-        let set = xyz::parse(Path::new("t.xyz"), ext_xyz(40).as_bytes(), &opts).unwrap();
-        assert_eq!(set.len(), 40);
-    }
-
-    #[test]
-    fn dump_of_a_set_reads_back_its_positions() {
-        let set = shell(30);
-        let text = set_as_dump(&set);
-        let back = lammps::parse(
-            Path::new("t.dump"),
-            text.as_bytes(),
-            &ReadOptions::default(),
-        )
-        .unwrap();
-        assert_eq!(back.len(), 30);
-        for i in 0..30 {
-            assert_eq!(back.position(i), set.position(i));
-        }
-    }
-}
-
 /// A PDB file of `n` atoms of a protein-like mix (N, C, O, S, H with their
 /// columns 77–78), as PDB writers lay them out.
 pub fn pdb(n: usize) -> String {
@@ -280,4 +239,45 @@ pub fn gro(n: usize) -> String {
     }
     s.push_str("  10.00000  10.00000  10.00000\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use ndfi::particles::{lammps, xyz, ReadOptions};
+
+    use super::*;
+
+    #[test]
+    fn generated_text_parses_to_every_atom() {
+        let opts = ReadOptions::default();
+        for layout in [
+            DumpLayout::Ordered,
+            DumpLayout::Shuffled,
+            DumpLayout::ScaledTriclinic,
+        ] {
+            let text = lammps_dump(50, layout);
+            let set = lammps::parse(Path::new("t.dump"), text.as_bytes(), &opts).unwrap();
+            assert_eq!(set.len(), 50);
+        }
+        let set = xyz::parse(Path::new("t.xyz"), ext_xyz(40).as_bytes(), &opts).unwrap();
+        assert_eq!(set.len(), 40);
+    }
+
+    #[test]
+    fn dump_of_a_set_reads_back_its_positions() {
+        let set = shell(30);
+        let text = set_as_dump(&set);
+        let back = lammps::parse(
+            Path::new("t.dump"),
+            text.as_bytes(),
+            &ReadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(back.len(), 30);
+        for i in 0..30 {
+            assert_eq!(back.position(i), set.position(i));
+        }
+    }
 }

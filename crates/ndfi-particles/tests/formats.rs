@@ -490,5 +490,8 @@ fn radius_by_type_takes_element_labels() {
         ..Default::default()
     };
     let e = read_path(&p, &bad).unwrap_err().to_string();
-    assert!(e.contains("no type is labelled `Fe`") && e.contains("N, C, Zn, O"), "{e}");
+    assert!(
+        e.contains("no type is labelled `Fe`") && e.contains("N, C, Zn, O"),
+        "{e}"
+    );
 }
