@@ -4,21 +4,25 @@
 //! then x, y, z in nm, each as wide as the first atom line's decimals say,
 //! `%8.3f` by default; velocities after them are ignored), and the box.
 //!
-//! Lengths stay in nm, as the file has them. Each atom's element is told
-//! from its name ([`crate::elements::element_of_atom_name`]); types are the
-//! elements in order of first appearance, and radii their van der Waals
-//! radii (in nm), or [`UNKNOWN_RADIUS_NM`] for a name no element matches.
+//! Lengths are converted from the file's nm to Å (× 10), the unit of PDB,
+//! mmCIF and LAMMPS's real and metal units (OVITO converts them so too), so
+//! that radii and `--radius` mean the same in every format. Each atom's
+//! element is told from its name ([`crate::elements::element_of_atom_name`]);
+//! types are the elements in order of first appearance, and radii their van
+//! der Waals radii, or [`crate::pdb::UNKNOWN_RADIUS`] for a name no element
+//! matches.
 
 use std::path::Path;
 
 use crate::elements::element_of_atom_name;
 use crate::error::{Location, ParticleError, Result};
+use crate::pdb::UNKNOWN_RADIUS;
 use crate::read::ReadOptions;
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, as_text, line_err, Lines};
 
-/// Radius of an atom whose name matches no element, in nm (1.5 Å).
-pub const UNKNOWN_RADIUS_NM: f32 = 0.15;
+/// Å in a nm.
+pub const ANGSTROM_PER_NM: f32 = 10.0;
 
 /// Whether `bytes` look like a `.gro` file: a title, a count alone on the
 /// second line, and a third line with a coordinate field at column 21.
@@ -136,7 +140,8 @@ fn parse_frame<'a>(
                     ),
                 )
             })?;
-            text::finite_f32(t.trim(), what).map_err(|m| line_err(path, ln, m))
+            let nm = text::finite_f32(t.trim(), what).map_err(|m| line_err(path, ln, m))?;
+            Ok(nm * ANGSTROM_PER_NM)
         };
         let p = [field(0, "x")?, field(1, "y")?, field(2, "z")?];
         let residue = l.get(5..10).unwrap_or_default();
@@ -146,7 +151,7 @@ fn parse_frame<'a>(
             let element = element_of_atom_name(name, residue);
             (
                 labels.kind(element.map_or(name, |e| e.symbol)),
-                element.map_or(UNKNOWN_RADIUS_NM, |e| e.vdw / 10.0),
+                element.map_or(UNKNOWN_RADIUS, |e| e.vdw),
             )
         });
         kinds.push(kind);
@@ -169,7 +174,7 @@ fn parse_frame<'a>(
     let len = set.len();
     set.lists = vec![ListInfo {
         range: 0..len,
-        radius: UNKNOWN_RADIUS_NM,
+        radius: UNKNOWN_RADIUS,
         color: None,
         description: "GROMACS atoms".into(),
         stated_bbox: None,

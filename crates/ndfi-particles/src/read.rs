@@ -467,8 +467,7 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
 }
 
 /// Frame `opts.frame` of an XTC trajectory, with the atoms of its topology
-/// (read whole, frame 0): positions replaced, in the topology's units (nm
-/// for `.gro`; Å for PDB and mmCIF, so the trajectory's nm are scaled by 10).
+/// (read whole, frame 0): positions replaced, the trajectory's nm in Å.
 fn read_xtc(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet> {
     let Some(topology) = &opts.topology else {
         return Err(ParticleError::Unsupported {
@@ -483,25 +482,22 @@ fn read_xtc(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet
         ..opts.clone()
     };
     let mut set = read_path(topology, &topo_opts)?;
-    let scale = match set.source.format.as_str() {
-        "GROMACS gro" => 1.0,
-        "PDB" | "mmCIF" => 10.0,
+    match set.source.format.as_str() {
+        "GROMACS gro" | "PDB" | "mmCIF" => {}
         other => {
             return Err(ParticleError::Unsupported {
                 path: topology.clone(),
                 message: format!("a {other} file is no XTC topology (use .gro, .pdb or .cif)"),
             })
         }
-    };
+    }
     let f = crate::xtc::read(path, bytes, opts.frame, set.len())?;
+    // nm to Å, as every reader gives lengths.
+    let scale = crate::gro::ANGSTROM_PER_NM;
     for (i, p) in f.positions.iter().enumerate() {
         (set.x[i], set.y[i], set.z[i]) = (p[0] * scale, p[1] * scale, p[2] * scale);
     }
-    let units = if scale == 1.0 {
-        "nm"
-    } else {
-        "Å (nm × 10, as the topology)"
-    };
+    let units = "Å (the trajectory's nm × 10)";
     let mut notes = vec![
         (
             "topology".into(),

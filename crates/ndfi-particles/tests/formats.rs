@@ -108,14 +108,14 @@ fn gro_frames_elements_and_radii() {
     let s = read(&p, 0).unwrap();
     assert_eq!(s.source.format, "GROMACS gro");
     assert_eq!(s.source.frames, 2);
-    assert_eq!(positions(&s)[0], [1.0, 2.0, 3.0]);
-    assert_eq!(positions(&s)[4], [4.0, 4.0, 4.0]);
+    // nm in the file, Å read.
+    assert_eq!(positions(&s)[0], [10.0, 20.0, 30.0]);
+    assert_eq!(positions(&s)[4], [40.0, 40.0, 40.0]);
     assert_eq!(labels(&s), ["N", "C", "O", "H", "Na"]);
-    // Radii in nm, the elements' van der Waals radii.
-    assert_eq!(s.radius_of(2), element("O").unwrap().vdw / 10.0);
-    assert_eq!(s.radius_of(4), element("Na").unwrap().vdw / 10.0);
+    assert_eq!(s.radius_of(2), element("O").unwrap().vdw);
+    assert_eq!(s.radius_of(4), element("Na").unwrap().vdw);
     let s1 = read(&p, 1).unwrap();
-    assert_eq!(positions(&s1)[0], [1.01, 2.0, 3.0]);
+    assert_eq!(positions(&s1)[0], [1.01 * 10.0, 20.0, 30.0]);
     let e = read(&p, 2).unwrap_err().to_string();
     assert!(e.contains("2 complete frames"), "{e}");
     // Told by content without its extension.
@@ -413,14 +413,12 @@ fn xtc_frames_with_a_gro_topology() {
         assert_eq!(s.source.format, "XTC");
         assert_eq!(s.source.frames, 3);
         assert_eq!(s.len(), n);
-        // XTC keeps 3 decimals of nm (precision 1000); small frames are exact.
+        // XTC keeps 3 decimals of nm (precision 1000); read in Å.
         for (i, want) in frames[2].iter().enumerate() {
             let got = s.position(i);
             for k in 0..3 {
-                assert!(
-                    (got[k] - want[k]).abs() <= 0.0006,
-                    "n {n} atom {i}: {got:?} vs {want:?}"
-                );
+                let d = (got[k] - 10.0 * want[k]).abs();
+                assert!(d <= 0.006, "n {n} atom {i}: {got:?} vs {want:?}");
             }
         }
         assert_eq!(labels(&s)[..2], ["O", "H"]);

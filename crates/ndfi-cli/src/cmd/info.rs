@@ -138,6 +138,12 @@ pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
         "bounds:      ({:.4}, {:.4}, {:.4}) – ({:.4}, {:.4}, {:.4})  (spheres, radii included)",
         lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
     );
+    let (clo, chi) = set.center_box();
+    let _ = writeln!(
+        o,
+        "centres:     ({}, {}, {}) – ({}, {}, {})",
+        clo.x as f32, clo.y as f32, clo.z as f32, chi.x as f32, chi.y as f32, chi.z as f32
+    );
     let bs = set.bounding_sphere();
     let _ = writeln!(
         o,
