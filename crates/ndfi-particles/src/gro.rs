@@ -104,15 +104,7 @@ fn parse_frame<'a>(
     let mut seen = std::collections::HashMap::new();
     let mut width = None;
     for done in 0..n {
-        let Some(l) = lines.next_line() else {
-            return Err(line_err(
-                path,
-                lines.line_no() + 1,
-                format!("file ends after {done} of {n} atom lines"),
-            ));
-        };
-        let ln = lines.line_no();
-        let l = as_text(path, ln, l)?;
+        let (l, ln) = text::atom_line(path, lines, done, n)?;
         // The field width: the distance between the first two decimal points.
         let w = match width {
             Some(w) => w,

@@ -86,6 +86,25 @@ impl<'a> Lines<'a> {
     }
 }
 
+/// Atom line `done` of `n` as text, with its line number; a file that ends
+/// first is an error naming where.
+pub(crate) fn atom_line<'a>(
+    path: &Path,
+    lines: &mut Lines<'a>,
+    done: u64,
+    n: u64,
+) -> Result<(&'a str, u64)> {
+    let Some(l) = lines.next_line() else {
+        return Err(line_err(
+            path,
+            lines.line_no() + 1,
+            format!("file ends after {done} of {n} atom lines"),
+        ));
+    };
+    let ln = lines.line_no();
+    Ok((as_text(path, ln, l)?, ln))
+}
+
 /// A `Format` error at a 1-based line.
 /// The `value columns` note of `ndfi info`: the columns `--color-by NAME`
 /// may colour by, as the LAMMPS and extended-XYZ readers list them.
@@ -371,15 +390,7 @@ pub(crate) fn read_rows(
     };
 
     for done in 0..n {
-        let Some(l) = lines.next_line() else {
-            return Err(line_err(
-                path,
-                lines.line_no() + 1,
-                format!("file ends after {done} of {n} atom lines"),
-            ));
-        };
-        let ln = lines.line_no();
-        let l = as_text(path, ln, l)?;
+        let (l, ln) = atom_line(path, lines, done as u64, n as u64)?;
         let mut toks = l.split_ascii_whitespace();
         let (mut p, mut s) = ([0f32; 3], [0f64; 3]);
         let mut type_label = None;

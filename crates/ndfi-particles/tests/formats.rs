@@ -59,9 +59,8 @@ fn assert_line_error(r: Result<ParticleSet, ParticleError>, path: &Path, line: u
     assert!(m.contains(part), "`{part}` not in: {m}");
 }
 
-/// Truncation at 15 cut points and 300 byte flips: every outcome is an
-/// error naming the file, or a set that validates.
-fn survives_damage(name: &str, bytes: &[u8]) {
+/// `bytes` cut at 15 points, then with one random byte changed, 300 times.
+fn damaged(bytes: &[u8]) -> Vec<Vec<u8>> {
     let mut rng = SplitMix64::new(0xda_4a6e);
     let mut cases: Vec<Vec<u8>> = (1..=15)
         .map(|k| bytes[..bytes.len() * k / 16].to_vec())
@@ -72,7 +71,13 @@ fn survives_damage(name: &str, bytes: &[u8]) {
         b[at] = (rng.next_u64() >> 8) as u8;
         cases.push(b);
     }
-    for (i, b) in cases.iter().enumerate() {
+    cases
+}
+
+/// Truncation at 15 cut points and 300 byte flips: every outcome is an
+/// error naming the file, or a set that validates.
+fn survives_damage(name: &str, bytes: &[u8]) {
+    for (i, b) in damaged(bytes).iter().enumerate() {
         let p = write(name, b);
         match read(&p, 0) {
             Ok(set) => set
@@ -443,17 +448,7 @@ fn xtc_frames_with_a_gro_topology() {
 fn damaged_xtc_never_panics() {
     let (topology, path, _) = xtc_fixture(500, 3);
     let bytes = std::fs::read(&path).unwrap();
-    let mut rng = SplitMix64::new(77);
-    let mut cases: Vec<Vec<u8>> = (1..=15)
-        .map(|k| bytes[..bytes.len() * k / 16].to_vec())
-        .collect();
-    for _ in 0..300 {
-        let mut b = bytes.clone();
-        let at = (rng.next_u64() % b.len() as u64) as usize;
-        b[at] = (rng.next_u64() >> 8) as u8;
-        cases.push(b);
-    }
-    for (i, b) in cases.iter().enumerate() {
+    for (i, b) in damaged(&bytes).iter().enumerate() {
         let p = write("damaged.xtc", b);
         for frame in [0, 2] {
             match read_xtc(&p, &topology, frame) {
