@@ -21,7 +21,7 @@ pub struct InputArgs {
     /// mmCIF) to read, 0-based.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub frame: usize,
-    /// The atoms (elements, radii) of an XTC trajectory: a .gro, .pdb or
+    /// The atoms (elements, radii) of an XTC or DCD trajectory: a .gro, .pdb or
     /// .cif file of the same atoms in the same order.
     #[arg(long, value_name = "FILE")]
     pub topology: Option<std::path::PathBuf>,

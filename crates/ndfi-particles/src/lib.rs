@@ -4,6 +4,7 @@
 //! Readers validate everything they return: positions are finite and radii are
 //! positive, so code downstream of a reader never has to fail on user input.
 
+pub mod dcd;
 pub mod elements;
 mod error;
 pub mod gro;

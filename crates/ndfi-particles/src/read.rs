@@ -30,7 +30,7 @@ pub struct ReadOptions {
     /// bake). MMPLD decodes only the share's records; text formats are
     /// parsed whole and then cut.
     pub share: Option<Share>,
-    /// The atoms of a positions-only trajectory (XTC): a `.gro`, `.pdb` or
+    /// The atoms of a positions-only trajectory (XTC, DCD): a `.gro`, `.pdb` or
     /// `.cif` file whose first frame gives their elements and radii.
     pub topology: Option<std::path::PathBuf>,
 }
@@ -164,6 +164,7 @@ pub enum Format {
     Pdb,
     Cif,
     Xtc,
+    Dcd,
 }
 
 impl Format {
@@ -175,6 +176,9 @@ impl Format {
         }
         if crate::xtc::sniff(head) {
             return Some(Format::Xtc);
+        }
+        if crate::dcd::sniff(head) {
+            return Some(Format::Dcd);
         }
         let name = path
             .file_name()
@@ -424,7 +428,9 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
                 ),
             })
         }
-        Some(Format::Gro | Format::Pdb | Format::Cif | Format::Xtc) if opts.column.is_some() => {
+        Some(Format::Gro | Format::Pdb | Format::Cif | Format::Xtc | Format::Dcd)
+            if opts.column.is_some() =>
+        {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
                 message: format!(
@@ -439,11 +445,12 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
         Some(Format::Gro) => cut_to_share(crate::gro::parse(path, &bytes, opts)?, opts),
         Some(Format::Pdb) => cut_to_share(crate::pdb::parse(path, &bytes, opts)?, opts),
         Some(Format::Cif) => cut_to_share(crate::pdb::parse_cif(path, &bytes, opts)?, opts),
-        Some(Format::Xtc) => cut_to_share(read_xtc(path, &bytes, opts)?, opts),
+        Some(Format::Xtc) => cut_to_share(read_trajectory(path, &bytes, opts, Trajectory::Xtc)?, opts),
+        Some(Format::Dcd) => cut_to_share(read_trajectory(path, &bytes, opts, Trajectory::Dcd)?, opts),
         None => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
-                message: "unknown particle format (expected .mmpld, a LAMMPS dump, .xyz, .gro, .pdb or .cif; gzip, bzip2, xz or zstd compressed allowed)".into(),
+                message: "unknown particle format (expected .mmpld, a LAMMPS dump, .xyz, .gro, .pdb, .cif, or an .xtc or .dcd trajectory; gzip, bzip2, xz or zstd compressed allowed)".into(),
             })
         }
     };
@@ -466,13 +473,30 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
     Ok(set)
 }
 
-/// Frame `opts.frame` of an XTC trajectory, with the atoms of its topology
-/// (read whole, frame 0): positions replaced, the trajectory's nm in Å.
-fn read_xtc(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet> {
+/// The positions-only trajectories, read with a topology.
+#[derive(Clone, Copy)]
+enum Trajectory {
+    Xtc,
+    Dcd,
+}
+
+/// Frame `opts.frame` of an XTC or DCD trajectory, with the atoms of its
+/// topology (read whole, frame 0) and their positions replaced, in Å as
+/// every reader gives lengths (an XTC's nm × 10).
+fn read_trajectory(
+    path: &Path,
+    bytes: &[u8],
+    opts: &ReadOptions,
+    kind: Trajectory,
+) -> Result<ParticleSet> {
+    let name = match kind {
+        Trajectory::Xtc => "XTC",
+        Trajectory::Dcd => "DCD",
+    };
     let Some(topology) = &opts.topology else {
         return Err(ParticleError::Unsupported {
             path: path.into(),
-            message: "an XTC trajectory holds positions only: give its atoms with --topology FILE (.gro, .pdb or .cif)".into(),
+            message: format!("a {name} trajectory holds positions only: give its atoms with --topology FILE (.gro, .pdb or .cif)"),
         });
     };
     let topo_opts = ReadOptions {
@@ -487,31 +511,36 @@ fn read_xtc(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSet
         other => {
             return Err(ParticleError::Unsupported {
                 path: topology.clone(),
-                message: format!("a {other} file is no XTC topology (use .gro, .pdb or .cif)"),
+                message: format!("a {other} file is no {name} topology (use .gro, .pdb or .cif)"),
             })
         }
     }
-    let f = crate::xtc::read(path, bytes, opts.frame, set.len())?;
-    // nm to Å, as every reader gives lengths.
-    let scale = crate::gro::ANGSTROM_PER_NM;
-    for (i, p) in f.positions.iter().enumerate() {
+    let mut notes = vec![(
+        "topology".to_string(),
+        format!("{} ({})", topology.display(), set.source.format),
+    )];
+    let (positions, frames, scale) = match kind {
+        Trajectory::Xtc => {
+            let f = crate::xtc::read(path, bytes, opts.frame, set.len())?;
+            notes.push(("step, time".into(), format!("{}, {} ps", f.step, f.time)));
+            notes.push(("box".into(), format!("{:?} nm", f.boxvec)));
+            notes.push(("units".into(), "Å (the trajectory's nm × 10)".into()));
+            (f.positions, f.frames, crate::gro::ANGSTROM_PER_NM)
+        }
+        Trajectory::Dcd => {
+            let f = crate::dcd::read(path, bytes, opts.frame, set.len())?;
+            notes.push(("units".into(), "Å".into()));
+            (f.positions, f.frames, 1.0)
+        }
+    };
+    for (i, p) in positions.iter().enumerate() {
         (set.x[i], set.y[i], set.z[i]) = (p[0] * scale, p[1] * scale, p[2] * scale);
     }
-    let units = "Å (the trajectory's nm × 10)";
-    let mut notes = vec![
-        (
-            "topology".into(),
-            format!("{} ({})", topology.display(), set.source.format),
-        ),
-        ("step, time".into(), format!("{}, {} ps", f.step, f.time)),
-        ("box".into(), format!("{:?} nm", f.boxvec)),
-        ("units".into(), units.into()),
-    ];
     notes.extend(set.source.notes.drain(..).filter(|(k, _)| k == "types"));
     set.source = crate::set::SourceInfo {
-        format: "XTC".into(),
+        format: name.into(),
         version: None,
-        frames: f.frames,
+        frames,
         frame: opts.frame,
         stated_bbox: None,
         notes,

@@ -399,7 +399,7 @@ fn xtc_fixture(n: usize, frames: usize) -> (PathBuf, PathBuf, Vec<Vec<[f32; 3]>>
     (topology, path, all)
 }
 
-fn read_xtc(path: &Path, topology: &Path, frame: usize) -> Result<ParticleSet, ParticleError> {
+fn read_traj(path: &Path, topology: &Path, frame: usize) -> Result<ParticleSet, ParticleError> {
     read_path(
         path,
         &ReadOptions {
@@ -414,7 +414,7 @@ fn read_xtc(path: &Path, topology: &Path, frame: usize) -> Result<ParticleSet, P
 fn xtc_frames_with_a_gro_topology() {
     for n in [7, 1000] {
         let (topology, path, frames) = xtc_fixture(n, 3);
-        let s = read_xtc(&path, &topology, 2).unwrap();
+        let s = read_traj(&path, &topology, 2).unwrap();
         assert_eq!(s.source.format, "XTC");
         assert_eq!(s.source.frames, 3);
         assert_eq!(s.len(), n);
@@ -427,7 +427,7 @@ fn xtc_frames_with_a_gro_topology() {
             }
         }
         assert_eq!(labels(&s)[..2], ["O", "H"]);
-        let e = read_xtc(&path, &topology, 3).unwrap_err().to_string();
+        let e = read_traj(&path, &topology, 3).unwrap_err().to_string();
         assert!(e.contains("3 complete frames"), "{e}");
         let e = read(&path, 0).unwrap_err().to_string();
         assert!(e.contains("--topology"), "{e}");
@@ -435,7 +435,7 @@ fn xtc_frames_with_a_gro_topology() {
     // The wrong topology: its atom count is named.
     let (_, path, _) = xtc_fixture(1000, 2);
     let (small_top, _, _) = xtc_fixture(7, 1);
-    let e = read_xtc(&path, &small_top, 0).unwrap_err();
+    let e = read_traj(&path, &small_top, 0).unwrap_err();
     assert!(
         e.to_string()
             .contains("has 1000 atoms, but the topology has 7"),
@@ -451,7 +451,7 @@ fn damaged_xtc_never_panics() {
     for (i, b) in damaged(&bytes).iter().enumerate() {
         let p = write("damaged.xtc", b);
         for frame in [0, 2] {
-            match read_xtc(&p, &topology, frame) {
+            match read_traj(&p, &topology, frame) {
                 Ok(set) => set.validate(&p).unwrap_or_else(|e| panic!("case {i}: {e}")),
                 Err(e) => assert!(e.to_string().contains("damaged.xtc"), "case {i}: {e}"),
             }
@@ -487,4 +487,91 @@ fn radius_by_type_takes_element_labels() {
         e.contains("no type is labelled `Fe`") && e.contains("N, C, Zn, O"),
         "{e}"
     );
+}
+
+/// A DCD of `frames` frames of `n` atoms (CHARMM layout, with a unit cell
+/// record when `cell`), in either byte order, as CHARMM and NAMD write it.
+fn dcd_bytes(n: usize, frames: usize, big: bool, cell: bool) -> (Vec<u8>, Vec<Vec<[f32; 3]>>) {
+    let u = |v: u32| {
+        if big {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    };
+    let f = |v: f32| {
+        if big {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    };
+    let mut out = Vec::new();
+    let record = |out: &mut Vec<u8>, body: &[u8]| {
+        out.extend(u(body.len() as u32));
+        out.extend_from_slice(body);
+        out.extend(u(body.len() as u32));
+    };
+    let mut header = b"CORD".to_vec();
+    let mut icntrl = [0u32; 20];
+    icntrl[0] = frames as u32;
+    icntrl[10] = cell as u32;
+    icntrl[19] = 24; // CHARMM version
+    for v in icntrl {
+        header.extend(u(v));
+    }
+    record(&mut out, &header);
+    let mut title = u(1).to_vec();
+    title.extend_from_slice(&[b' '; 80]);
+    record(&mut out, &title);
+    record(&mut out, &u(n as u32));
+    let mut rng = SplitMix64::new(13);
+    let mut all = Vec::new();
+    for _ in 0..frames {
+        let pos: Vec<[f32; 3]> = (0..n)
+            .map(|_| [0; 3].map(|_| rng.next_f32() * 30.0))
+            .collect();
+        if cell {
+            record(&mut out, &[0u8; 48]);
+        }
+        for axis in 0..3 {
+            let body: Vec<u8> = pos.iter().flat_map(|p| f(p[axis])).collect();
+            record(&mut out, &body);
+        }
+        all.push(pos);
+    }
+    (out, all)
+}
+
+#[test]
+fn dcd_frames_in_both_byte_orders() {
+    let (topology, _, _) = xtc_fixture(1000, 1);
+    for (big, cell) in [(false, true), (true, false)] {
+        let (bytes, frames) = dcd_bytes(1000, 3, big, cell);
+        let p = write(&format!("traj_{big}_{cell}.dcd"), &bytes);
+        let s = read_traj(&p, &topology, 1).unwrap();
+        assert_eq!(s.source.format, "DCD");
+        assert_eq!(s.source.frames, 3);
+        assert_eq!(positions(&s), frames[1], "Å, exact");
+        assert_eq!(labels(&s)[..2], ["O", "H"]);
+        assert!(read_traj(&p, &topology, 3)
+            .unwrap_err()
+            .to_string()
+            .contains("3 complete frames"));
+        // A cut file keeps its whole frames.
+        let cut = write("cut.dcd", &bytes[..bytes.len() - 100]);
+        assert_eq!(read_traj(&cut, &topology, 1).unwrap().source.frames, 2);
+    }
+    let (small_top, _, _) = xtc_fixture(7, 1);
+    let (bytes, _) = dcd_bytes(1000, 1, false, true);
+    let p = write("wrong_count.dcd", &bytes);
+    let e = read_traj(&p, &small_top, 0).unwrap_err().to_string();
+    assert!(e.contains("has 1000 atoms, but the topology has 7"), "{e}");
+    for (i, b) in damaged(&bytes).iter().enumerate() {
+        let q = write("damaged.dcd", b);
+        match read_traj(&q, &topology, 0) {
+            Ok(set) => set.validate(&q).unwrap_or_else(|e| panic!("case {i}: {e}")),
+            Err(e) => assert!(e.to_string().contains("damaged.dcd"), "case {i}: {e}"),
+        }
+    }
 }

@@ -69,7 +69,7 @@ struct Args {
     /// mmCIF) to read, 0-based.
     #[arg(long, value_name = "N")]
     frame: Option<usize>,
-    /// The atoms (elements, radii) of an XTC trajectory: a .gro, .pdb or
+    /// The atoms (elements, radii) of an XTC or DCD trajectory: a .gro, .pdb or
     /// .cif file of the same atoms in the same order.
     #[arg(long, value_name = "FILE")]
     topology: Option<std::path::PathBuf>,

@@ -796,7 +796,7 @@ pub struct InputSpec {
     pub radius: Option<f32>,
     pub radius_by_type: Vec<(crate::particles::TypeKey, f32)>,
     pub color: crate::color::ColorSpec,
-    /// `--topology FILE`: the atoms of an XTC trajectory.
+    /// `--topology FILE`: the atoms of an XTC or DCD trajectory.
     pub topology: Option<std::path::PathBuf>,
 }
 

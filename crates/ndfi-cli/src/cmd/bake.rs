@@ -39,7 +39,7 @@ pub(crate) fn repr_parser() -> impl TypedValueParser<Value = Repr> {
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc with --topology; gzip, bzip2, xz or zstd compressed).
+    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or .dcd with --topology; gzip, bzip2, xz or zstd compressed).
     pub data: PathBuf,
     /// Imposter file to write (safetensors-compatible).
     #[arg(short, long, value_name = "OUT.ndf")]

@@ -9,7 +9,7 @@ use crate::common::{InputArgs, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc with --topology; gzip, bzip2, xz or zstd compressed).
+    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or .dcd with --topology; gzip, bzip2, xz or zstd compressed).
     pub data: PathBuf,
     /// POV-Ray 3.7 scene to write.
     #[arg(short, long, value_name = "scene.pov")]

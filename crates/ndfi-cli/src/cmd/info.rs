@@ -10,7 +10,7 @@ use crate::common::InputArgs;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc with --topology; gzip, bzip2, xz or zstd compressed) or imposter (.ndf).
+    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or .dcd with --topology; gzip, bzip2, xz or zstd compressed) or imposter (.ndf).
     pub file: PathBuf,
     #[command(flatten)]
     pub input: InputArgs,

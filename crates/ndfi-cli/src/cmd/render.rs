@@ -73,7 +73,7 @@ fn parse_blend(s: &str) -> Result<(f32, f32), String> {
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc with --topology; gzip, bzip2, xz or zstd compressed).
+    /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or .dcd with --topology; gzip, bzip2, xz or zstd compressed).
     pub data: PathBuf,
     /// Output image: .png (sRGB) or .exr (linear float).
     #[arg(short, long, value_name = "OUT.png|OUT.exr")]
