@@ -184,14 +184,7 @@ pub fn read(path: &Path, bytes: &[u8], frame: usize, natoms: usize) -> Result<Dc
         frames += 1;
     }
     let Some(positions) = positions else {
-        return Err(ParticleError::format(
-            path,
-            Location::File,
-            format!(
-                "frame {frame} (0-based) requested, but the file has {frames} complete frame{}",
-                if frames == 1 { "" } else { "s" }
-            ),
-        ));
+        return Err(crate::error::missing_frame(path, frame, frames));
     };
     if let Some(i) = positions
         .iter()

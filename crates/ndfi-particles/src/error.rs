@@ -71,3 +71,15 @@ impl ParticleError {
 }
 
 pub type Result<T, E = ParticleError> = std::result::Result<T, E>;
+
+/// Frame `frame` asked of a file of `frames` complete frames.
+pub(crate) fn missing_frame(path: &std::path::Path, frame: usize, frames: usize) -> ParticleError {
+    ParticleError::format(
+        path,
+        Location::File,
+        format!(
+            "frame {frame} (0-based) requested, but the file has {frames} complete frame{}",
+            if frames == 1 { "" } else { "s" }
+        ),
+    )
+}

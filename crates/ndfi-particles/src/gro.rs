@@ -15,7 +15,7 @@
 use std::path::Path;
 
 use crate::elements::element_of_atom_name;
-use crate::error::{Location, ParticleError, Result};
+use crate::error::{missing_frame, Result};
 use crate::pdb::UNKNOWN_RADIUS;
 use crate::read::ReadOptions;
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
@@ -71,15 +71,7 @@ pub fn parse(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<ParticleSe
                 "empty file: no .gro title and atom count",
             ));
         }
-        return Err(ParticleError::format(
-            path,
-            Location::File,
-            format!(
-                "frame {} (0-based) requested, but the file has {frames} complete frame{}",
-                opts.frame,
-                if frames == 1 { "" } else { "s" }
-            ),
-        ));
+        return Err(missing_frame(path, opts.frame, frames));
     };
     set.source.frames = frames;
     Ok(set)

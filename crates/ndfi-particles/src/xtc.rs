@@ -101,14 +101,7 @@ pub fn read(path: &Path, bytes: &[u8], frame: usize, natoms: usize) -> Result<Xt
         at += size;
     }
     let Some((start, size)) = target else {
-        return Err(ParticleError::format(
-            path,
-            Location::File,
-            format!(
-                "frame {frame} (0-based) requested, but the file has {frames} complete frame{}",
-                if frames == 1 { "" } else { "s" }
-            ),
-        ));
+        return Err(crate::error::missing_frame(path, frame, frames));
     };
     let slice = &bytes[start..start + size];
     let mut decoded = molly::Frame::default();
