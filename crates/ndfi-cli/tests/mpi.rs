@@ -224,6 +224,17 @@ fn finish(mut child: Child, limit: Duration) -> (std::process::ExitStatus, Strin
     }
 }
 
+/// Sends signal `sig` (`-TERM`, `-KILL`) to process `pid`.
+fn signal(sig: &str, pid: u32) {
+    ok(
+        Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .output()
+            .unwrap(),
+        "kill",
+    );
+}
+
 /// The pids of this test's ranks whose `OMPI_COMM_WORLD_RANK` is `rank`.
 fn rank_pids(tag: &str, rank: u32) -> Vec<u32> {
     let want = [
@@ -251,13 +262,7 @@ fn sigterm_stops_every_rank_and_leaves_no_file() {
         let tag = format!("term-{split}-{}", std::process::id());
         let (child, data) = long_bake(&tag, split, &out);
         // What a scheduler (or Ctrl-C through mpirun) sends.
-        ok(
-            Command::new("kill")
-                .args(["-TERM", &child.id().to_string()])
-                .output()
-                .unwrap(),
-            "kill",
-        );
+        signal("-TERM", child.id());
         let (status, e) = finish(child, Duration::from_secs(60));
         assert!(
             !status.success(),
@@ -290,13 +295,7 @@ fn a_rank_that_dies_fails_the_job() {
         let (child, data) = long_bake(&tag, split, &out);
         let victims = rank_pids(&tag, 1);
         assert_eq!(victims.len(), 1, "{split}: rank 1's process: {victims:?}");
-        ok(
-            Command::new("kill")
-                .args(["-KILL", &victims[0].to_string()])
-                .output()
-                .unwrap(),
-            "kill",
-        );
+        signal("-KILL", victims[0]);
         let (status, e) = finish(child, Duration::from_secs(60));
         assert!(!status.success(), "{split}: {e}");
         assert!(

@@ -304,7 +304,11 @@ pub fn compression_of(path: &Path) -> Result<Compression> {
 /// bounded by `limits.max_alloc_bytes`; a broken stream is an error naming
 /// the compressed byte offset where it was found.
 pub fn read_bytes(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
-    let compression = compression_of(path)?;
+    read_stream(path, limits, compression_of(path)?)
+}
+
+/// [`read_bytes`] of a file whose compression is known.
+fn read_stream(path: &Path, limits: &Limits, compression: Compression) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
     let mut out = Vec::new();
     if compression == Compression::None {
@@ -397,28 +401,30 @@ impl std::ops::Deref for FileBytes {
 }
 
 /// Large uncompressed files are mapped (checked against the same limit as
-/// a copy); everything else goes through [`read_bytes`].
-fn load(path: &Path, limits: &Limits) -> Result<FileBytes> {
-    let compressed = compression_of(path)? != Compression::None;
+/// a copy); everything else goes through [`read_bytes`]. Returns the
+/// (decompressed) bytes and how the file was compressed.
+fn load(path: &Path, limits: &Limits) -> Result<(FileBytes, Compression)> {
+    let compression = compression_of(path)?;
     let len = std::fs::metadata(path)
         .map_err(|e| ParticleError::io(path, e))?
         .len();
-    if compressed || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
-        return read_bytes(path, limits).map(FileBytes::Owned);
+    if compression != Compression::None || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
+        return read_stream(path, limits, compression).map(|b| (FileBytes::Owned(b), compression));
     }
     let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
     // SAFETY: the map is read-only. As with any mapped file, another process
     // truncating it during the read would fault; readers of files being
     // rewritten should use `read_bytes`.
     let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| ParticleError::io(path, e))?;
-    Ok(FileBytes::Mapped(map))
+    Ok((FileBytes::Mapped(map), compression))
 }
 
 /// Reads any supported particle file, applies the radius rule and validates
 /// the result.
 pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
-    let bytes = load(path, &opts.limits)?;
-    let mut set = match Format::detect(path, &bytes[..bytes.len().min(4096)]) {
+    let (bytes, compression) = load(path, &opts.limits)?;
+    let format = Format::detect(path, &bytes[..bytes.len().min(4096)]);
+    let mut set = match format {
         Some(Format::Mmpld) if opts.column.is_some() => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
@@ -440,13 +446,13 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
             })
         }
         Some(Format::Mmpld) => mmpld::parse(path, &bytes, opts)?,
-        Some(Format::LammpsDump) => cut_to_share(lammps::parse(path, &bytes, opts)?, opts),
-        Some(Format::Xyz) => cut_to_share(xyz::parse(path, &bytes, opts)?, opts),
-        Some(Format::Gro) => cut_to_share(crate::gro::parse(path, &bytes, opts)?, opts),
-        Some(Format::Pdb) => cut_to_share(crate::pdb::parse(path, &bytes, opts)?, opts),
-        Some(Format::Cif) => cut_to_share(crate::pdb::parse_cif(path, &bytes, opts)?, opts),
-        Some(Format::Xtc) => cut_to_share(read_trajectory(path, &bytes, opts, Trajectory::Xtc)?, opts),
-        Some(Format::Dcd) => cut_to_share(read_trajectory(path, &bytes, opts, Trajectory::Dcd)?, opts),
+        Some(Format::LammpsDump) => lammps::parse(path, &bytes, opts)?,
+        Some(Format::Xyz) => xyz::parse(path, &bytes, opts)?,
+        Some(Format::Gro) => crate::gro::parse(path, &bytes, opts)?,
+        Some(Format::Pdb) => crate::pdb::parse(path, &bytes, opts)?,
+        Some(Format::Cif) => crate::pdb::parse_cif(path, &bytes, opts)?,
+        Some(Format::Xtc) => read_trajectory(path, &bytes, opts, Trajectory::Xtc)?,
+        Some(Format::Dcd) => read_trajectory(path, &bytes, opts, Trajectory::Dcd)?,
         None => {
             return Err(ParticleError::Unsupported {
                 path: path.into(),
@@ -454,7 +460,10 @@ pub fn read_path(path: &Path, opts: &ReadOptions) -> Result<ParticleSet> {
             })
         }
     };
-    let compression = compression_of(path)?;
+    // MMPLD decodes only its share; the others are cut here.
+    if format != Some(Format::Mmpld) {
+        set = cut_to_share(set, opts);
+    }
     if compression != Compression::None {
         set.source.notes.insert(
             0,
