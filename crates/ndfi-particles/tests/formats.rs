@@ -354,7 +354,8 @@ fn a_broken_stream_names_its_compressed_offset() {
 
 /// A `.gro` topology of `n` atoms and an XTC of `frames` frames of them
 /// (positions moving by 0.01 nm a frame), written with molly's writer.
-fn xtc_fixture(n: usize, frames: usize) -> (PathBuf, PathBuf, Vec<Vec<[f32; 3]>>) {
+/// Files are named by `tag`, so that tests running at once never share one.
+fn xtc_fixture(tag: &str, n: usize, frames: usize) -> (PathBuf, PathBuf, Vec<Vec<[f32; 3]>>) {
     let mut rng = SplitMix64::new(31);
     let base: Vec<[f32; 3]> = (0..n)
         .map(|_| [0; 3].map(|_| rng.next_f32() * 4.0))
@@ -376,8 +377,8 @@ fn xtc_fixture(n: usize, frames: usize) -> (PathBuf, PathBuf, Vec<Vec<[f32; 3]>>
         ));
     }
     gro.push_str("   4.00000   4.00000   4.00000\n");
-    let topology = write(&format!("xtc_top_{n}.gro"), gro.as_bytes());
-    let path = scratch(&format!("traj_{n}.xtc"));
+    let topology = write(&format!("{tag}_top_{n}.gro"), gro.as_bytes());
+    let path = scratch(&format!("{tag}_{n}.xtc"));
     let mut w = molly::XTCWriter::create(&path).unwrap();
     let mut all = Vec::new();
     for f in 0..frames {
@@ -413,7 +414,7 @@ fn read_traj(path: &Path, topology: &Path, frame: usize) -> Result<ParticleSet, 
 #[test]
 fn xtc_frames_with_a_gro_topology() {
     for n in [7, 1000] {
-        let (topology, path, frames) = xtc_fixture(n, 3);
+        let (topology, path, frames) = xtc_fixture("frames", n, 3);
         let s = read_traj(&path, &topology, 2).unwrap();
         assert_eq!(s.source.format, "XTC");
         assert_eq!(s.source.frames, 3);
@@ -433,8 +434,8 @@ fn xtc_frames_with_a_gro_topology() {
         assert!(e.contains("--topology"), "{e}");
     }
     // The wrong topology: its atom count is named.
-    let (_, path, _) = xtc_fixture(1000, 2);
-    let (small_top, _, _) = xtc_fixture(7, 1);
+    let (_, path, _) = xtc_fixture("count", 1000, 2);
+    let (small_top, _, _) = xtc_fixture("count", 7, 1);
     let e = read_traj(&path, &small_top, 0).unwrap_err();
     assert!(
         e.to_string()
@@ -446,7 +447,7 @@ fn xtc_frames_with_a_gro_topology() {
 
 #[test]
 fn damaged_xtc_never_panics() {
-    let (topology, path, _) = xtc_fixture(500, 3);
+    let (topology, path, _) = xtc_fixture("damaged", 500, 3);
     let bytes = std::fs::read(&path).unwrap();
     for (i, b) in damaged(&bytes).iter().enumerate() {
         let p = write("damaged.xtc", b);
@@ -545,7 +546,7 @@ fn dcd_bytes(n: usize, frames: usize, big: bool, cell: bool) -> (Vec<u8>, Vec<Ve
 
 #[test]
 fn dcd_frames_in_both_byte_orders() {
-    let (topology, _, _) = xtc_fixture(1000, 1);
+    let (topology, _, _) = xtc_fixture("dcd", 1000, 1);
     for (big, cell) in [(false, true), (true, false)] {
         let (bytes, frames) = dcd_bytes(1000, 3, big, cell);
         let p = write(&format!("traj_{big}_{cell}.dcd"), &bytes);
@@ -562,7 +563,7 @@ fn dcd_frames_in_both_byte_orders() {
         let cut = write("cut.dcd", &bytes[..bytes.len() - 100]);
         assert_eq!(read_traj(&cut, &topology, 1).unwrap().source.frames, 2);
     }
-    let (small_top, _, _) = xtc_fixture(7, 1);
+    let (small_top, _, _) = xtc_fixture("dcd", 7, 1);
     let (bytes, _) = dcd_bytes(1000, 1, false, true);
     let p = write("wrong_count.dcd", &bytes);
     let e = read_traj(&p, &small_top, 0).unwrap_err().to_string();
