@@ -317,23 +317,58 @@ fn a_rank_that_dies_fails_the_job() {
     }
 }
 
+/// Runs a 3-rank job that must fail before any file exists, and checks that
+/// exactly one rank said why (`expect` in its message).
+fn told_once(split: &str, data: &Path, out: &Path, extra: &[&str], expect: &[&str]) {
+    let o = run(&mut mpirun(3, "told", &bake_args(data, out, split, extra)));
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "{split}: {e}");
+    assert_eq!(e.matches("error:").count(), 1, "{split}: told once: {e}");
+    for x in expect {
+        assert!(e.contains(x), "{split}: no {x:?} in {e}");
+    }
+    assert!(!out.exists() && !partial(out).exists());
+}
+
 #[test]
 fn a_read_failure_is_told_once_and_writes_nothing() {
     let missing = scratch("missing.mmpld");
     let out = scratch("never.ndf");
-    for split in ["views", "data"] {
-        let o = run(&mut mpirun(
-            3,
-            "missing",
-            &bake_args(&missing, &out, split, &[]),
-        ));
-        let e = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert!(!o.status.success(), "{e}");
-        assert_eq!(e.matches("error:").count(), 1, "told once: {e}");
-        assert!(
-            e.contains("missing.mmpld") && e.contains("rank 0 of 3"),
-            "{e}"
+    // Twice each: the race this guards against (a quiet rank exiting before
+    // the teller spoke) showed once in a full CI run.
+    for split in ["views", "data", "views", "data"] {
+        told_once(
+            split,
+            &missing,
+            &out,
+            &[],
+            &["rank 0 of 3", "missing.mmpld"],
         );
-        assert!(!out.exists() && !partial(&out).exists());
     }
+}
+
+#[test]
+fn refused_options_are_told_once() {
+    let data = scratch("refused.mmpld");
+    write_twins(&data, 40);
+    let out = scratch("refused.ndf");
+    // Parameters every rank rejects alike, and a colouring the data split
+    // cannot do.
+    for split in ["views", "data"] {
+        told_once(
+            split,
+            &data,
+            &out,
+            &["--repr", "sparse", "--dtype", "f16"],
+            &["dtype f16 applies to dense files only"],
+        );
+    }
+    told_once(
+        "data",
+        &data,
+        &out,
+        &["--color-by", "type"],
+        &["--split data takes the file's colours only"],
+    );
+    std::fs::remove_file(data).ok();
 }

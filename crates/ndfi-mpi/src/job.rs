@@ -112,6 +112,11 @@ impl Job {
         (lowest != i32::MAX).then_some(lowest as u32)
     }
 
+    /// Blocks until every rank has called it (a collective).
+    pub fn barrier(&self) {
+        self.world.barrier();
+    }
+
     /// Blocks until rank 0 ends the job (with [`Self::abort`]): where a rank
     /// that stopped waits, so that rank 0 removes its partial file first.
     pub fn wait_for_root(&self) -> ! {

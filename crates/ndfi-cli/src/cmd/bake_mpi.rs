@@ -20,13 +20,14 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
     let share = (split == Split::Data).then_some(Share { rank, ranks });
     // Every rank sees the same arguments, so all refuse alike.
     if share.is_some() && args.input.color_by != ColorBy::File {
-        if rank != 0 {
-            return Err(anyhow::Error::new(Quiet));
-        }
-        anyhow::bail!(
-            "--split data takes the file's colours only (--color-by file): a palette legend or \
-             a colour map's automatic range would need every rank's particles"
-        );
+        return Err(told_once(
+            &job,
+            rank == 0,
+            anyhow::anyhow!(
+                "--split data takes the file's colours only (--color-by file): a palette legend \
+                 or a colour map's automatic range would need every rank's particles"
+            ),
+        ));
     }
     let read = args
         .input
@@ -45,11 +46,12 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
         .and_then(|r| r);
     // Agreed before the file exists: the first failing rank says why.
     if let Some(first) = job.first_failure(read.is_err()) {
-        return Err(match read {
-            Err(e) if first == rank => e.context(format!("rank {rank} of {ranks}")),
-            // Told once, by the rank that failed first.
-            _ => anyhow::Error::new(Quiet),
-        });
+        // Told once, by the rank that failed first.
+        let e = match read {
+            Err(e) => e.context(format!("rank {rank} of {ranks}")),
+            Ok(_) => anyhow::anyhow!("another rank failed"),
+        };
+        return Err(told_once(&job, first == rank, e));
     }
     let (set, legend) = read.expect("agreed ok");
     let varying = match split {
@@ -57,7 +59,10 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
         Split::Data => job.colors_vary(&set),
     };
     let params = args.params(!args.no_colors && varying, legend);
-    params.validate()?;
+    // Every rank validates the same parameters: rank 0 tells.
+    if let Err(e) = params.validate() {
+        return Err(told_once(&job, rank == 0, e.into()));
+    }
     let particles = match split {
         Split::Views => set.len() as u64,
         Split::Data => job.particles(&set),
@@ -123,6 +128,18 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
             })
         }
     }
+}
+
+/// Reports `e` from the `teller` rank only and fails every rank quietly.
+/// Every rank waits until the teller has spoken: one that exited non-zero
+/// first would make the launcher end the others, the teller among them,
+/// before its message was out (seen under load as a job that said nothing).
+fn told_once(job: &Job, teller: bool, e: anyhow::Error) -> anyhow::Error {
+    if teller {
+        eprintln!("error: {e:#}");
+    }
+    job.barrier();
+    anyhow::Error::new(Quiet)
 }
 
 fn report_job(s: &JobSummary, split: Split) {
