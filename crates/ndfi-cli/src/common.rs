@@ -10,8 +10,9 @@ use ndfi::math::Vec3;
 use ndfi::particles::{BoundingSphere, ParticleSet, RadiusRule};
 use ndfi::raycast::{Camera, ColorSource, ViewBasis};
 use ndfi::spec::{
-    finite, parse_az_el, parse_env, parse_light, parse_light_frame, parse_range, parse_rgba,
-    parse_vec3, positive_f64, AzEl, BrdfKind, Env, InputSpec, Light, LightFrame, ShadeSpec,
+    finite, parse_az_el, parse_env, parse_fov, parse_light, parse_light_frame, parse_pan,
+    parse_range, parse_rgba, parse_vec3, positive_f64, AzEl, BrdfKind, Env, InputSpec, Light,
+    LightFrame, ShadeSpec, ViewSpec,
 };
 pub use ndfi::spec::{parse_list, parse_rgb, positive_f32};
 
@@ -164,55 +165,34 @@ pub struct ViewArgs {
     #[arg(long, value_name = "U,V", value_parser = parse_pan, allow_hyphen_values = true)]
     pub pan: Option<[f64; 2]>,
     /// Perspective camera with this vertical field of view in degrees (default: orthographic).
-    #[arg(long, value_name = "DEG", value_parser = fov)]
+    #[arg(long, value_name = "DEG", value_parser = parse_fov)]
     pub perspective: Option<f64>,
     /// Perspective eye distance from the frame centre, in frame radii.
     #[arg(long, default_value_t = 3.0, value_parser = positive_f64)]
     pub distance: f64,
 }
 
-fn parse_pan(s: &str) -> Result<[f64; 2], String> {
-    let v = parse_list(s, 2, 2)?;
-    Ok([v[0], v[1]])
-}
-
-fn fov(s: &str) -> Result<f64, String> {
-    let v = positive_f64(s)?;
-    if v >= 180.0 {
-        return Err("field of view must be below 180 degrees".into());
-    }
-    Ok(v)
-}
-
 impl ViewArgs {
+    /// The options as the library's one definition.
+    pub fn spec(&self) -> ViewSpec {
+        ViewSpec {
+            view: self.view,
+            dir: self.dir,
+            up: self.up,
+            zoom: self.zoom,
+            pan: self.pan,
+            perspective: self.perspective,
+            distance: self.distance,
+        }
+    }
+
     pub fn basis(&self) -> ViewBasis {
-        let omega = self.dir.unwrap_or_else(|| self.view.direction());
-        ViewBasis::from_direction(omega, self.up)
+        self.spec().basis()
     }
 
     /// The camera for `frame` at `width`×`height`.
     pub fn camera(&self, frame: BoundingSphere, width: u32, height: u32) -> Camera {
-        let basis = self.basis();
-        match self.perspective {
-            Some(fov) => Camera::perspective(
-                frame,
-                basis,
-                self.distance * frame.radius,
-                fov,
-                width,
-                height,
-            ),
-            None => {
-                let mut cam = Camera::ortho(frame, basis, width, height);
-                if let Camera::Ortho(c) = &mut cam {
-                    c.zoom = self.zoom;
-                    if let Some([u, v]) = self.pan {
-                        c.pan = [u * frame.radius, v * frame.radius];
-                    }
-                }
-                cam
-            }
-        }
+        self.spec().camera(frame, width, height)
     }
 }
 
@@ -344,6 +324,68 @@ mod tests {
     struct Shade {
         #[command(flatten)]
         shading: ShadingArgs,
+    }
+
+    #[derive(Parser)]
+    struct View {
+        #[command(flatten)]
+        view: ViewArgs,
+        #[command(flatten)]
+        input: InputArgs,
+    }
+
+    /// The CLI's view and input defaults are the library's (the Python
+    /// package takes its defaults from there), and every option it sets
+    /// means the same.
+    #[test]
+    fn clap_view_and_input_options_mean_what_the_specs_say() {
+        let parse = |w: &[&str]| {
+            View::try_parse_from(std::iter::once("view").chain(w.iter().copied())).unwrap()
+        };
+        let d = parse(&[]);
+        assert_eq!(d.view.spec(), ViewSpec::default());
+        assert_eq!(
+            d.input.spec(),
+            InputSpec {
+                frame: Some(0),
+                ..InputSpec::default()
+            }
+        );
+        let words = [
+            "--view=-12.5,80",
+            "--up",
+            "0,1,0",
+            "--zoom",
+            "2.5",
+            "--pan=0.25,-0.5",
+            "--perspective",
+            "35",
+            "--distance",
+            "4",
+            "--frame",
+            "3",
+            "--radius",
+            "0.7",
+            "--color-by",
+            "intensity",
+            "--colormap",
+            "magma",
+            "--range=-1,2",
+            "--topology",
+            "top.gro",
+        ];
+        let clap = parse(&words);
+        let (mut view, mut input) = (ViewSpec::default(), InputSpec::default());
+        let mut it = words.iter();
+        while let Some(w) = it.next() {
+            let (n, v) = match w.split_once('=') {
+                Some((n, v)) => (n, v.to_string()),
+                None => (*w, it.next().unwrap().to_string()),
+            };
+            assert!(view.set(n, &v).unwrap() || input.set(n, &v).unwrap(), "{n}");
+        }
+        assert_eq!(clap.view.spec(), view);
+        assert_eq!(clap.input.spec(), input);
     }
 
     fn clap_spec(args: &[String]) -> ShadeSpec {

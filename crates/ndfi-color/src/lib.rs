@@ -146,6 +146,11 @@ impl Colormap {
     ];
 
     /// The name on the command line (`--colormap`).
+    /// The map called `name` (as [`Colormap::name`] spells it).
+    pub fn from_name(name: &str) -> Option<Colormap> {
+        Colormap::ALL.into_iter().find(|m| m.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Colormap::Viridis => "viridis",
@@ -320,9 +325,7 @@ impl Legend {
         match text("kind")?.as_str() {
             "ramp" => {
                 let name = text("colormap")?;
-                let map = Colormap::ALL
-                    .into_iter()
-                    .find(|m| m.name() == name)
+                let map = Colormap::from_name(&name)
                     .ok_or_else(|| format!("unknown colour map `{name}`"))?;
                 Ok(Legend::Ramp {
                     title: text("title")?,

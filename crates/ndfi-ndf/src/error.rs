@@ -21,6 +21,9 @@ pub enum NdfError {
     Incomplete { path: PathBuf, state: String },
     #[error("invalid bake parameters: {0}")]
     Params(String),
+    /// A view, level or pixel that the file does not have.
+    #[error("{0}")]
+    OutOfRange(String),
     /// The caller asked the bake to stop (see [`crate::bake_interruptible`]).
     #[error("interrupted: the unfinished file was removed")]
     Interrupted,

@@ -439,6 +439,39 @@ impl Imposter {
         let at = (y as usize * w as usize + x as usize) * b2;
         Some(slice[at..at + b2].to_vec())
     }
+
+    /// [`Self::pixel`] of view cell `(i, j)` of the octahedral grid, with an
+    /// error that says which index is outside the file (for `ndfi ndf-dump`
+    /// and the Python package).
+    pub fn histogram(
+        &self,
+        level: usize,
+        (i, j): (u32, u32),
+        (x, y): (u32, u32),
+    ) -> Result<Vec<f32>> {
+        let info = &self.info;
+        let v = info.params.views;
+        let bad = |m: String| Err(NdfError::OutOfRange(m));
+        if i >= v || j >= v {
+            return bad(format!("view {i},{j} is outside the {v}×{v} view grid"));
+        }
+        let Some(l) = info.levels.get(level) else {
+            return bad(format!(
+                "level {level} does not exist (the file has levels 0..={})",
+                info.levels.len() - 1
+            ));
+        };
+        if x >= l.res || y >= l.res {
+            return bad(format!(
+                "pixel {x},{y} is outside level {level} ({0}×{0})",
+                l.res
+            ));
+        }
+        // Views are stored row-major over (i, j) as the bake wrote them.
+        let view = (j * v + i) as usize;
+        self.pixel(level, view, x, y)
+            .ok_or_else(|| NdfError::OutOfRange(format!("view {i},{j} is missing from the file")))
+    }
 }
 
 fn decode(bytes: &[u8], dtype: Dtype) -> Cow<'_, [f32]> {

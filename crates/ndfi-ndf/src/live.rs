@@ -241,6 +241,38 @@ impl LiveNdf {
             .fold(w * h + (w / 2) * (h / 2), u64::saturating_add)
     }
 
+    /// The converged live NDF of `scene` (built from `set`) seen by `cam`,
+    /// with the particles' albedos beside the counts when `colored`: what
+    /// `ndfi render --method ndf` and the Python package draw. Refuses a
+    /// size above [`crate::MAX_SLICE_BYTES`] before allocating.
+    pub fn of_scene(
+        set: &ndfi_particles::ParticleSet,
+        scene: &Scene,
+        cam: &Camera,
+        params: &LiveParams,
+        colored: bool,
+    ) -> crate::Result<LiveNdf> {
+        let bytes = Self::bytes_for(cam, params, colored);
+        if bytes > crate::MAX_SLICE_BYTES {
+            return Err(crate::NdfError::Params(format!(
+                "a {}×{} live NDF with {}×{} bins needs {:.1} GiB, above the limit of {} GiB: \
+                 lower the resolution or the bins",
+                cam.width(),
+                cam.height(),
+                params.bins,
+                params.bins,
+                bytes as f64 / (1u64 << 30) as f64,
+                crate::MAX_SLICE_BYTES >> 30
+            )));
+        }
+        let mut live = LiveNdf::new(cam, params);
+        if colored {
+            live = live.with_albedo(set.albedos().into());
+        }
+        live.converge(scene);
+        Ok(live)
+    }
+
     /// Points this live NDF at another camera, unsampled, keeping its
     /// buffers when their sizes allow (an orbit: no allocation, and no page
     /// faults on memory the first round writes anyway). Every element is

@@ -240,10 +240,7 @@ impl Args {
 
 /// `--colormap` by the library's names.
 fn colormap(s: &str) -> Result<Colormap, String> {
-    Colormap::ALL
-        .into_iter()
-        .find(|c| c.name() == s)
-        .ok_or_else(|| format!("`{s}` is not a known colour map"))
+    Colormap::from_name(s).ok_or_else(|| format!("`{s}` is not a known colour map"))
 }
 
 /// Removes the temporary bake when the viewer exits.

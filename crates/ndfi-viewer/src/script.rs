@@ -174,10 +174,7 @@ fn parse_step(s: &str) -> Result<Step, String> {
         "show" => Step::Show(Show::parse(arg).ok_or("expected imposter, direct or split")?),
         "color-by" => Step::ColorBy(ColorBy::parse(arg)?),
         "colormap" => Step::Colormap(
-            Colormap::ALL
-                .into_iter()
-                .find(|m| m.name() == arg)
-                .ok_or_else(|| format!("`{arg}` is not a colour map"))?,
+            Colormap::from_name(arg).ok_or_else(|| format!("`{arg}` is not a colour map"))?,
         ),
         "wait" => Step::Wait,
         _ => return Err(format!("unknown step `{verb}`")),

@@ -14,8 +14,9 @@ use std::str::FromStr;
 
 use crate::math::{Image, Vec3};
 use crate::ndf::{MipChoice, ViewInterp};
+use crate::particles::BoundingSphere;
 use crate::pov::Material;
-use crate::raycast::ViewBasis;
+use crate::raycast::{Camera, ViewBasis};
 use crate::shade::{
     az_el_direction, BlinnPhong, Brdf, DirectionalLight, EnvError, EnvLight, EnvMap, Ggx, Lambert,
     Lighting, Phong,
@@ -786,6 +787,129 @@ mod tests {
     }
 }
 
+/// Where the camera looks from and how it projects (`--view … --distance`),
+/// for the CLI, the viewer and the Python package alike.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewSpec {
+    /// View direction as azimuth, elevation in degrees; `dir` overrides it.
+    pub view: AzEl,
+    /// View direction as a vector from the scene towards the camera.
+    pub dir: Option<Vec3>,
+    /// Up hint; near the poles a stable fallback is used.
+    pub up: Vec3,
+    /// Magnification of the framed square (orthographic only).
+    pub zoom: f64,
+    /// Window centre offset in frame radii along right, up (orthographic only).
+    pub pan: Option<[f64; 2]>,
+    /// Vertical field of view in degrees of a perspective camera.
+    pub perspective: Option<f64>,
+    /// Perspective eye distance from the frame centre, in frame radii.
+    pub distance: f64,
+}
+
+impl Default for ViewSpec {
+    fn default() -> Self {
+        ViewSpec {
+            view: AzEl { az: 30.0, el: 20.0 },
+            dir: None,
+            up: Vec3::new(0.0, 0.0, 1.0),
+            zoom: 1.0,
+            pan: None,
+            perspective: None,
+            distance: 3.0,
+        }
+    }
+}
+
+/// The view options that take a value, as [`ViewSpec::set`] names them.
+pub const VIEW_OPTIONS: [&str; 7] = [
+    "--view",
+    "--dir",
+    "--up",
+    "--zoom",
+    "--pan",
+    "--perspective",
+    "--distance",
+];
+
+impl ViewSpec {
+    pub fn basis(&self) -> ViewBasis {
+        let omega = self.dir.unwrap_or_else(|| self.view.direction());
+        ViewBasis::from_direction(omega, self.up)
+    }
+
+    /// The camera for `frame` at `width`×`height`.
+    pub fn camera(&self, frame: BoundingSphere, width: u32, height: u32) -> Camera {
+        let basis = self.basis();
+        match self.perspective {
+            Some(fov) => Camera::perspective(
+                frame,
+                basis,
+                self.distance * frame.radius,
+                fov,
+                width,
+                height,
+            ),
+            None => {
+                let mut cam = Camera::ortho(frame, basis, width, height);
+                if let Camera::Ortho(c) = &mut cam {
+                    c.zoom = self.zoom;
+                    if let Some([u, v]) = self.pan {
+                        c.pan = [u * frame.radius, v * frame.radius];
+                    }
+                }
+                cam
+            }
+        }
+    }
+
+    /// Whether this is the orthographic view of the whole framed dataset
+    /// that imposters hold (no perspective, zoom or pan); else why not.
+    pub fn whole_frame(&self) -> Result<(), String> {
+        if self.perspective.is_some() || self.zoom != 1.0 || self.pan.is_some() {
+            return Err(
+                "imposters are orthographic views of the whole framed dataset: \
+                        perspective, zoom and pan do not apply (change the resolution to \
+                        change the scale)"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
+
+    /// Sets the option `name` (e.g. `--view`) from `value`; `Ok(false)`
+    /// when `name` is not a view option.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
+        let err = |e: String| format!("{name} {value}: {e}");
+        match name {
+            "--view" => self.view = parse_az_el(value).map_err(err)?,
+            "--dir" => self.dir = Some(parse_vec3(value).map_err(err)?),
+            "--up" => self.up = parse_vec3(value).map_err(err)?,
+            "--zoom" => self.zoom = positive_f64(value).map_err(err)?,
+            "--pan" => self.pan = Some(parse_pan(value).map_err(err)?),
+            "--perspective" => self.perspective = Some(parse_fov(value).map_err(err)?),
+            "--distance" => self.distance = positive_f64(value).map_err(err)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+}
+
+/// `--pan U,V`.
+pub fn parse_pan(s: &str) -> Result<[f64; 2], String> {
+    let v = parse_list(s, 2, 2)?;
+    Ok([v[0], v[1]])
+}
+
+/// `--perspective DEG`: a field of view in (0, 180).
+pub fn parse_fov(s: &str) -> Result<f64, String> {
+    let v = positive_f64(s)?;
+    if v >= 180.0 {
+        return Err("field of view must be below 180 degrees".into());
+    }
+    Ok(v)
+}
+
 /// The options of every command that reads particles, in one place for the
 /// CLI and the viewer: the frame, radii, and the colour source
 /// ([`crate::color::ColorSpec`], applied right after reading).
@@ -848,6 +972,46 @@ impl InputSpec {
             .apply(&mut set)
             .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok((set, legend))
+    }
+
+    /// The options [`InputSpec::set`] takes.
+    pub const OPTIONS: [&'static str; 7] = [
+        "--frame",
+        "--topology",
+        "--radius",
+        "--radius-by-type",
+        "--color-by",
+        "--colormap",
+        "--range",
+    ];
+
+    /// Sets the option `name` (e.g. `--radius`) from `value`, as the CLI
+    /// parses it; `Ok(false)` when `name` is not an input option.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
+        let err = |e: String| format!("{name} {value}: {e}");
+        match name {
+            "--frame" => {
+                self.frame = Some(
+                    value
+                        .parse()
+                        .map_err(|_| err("not a frame number".into()))?,
+                )
+            }
+            "--topology" => self.topology = Some(PathBuf::from(value)),
+            "--radius" => self.radius = Some(positive_f32(value).map_err(err)?),
+            "--radius-by-type" => {
+                self.radius_by_type =
+                    crate::particles::RadiusRule::parse_by_type(value).map_err(err)?
+            }
+            "--color-by" => self.color.by = crate::color::ColorBy::parse(value).map_err(err)?,
+            "--colormap" => {
+                self.color.map = crate::color::Colormap::from_name(value)
+                    .ok_or_else(|| err("not a known colour map".into()))?
+            }
+            "--range" => self.color.range = Some(parse_range(value).map_err(err)?),
+            _ => return Ok(false),
+        }
+        Ok(true)
     }
 
     /// The options that differ from the defaults, as command-line words.

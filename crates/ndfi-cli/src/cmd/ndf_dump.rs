@@ -1,7 +1,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::Result;
 use ndfi::image::{write_image, BitDepth, Image};
 use ndfi::ndf::Imposter;
 
@@ -42,32 +42,9 @@ pub fn run(args: Args) -> Result<()> {
     let imp = Imposter::open(&args.imposter)?;
     let info = imp.info();
     let (i, j) = args.view;
-    if i >= info.params.views || j >= info.params.views {
-        bail!(
-            "--view {i},{j} is outside the {0}×{0} view grid",
-            info.params.views
-        );
-    }
-    let level = info.levels.get(args.level).ok_or_else(|| {
-        anyhow!(
-            "--level {} does not exist (the file has levels 0..={})",
-            args.level,
-            info.levels.len() - 1
-        )
-    })?;
     let (x, y) = args.pixel;
-    if x >= level.res || y >= level.res {
-        bail!(
-            "--pixel {x},{y} is outside level {} ({1}×{1})",
-            args.level,
-            level.res
-        );
-    }
-    // Views are stored row-major over (i, j) as the bake wrote them.
-    let view = (j * info.params.views + i) as usize;
-    let hist = imp
-        .pixel(args.level, view, x, y)
-        .ok_or_else(|| anyhow!("pixel out of range"))?;
+    let hist = imp.histogram(args.level, (i, j), (x, y))?;
+    let level = &info.levels[args.level];
     let grid = info.view_grid();
     let dir = grid.direction(i, j);
     let b = info.params.bins as usize;

@@ -4,7 +4,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use ndfi::color::{legend, Legend};
 use ndfi::image::{read_image, write_image, BitDepth};
-use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, MAX_SLICE_BYTES};
+use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
 use ndfi::particles::BoundingSphere;
 use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
 use ndfi::volume::{
@@ -369,25 +369,8 @@ fn run_ndf(
     // The particles' colours, as `--method direct` draws them, unless
     // --no-colors: per bin the summed albedo beside the count.
     let colored = matches!(args.shading.colors(set), ColorSource::Particles(_));
-    let bytes = LiveNdf::bytes_for(cam, &params, colored);
-    if bytes > MAX_SLICE_BYTES {
-        bail!(
-            "a {}×{} live NDF with {}×{} bins needs {:.1} GiB, above the limit of {} GiB: \
-             lower --res or --bins",
-            cam.width(),
-            cam.height(),
-            params.bins,
-            params.bins,
-            bytes as f64 / (1u64 << 30) as f64,
-            MAX_SLICE_BYTES >> 30
-        );
-    }
     let t0 = Instant::now();
-    let mut live = LiveNdf::new(cam, &params);
-    if colored {
-        live = live.with_albedo(set.albedos().into());
-    }
-    live.converge(scene);
+    let live = LiveNdf::of_scene(set, scene, cam, &params, colored)?;
     let t_sample = t0.elapsed();
     let t1 = Instant::now();
     let glyph = spec.glyph();

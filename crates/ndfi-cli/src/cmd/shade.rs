@@ -47,9 +47,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if args.view.perspective.is_some() || args.view.zoom != 1.0 || args.view.pan.is_some() {
-        bail!("imposters are orthographic views of the whole framed dataset: --perspective, --zoom and --pan do not apply (use --res to change the scale)");
-    }
+    args.view.spec().whole_frame().map_err(anyhow::Error::msg)?;
     let basis = args.view.basis();
     let spec = args.shading.spec();
     let lighting = spec.lighting(&basis, read_image)?;
