@@ -23,43 +23,6 @@ use crate::read::{ReadOptions, DEFAULT_RADIUS};
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, clip, line_err, Cell, Column, Lines};
 
-/// Van der Waals radii in Å: Bondi, J. Phys. Chem. 68 (1964) 441, where Bondi
-/// lists the element; Al, Ca, Ti and Fe, which Bondi lacks, from Alvarez,
-/// Dalton Trans. 42 (2013) 8617.
-const VDW_RADII: [(&str, f32); 23] = [
-    ("H", 1.20),
-    ("C", 1.70),
-    ("N", 1.55),
-    ("O", 1.52),
-    ("F", 1.47),
-    ("Na", 2.27),
-    ("Mg", 1.73),
-    ("Al", 2.25),
-    ("Si", 2.10),
-    ("P", 1.80),
-    ("S", 1.80),
-    ("Cl", 1.75),
-    ("Ar", 1.88),
-    ("K", 2.75),
-    ("Ca", 2.62),
-    ("Ti", 2.46),
-    ("Fe", 2.44),
-    ("Ni", 1.63),
-    ("Cu", 1.40),
-    ("Zn", 1.39),
-    ("Ag", 1.72),
-    ("Pt", 1.72),
-    ("Au", 1.66),
-];
-
-/// Van der Waals radius of an element symbol in any letter case (`AL`, `al`).
-pub fn vdw_radius(symbol: &str) -> Option<f32> {
-    VDW_RADII
-        .iter()
-        .find(|(s, _)| s.eq_ignore_ascii_case(symbol))
-        .map(|(_, r)| *r)
-}
-
 /// Most columns a Properties spec may declare (guards the per-column tables).
 const MAX_COLUMNS: usize = 4096;
 
@@ -216,7 +179,11 @@ fn radii_from_elements(
     labels: &[String],
     notes: &mut Vec<(String, String)>,
 ) {
-    let table: Vec<Option<f32>> = labels.iter().map(|l| vdw_radius(l)).collect();
+    // The one element table (radii and colours alike).
+    let table: Vec<Option<f32>> = labels
+        .iter()
+        .map(|l| crate::elements::element(l).map(|e| e.vdw))
+        .collect();
     let unknown: Vec<&str> = labels
         .iter()
         .zip(&table)
@@ -239,7 +206,7 @@ fn radii_from_elements(
             .map(|&k| table[k as usize - 1].unwrap_or(DEFAULT_RADIUS))
             .collect(),
     );
-    let mut note = "van der Waals radii in Å (Bondi 1964, Alvarez 2013)".to_string();
+    let mut note = "van der Waals radii in Å (Alvarez 2013)".to_string();
     if !unknown.is_empty() {
         note += &format!(
             "; default {DEFAULT_RADIUS} for {} (not in the table), use --radius-by-type",
@@ -496,12 +463,5 @@ mod tests {
         assert!(properties_layout("pos:R:3:x:Q:1").is_err());
         assert!(properties_layout("pos:R:3:x:R:99999999999").is_err());
         assert!(properties_layout("pos:R").is_err());
-    }
-
-    #[test]
-    fn vdw_lookup_ignores_case() {
-        assert_eq!(vdw_radius("AL"), Some(2.25));
-        assert_eq!(vdw_radius("o"), Some(1.52));
-        assert_eq!(vdw_radius("Xx"), None);
     }
 }

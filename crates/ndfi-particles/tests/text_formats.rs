@@ -222,13 +222,13 @@ fn plain_xyz_element_radii_and_frames() {
         [[0.0, 0.0, 0.0], [0.75, 0.5, 0.0], [1.0, 1.0, 1.0]]
     );
     assert_eq!(note(&s, "types"), "1=O, 2=H, 3=Xx");
-    // Bondi O and H; Xx is not an element in the table.
-    assert_eq!(s.radius.as_deref(), Some(&[1.52, 1.20, DEFAULT_RADIUS][..]));
+    // Alvarez O and H (the one element table); Xx is not an element.
+    assert_eq!(s.radius.as_deref(), Some(&[1.50, 1.20, DEFAULT_RADIUS][..]));
     assert!(note(&s, "radius").contains("default 0.5 for Xx"));
     let s = read("plain.xyz", 1);
     assert_eq!(positions(&s), [[5.0, 5.0, 5.0], [6.0, 6.0, 6.0]]);
     // Lower-case `al` still finds aluminium (Alvarez 2.25 Å).
-    assert_eq!(s.radius.as_deref(), Some(&[2.25, 1.52][..]));
+    assert_eq!(s.radius.as_deref(), Some(&[2.25, 1.50][..]));
     assert_eq!(note(&s, "types"), "1=al, 2=O");
 }
 
