@@ -31,9 +31,12 @@ from ._ndfi import (
     read_image,
     render,
     write_image,
+    INPUT_OPTIONS,
 )
+from .interop import from_ase, from_mdanalysis, from_ovito
 
 __all__ = [
+    "INPUT_OPTIONS",
     "Error",
     "Imposter",
     "Particles",
@@ -41,6 +44,9 @@ __all__ = [
     "VIEW_OPTIONS",
     "__version__",
     "bake",
+    "from_ase",
+    "from_mdanalysis",
+    "from_ovito",
     "open",
     "read",
     "read_image",
