@@ -25,8 +25,8 @@ use ndfi::spec::{
     VIEW_OPTIONS,
 };
 use numpy::{
-    Element, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray,
-    PyUntypedArrayMethods,
+    Element, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods,
+    PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{
@@ -241,17 +241,17 @@ struct Particles {
     source: Option<PathBuf>,
 }
 
-/// An array-like as an array of `T` with `ndim` axes, converting other
-/// dtypes once (numpy's `asarray`), and never copying one already of `T`.
-fn array_of<'py, T: Element>(
+/// An array-like as a numpy array of `dtype` with `ndim` axes (the last of
+/// a length in `last`), converting other dtypes once (numpy's `asarray`),
+/// never copying one already of `dtype`.
+fn checked_array<'py>(
     obj: &Bound<'py, PyAny>,
     name: &str,
     ndim: usize,
     last: Option<&[usize]>,
-) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
-    let py = obj.py();
-    let np = py.import("numpy")?;
-    let dtype = numpy::dtype::<T>(py);
+    dtype: Bound<'py, numpy::PyArrayDescr>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let np = obj.py().import("numpy")?;
     let arr = np
         .call_method1("asarray", (obj, dtype))
         .map_err(|e| value_error(format!("{name}: not an array of numbers ({e})")))?;
@@ -277,7 +277,78 @@ fn array_of<'py, T: Element>(
             got.join(", ")
         )));
     }
+    Ok(arr)
+}
+
+/// [`checked_array`] of `T`.
+fn array_of<'py, T: Element>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    ndim: usize,
+    last: Option<&[usize]>,
+) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
+    let arr = checked_array(obj, name, ndim, last, numpy::dtype::<T>(obj.py()))?;
     Ok(arr.cast::<PyArrayDyn<T>>()?.readonly())
+}
+
+/// Floating-point input as given: float64 stays float64 until ndfi's own
+/// f32 copy is made, so that copy is the only conversion; anything else is
+/// converted to float32 by numpy first.
+enum Floats<'py> {
+    F32(PyReadonlyArrayDyn<'py, f32>),
+    F64(PyReadonlyArrayDyn<'py, f64>),
+}
+
+impl<'py> Floats<'py> {
+    fn of(
+        obj: &Bound<'py, PyAny>,
+        name: &str,
+        ndim: usize,
+        last: Option<&[usize]>,
+    ) -> PyResult<Self> {
+        let f64_given = obj
+            .cast::<PyUntypedArray>()
+            .is_ok_and(|a| a.dtype().is_equiv_to(&numpy::dtype::<f64>(obj.py())));
+        Ok(if f64_given {
+            Floats::F64(array_of::<f64>(obj, name, ndim, last)?)
+        } else {
+            Floats::F32(array_of::<f32>(obj, name, ndim, last)?)
+        })
+    }
+
+    fn shape(&self) -> &[usize] {
+        match self {
+            Floats::F32(a) => a.shape(),
+            Floats::F64(a) => a.shape(),
+        }
+    }
+
+    /// Calls `f` with each row of `k` values, in C order, as f32.
+    fn rows(&self, k: usize, mut f: impl FnMut(&[f32])) {
+        match self {
+            Floats::F32(a) => match flat(a) {
+                std::borrow::Cow::Borrowed(v) => v.chunks_exact(k).for_each(f),
+                std::borrow::Cow::Owned(v) => v.chunks_exact(k).for_each(f),
+            },
+            Floats::F64(a) => {
+                let mut row = vec![0.0f32; k];
+                for r in flat(a).chunks_exact(k) {
+                    for (o, v) in row.iter_mut().zip(r) {
+                        *o = *v as f32;
+                    }
+                    f(&row);
+                }
+            }
+        }
+    }
+
+    /// The values as f32, in C order.
+    fn to_vec(&self) -> Vec<f32> {
+        match self {
+            Floats::F32(a) => flat(a).into_owned(),
+            Floats::F64(a) => flat(a).iter().map(|&v| v as f32).collect(),
+        }
+    }
 }
 
 /// Element symbols (any sequence of str) as 1-based types and their
@@ -369,33 +440,33 @@ impl Particles {
         elements: Option<&Bound<'_, PyAny>>,
         values: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let pos = array_of::<f32>(positions, "positions", 2, Some(&[3]))?;
+        let pos = Floats::of(positions, "positions", 2, Some(&[3]))?;
         let n = pos.shape()[0];
         let mut set = ParticleSet::new();
         set.reserve(n);
         // The one conversion: numpy's interleaved rows into ndfi's columns.
-        for p in flat(&pos).chunks_exact(3) {
+        pos.rows(3, |p| {
             set.x.push(p[0]);
             set.y.push(p[1]);
             set.z.push(p[2]);
-        }
+        });
         let global = match radii.map(|r| (r, r.extract::<f32>())) {
             None => DEFAULT_RADIUS,
             Some((_, Ok(r))) => r,
             Some((radii, Err(_))) => {
-                let r = array_of::<f32>(radii, "radii", 1, None)?;
-                if r.len() != n {
+                let r = Floats::of(radii, "radii", 1, None)?;
+                if r.shape()[0] != n {
                     return Err(value_error(format!(
                         "radii has {} values for {n} positions",
-                        r.len()
+                        r.shape()[0]
                     )));
                 }
-                set.radius = Some(flat(&r).into_owned());
+                set.radius = Some(r.to_vec());
                 1.0
             }
         };
         if let Some(c) = colors {
-            let c = array_of::<f32>(c, "colors", 2, Some(&[3, 4]))?;
+            let c = Floats::of(c, "colors", 2, Some(&[3, 4]))?;
             let k = c.shape()[1];
             if c.shape()[0] != n {
                 return Err(value_error(format!(
@@ -403,20 +474,22 @@ impl Particles {
                     c.shape()[0]
                 )));
             }
-            let v = flat(&c);
-            if let Some(i) = v.iter().position(|x| !(0.0..=1.0).contains(x)) {
+            let mut rgba = Vec::with_capacity(n);
+            let mut bad = None;
+            c.rows(k, |c| {
+                if bad.is_none() {
+                    if let Some(j) = c.iter().position(|x| !(0.0..=1.0).contains(x)) {
+                        bad = Some((rgba.len(), j, c[j]));
+                    }
+                }
+                rgba.push([c[0], c[1], c[2], if k == 4 { c[3] } else { 1.0 }]);
+            });
+            if let Some((i, j, v)) = bad {
                 return Err(value_error(format!(
-                    "colors[{}, {}] = {} is outside [0, 1] (linear RGB[A])",
-                    i / k,
-                    i % k,
-                    v[i]
+                    "colors[{i}, {j}] = {v} is outside [0, 1] (linear RGB[A])"
                 )));
             }
-            set.color = Some(
-                v.chunks_exact(k)
-                    .map(|c| [c[0], c[1], c[2], if k == 4 { c[3] } else { 1.0 }])
-                    .collect(),
-            );
+            set.color = Some(rgba);
         }
         if let Some(t) = types {
             let t = array_of::<i64>(t, "types", 1, None)?;
@@ -446,14 +519,14 @@ impl Particles {
             set.kind_labels = Some(labels);
         }
         if let Some(v) = values {
-            let v = array_of::<f32>(v, "values", 1, None)?;
-            if v.len() != n {
+            let v = Floats::of(v, "values", 1, None)?;
+            if v.shape()[0] != n {
                 return Err(value_error(format!(
                     "values has {} entries for {n} positions",
-                    v.len()
+                    v.shape()[0]
                 )));
             }
-            set.intensity = Some(flat(&v).into_owned());
+            set.intensity = Some(v.to_vec());
         }
         set.lists.push(ListInfo {
             range: 0..n,

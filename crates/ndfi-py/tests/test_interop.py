@@ -65,3 +65,26 @@ def test_ovito_data_collection():
     assert p.type_labels == ["C", "type2"]
     p = ndfi.from_ovito(_ovito_like(pos, [1, 1, 1], [(1, "Cu", 1.2)], radius=[0.1, 0.2, 0.3]))
     np.testing.assert_allclose(p.radii, [0.1, 0.2, 0.3], rtol=1e-6)
+
+
+def test_the_example_script_runs(tmp_path, monkeypatch):
+    """examples/md_to_image.py end to end with ASE (installed in CI) on a
+    small crystal, so the README's example cannot rot."""
+    import importlib.util
+    from pathlib import Path
+
+    from ase.build import bulk
+
+    xyz = tmp_path / "cu.xyz"
+    bulk("Cu", "fcc", a=3.6, cubic=True).repeat((4, 4, 4)).write(str(xyz))
+    script = Path(__file__).parents[1] / "examples" / "md_to_image.py"
+    spec = importlib.util.spec_from_file_location("md_to_image", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "out"
+    mod.main([str(xyz), "--tool", "ase", "--out", str(out), "--res", "64"])
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["data.ndf", "direct.png", "ndf.png"] + [f"orbit-{k:03}.png" for k in range(8)]
+    img = ndfi.read_image(out / "direct.png")
+    assert img.shape == (64, 64, 4) and img[..., 3].max() == 1.0
+    assert ndfi.open(out / "data.ndf").info["res"] == 32

@@ -32,9 +32,17 @@ def test_float64_and_rgb_are_converted_once():
     assert (p.colors[:, 3] == 1.0).all()
     np.testing.assert_array_equal(p.colors[:, :3], rgb[:, :3])
     # A transposed (non-contiguous) view reads the same values.
-    q = ndfi.Particles(np.ascontiguousarray(pos.T).T)
+    fortran = np.ascontiguousarray(pos.T).T
+    q = ndfi.Particles(fortran)
     np.testing.assert_array_equal(q.positions, pos)
     assert (q.radii == 0.5).all() and q.colors is None and q.types is None
+    # Float64 in Fortran order, and strided float64 radii.
+    f64 = fortran.astype(np.float64)
+    assert f64.flags.f_contiguous and not f64.flags.c_contiguous
+    r2 = np.repeat(radii.astype(np.float64), 2)[::2]
+    q = ndfi.Particles(f64, radii=r2, values=r2)
+    np.testing.assert_array_equal(q.positions, pos)
+    np.testing.assert_array_equal(q.radii, radii)
 
 
 def test_types_round_trip_through_a_lammps_dump(tmp_path):
@@ -128,3 +136,57 @@ def test_real_sample_reads_as_the_cli_reports(sample_mmpld, cli):
     info = cli("info", sample_mmpld)
     assert f"{len(p)} particles" in info, info
     assert np.isfinite(p.positions).all() and (p.radii > 0).all()
+
+
+def test_the_type_stubs_match_the_module():
+    """_ndfi.pyi declares every public function and method, with the
+    parameter names and defaults the module itself reports."""
+    import ast
+    import inspect
+    from pathlib import Path
+
+    from ndfi import _ndfi
+
+    stub = ast.parse((Path(ndfi.__file__).parent / "_ndfi.pyi").read_text())
+
+    def stub_params(fn):
+        a = fn.args
+        pos = a.posonlyargs + a.args
+        defaults = [None] * (len(pos) - len(a.defaults)) + a.defaults
+        pairs = list(zip(pos, defaults)) + list(zip(a.kwonlyargs, a.kw_defaults))
+        return [(x.arg, None if d is None else ast.literal_eval(d))
+                for x, d in pairs if x.arg != "self"]
+
+    def runtime_params(obj):
+        sig = inspect.signature(obj)
+        return [(n, None if p.default is p.empty else p.default)
+                for n, p in sig.parameters.items()
+                if p.kind != p.VAR_KEYWORD and n != "self"]
+
+    declared = {}
+    for node in stub.body:
+        if isinstance(node, ast.FunctionDef):
+            declared[node.name] = stub_params(node)
+        elif isinstance(node, ast.ClassDef):
+            for f in node.body:
+                if isinstance(f, ast.FunctionDef) and not f.decorator_list:
+                    declared[f"{node.name}.{f.name}"] = stub_params(f)
+    checked = 0
+    for name in dir(_ndfi):
+        obj = getattr(_ndfi, name)
+        if name.startswith("_") or not callable(obj):
+            continue
+        if isinstance(obj, type):
+            if issubclass(obj, BaseException):
+                continue
+            for m, f in vars(obj).items():
+                if not m.startswith("_") and callable(f):
+                    assert declared[f"{name}.{m}"] == runtime_params(getattr(obj, m)), m
+                    checked += 1
+            if "__init__" in {k.split(".")[-1] for k in declared if k.startswith(name)}:
+                assert declared[f"{name}.__init__"] == runtime_params(obj), name
+                checked += 1
+        else:
+            assert declared[name] == runtime_params(obj), name
+            checked += 1
+    assert checked >= 11
