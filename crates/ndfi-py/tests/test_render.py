@@ -177,9 +177,13 @@ def test_long_calls_release_the_gil(tmp_path, what):
     pos, radii, _ = gas(40000, colors=False)
     p = ndfi.Particles(pos, radii=radii)
     call = {
-        "bake": lambda: ndfi.bake(p, tmp_path / "gil.ndf", res=96, views=6),
-        "render": lambda: ndfi.render(p, res=1024, spp=4),
+        "bake": lambda k: ndfi.bake(p, tmp_path / "gil.ndf", res=96 * k, views=6),
+        "render": lambda k: ndfi.render(p, res=1024 * k, spp=4),
     }[what]
-    longest, took = _longest_wait_beside(call)
+    # Long enough to tell on any machine: double the work until it takes 0.2 s.
+    for k in (1, 2, 4):
+        longest, took = _longest_wait_beside(lambda: call(k))
+        if took > 0.2:
+            break
     assert took > 0.2, f"{what} took only {took:.3f} s: too short to tell"
     assert longest < 0.5 * took, f"{what}: a {longest:.3f} s wait in {took:.3f} s"
