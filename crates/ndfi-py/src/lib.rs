@@ -21,9 +21,10 @@ use ndfi::ndf::{
 use ndfi::particles::{ListInfo, ParticleSet, DEFAULT_RADIUS};
 use ndfi::raycast::{render as render_direct, ColorSource, Scene};
 use ndfi::spec::{
-    parse_interp, parse_mip, InputSpec, ShadeSpec, ViewSpec, NORMALIZED, VALUE_OPTIONS,
+    parse_interp, parse_mip, InputSpec, ShadeSpec, ViewSpec, VolumeSpec, NORMALIZED, VALUE_OPTIONS,
     VIEW_OPTIONS,
 };
+use ndfi::volume::Volume;
 use numpy::{
     Element, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods,
     PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
@@ -163,31 +164,35 @@ fn is_nested(v: &Bound<'_, PyAny>) -> PyResult<bool> {
     Ok(false)
 }
 
-/// The shading, view and input options a call takes.
+/// The shading, view and (for `render`) volume options of a call.
 #[derive(Default)]
 struct Options {
     shade: ShadeSpec,
     view: ViewSpec,
+    volume: VolumeSpec,
 }
 
-/// Parses `kwargs` into shading and view options (the CLI's parsers and
-/// defaults); any other name is an error naming what the call takes.
-fn options(kwargs: Option<&Bound<'_, PyDict>>, view: bool, what: &str) -> PyResult<Options> {
+/// Parses `kwargs` into shading, view and, where `volume`, volume options
+/// (the CLI's parsers and defaults); any other name is an error naming
+/// what the call takes.
+fn options(kwargs: Option<&Bound<'_, PyDict>>, volume: bool, what: &str) -> PyResult<Options> {
     let mut o = Options::default();
+    let takes = || option_names(volume);
     for w in words(kwargs)? {
         if w.flag {
             if w.name == NORMALIZED {
                 o.shade.normalized = true;
                 continue;
             }
-            return Err(unknown(&w.name, what, &shading_names(view)));
+            return Err(unknown(&w.name, what, &takes()));
         }
         for v in &w.values {
             let bad = |e: String| option_error(&w.name, v, e);
             let known = o.shade.set(&w.name, v).map_err(bad)?
-                || (view && o.view.set(&w.name, v).map_err(bad)?);
+                || o.view.set(&w.name, v).map_err(bad)?
+                || (volume && o.volume.set(&w.name, v).map_err(bad)?);
             if !known {
-                return Err(unknown(&w.name, what, &shading_names(view)));
+                return Err(unknown(&w.name, what, &takes()));
             }
         }
     }
@@ -217,12 +222,19 @@ fn unknown(name: &str, what: &str, takes: &[&str]) -> PyErr {
     ))
 }
 
-/// The shading options, and the view options where `view`.
-fn shading_names(view: bool) -> Vec<&'static str> {
+/// The shading options with the flag.
+fn shading_names() -> Vec<&'static str> {
     let mut n: Vec<&str> = VALUE_OPTIONS.to_vec();
     n.push(NORMALIZED);
-    if view {
-        n.extend(VIEW_OPTIONS);
+    n
+}
+
+/// Every keyword option of `render` (`volume`) or `shade`.
+fn option_names(volume: bool) -> Vec<&'static str> {
+    let mut n = shading_names();
+    n.extend(VIEW_OPTIONS);
+    if volume {
+        n.extend(VolumeSpec::OPTIONS);
     }
     n
 }
@@ -727,10 +739,13 @@ fn in_range(name: &str, v: u32, hi: u32) -> PyResult<u32> {
 /// writes to an .exr).
 ///
 /// `method`: "direct" (sphere glyphs, `spp`×`spp` samples a pixel, default
-/// 1) or "ndf" (the live NDF of exactly this camera, `bins`×`bins` normal
-/// bins, default `spp` 4). The other keywords are the CLI's shading and
-/// view options (`brdf`, `albedo`, `light`, …, `view`, `dir`, `up`, `zoom`,
-/// `pan`, `perspective`, `distance`) with its defaults.
+/// 1), "ndf" (the live NDF of exactly this camera, `bins`×`bins` normal
+/// bins, default `spp` 4), "volume" (a Gaussian-splatted density volume,
+/// ray marched) or "blend" (the volume where particles are small, glyphs
+/// where they are large). The other keywords are the CLI's shading, view
+/// and volume options (`brdf`, `albedo`, `light`, …, `view`, `dir`, `up`,
+/// `zoom`, `pan`, `perspective`, `distance`, `volume_grid`, `tf_color`,
+/// `blend_px`, …) with its defaults.
 #[pyfunction]
 #[pyo3(signature = (particles, *, res = 512, height = None, spp = None, method = "direct", bins = 8, mapping = "equal-area", no_colors = false, **kwargs))]
 #[allow(clippy::too_many_arguments)]
@@ -757,16 +772,30 @@ fn render<'py>(
     if set.is_empty() {
         return Err(value_error("the particle set is empty"));
     }
-    let live = match method {
-        "direct" => None,
-        "ndf" => Some(LiveParams {
+    /// What draws the image, as `--method` chooses.
+    enum Draw {
+        Direct(u32),
+        Ndf(LiveParams),
+        Volume { blend: bool },
+    }
+    let draw = match method {
+        "direct" => Draw::Direct(spp.unwrap_or(1)),
+        "ndf" => Draw::Ndf(LiveParams {
             bins: in_range("bins", bins, 64)?,
             spp: spp.unwrap_or(LiveParams::default().spp),
             mapping: normal_mapping(mapping)?,
         }),
+        "volume" | "blend" => {
+            if spp.is_some_and(|s| s > 1) {
+                return Err(value_error("spp applies to method direct and ndf only"));
+            }
+            Draw::Volume {
+                blend: method == "blend",
+            }
+        }
         m => {
             return Err(value_error(format!(
-                "method '{m}' is not one of direct, ndf (volume and blend: `ndfi render`)"
+                "method '{m}' is not one of direct, ndf, volume, blend"
             )))
         }
     };
@@ -779,20 +808,19 @@ fn render<'py>(
             .shade
             .lighting(cam.basis(), read_image)
             .map_err(ndfi_error)?;
-        let mut img = match &live {
-            None => render_direct(
-                &scene,
-                &cam,
-                spp.unwrap_or(1),
-                glyph.brdf(),
-                &lighting,
-                colors,
-            ),
-            Some(params) => {
+        let mut img = match &draw {
+            Draw::Direct(spp) => render_direct(&scene, &cam, *spp, glyph.brdf(), &lighting, colors),
+            Draw::Ndf(params) => {
                 let colored = matches!(colors, ColorSource::Particles(_));
                 let live =
                     LiveNdf::of_scene(set, &scene, &cam, params, colored).map_err(ndf_error)?;
                 live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto)
+            }
+            Draw::Volume { blend } => {
+                let vol = Volume::build(set, &o.volume.params())
+                    .map_err(|e| value_error(format!("volume: {e}")))?;
+                o.volume
+                    .draw(&vol, &scene, set, &cam, glyph.brdf(), &lighting, *blend)
             }
         };
         o.shade.expose(&mut img);
@@ -900,7 +928,7 @@ impl Imposter {
         interp: &str,
         kwargs: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let o = options(kwargs, true, "shade")?;
+        let o = options(kwargs, false, "shade")?;
         o.view.whole_frame().map_err(value_error)?;
         let res = in_range("res", res, 16384)?;
         let mip = parse_mip(mip).map_err(|e| value_error(format!("mip: {e}")))?;
@@ -1042,8 +1070,9 @@ fn _ndfi(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_image_py, m)?)?;
     m.add("Error", m.py().get_type::<Error>())?;
     let names = |v: &[&str]| v.iter().map(|n| py_name(n)).collect::<Vec<_>>();
-    m.add("SHADING_OPTIONS", names(&shading_names(false)))?;
+    m.add("SHADING_OPTIONS", names(&shading_names()))?;
     m.add("VIEW_OPTIONS", names(&VIEW_OPTIONS))?;
+    m.add("VOLUME_OPTIONS", names(&VolumeSpec::OPTIONS))?;
     m.add("INPUT_OPTIONS", names(&InputSpec::OPTIONS))?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

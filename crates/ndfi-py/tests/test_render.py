@@ -30,6 +30,12 @@ SHADING_CLI = ["--brdf", "blinn-phong", "--albedo", "0.9,0.6,0.3", "--specular",
           "--env", "cube"]),
         (dict(res=64, zoom=2, pan=(0.3, -0.2), normalized=True, brdf="phong"),
          ["--res", "64", "--zoom", "2", "--pan=0.3,-0.2", "--normalized", "--brdf", "phong"]),
+        (dict(res=48, method="volume", volume_grid=40, tf_color=(0.9, 0.7, 0.5),
+              tf_opacity_scale=0.5, view=(10, 30)),
+         ["--res", "48", "--method", "volume", "--volume-grid", "40", "--tf-color",
+          "0.9,0.7,0.5", "--tf-opacity-scale", "0.5", "--view", "10,30"]),
+        (dict(res=48, method="blend", blend_px=(0.5, 3), **SHADING),
+         ["--res", "48", "--method", "blend", "--blend-px", "0.5,3", *SHADING_CLI]),
     ],
 )
 def test_render_equals_the_cli(gas_file, tmp_path, cli, py, args):
@@ -57,8 +63,14 @@ def test_render_options_fail_like_the_cli(gas_file):
         ndfi.render(p, brdf="glass")
     with pytest.raises(ValueError, match="spp = 0 is outside 1..=64"):
         ndfi.render(p, spp=0)
-    with pytest.raises(ValueError, match="method 'volume' is not one of direct, ndf"):
-        ndfi.render(p, method="volume")
+    with pytest.raises(ValueError, match="method 'splat' is not one of direct, ndf, volume, blend"):
+        ndfi.render(p, method="splat")
+    with pytest.raises(ValueError, match="spp applies to method direct and ndf only"):
+        ndfi.render(p, method="volume", spp=2)
+    with pytest.raises(ValueError, match=r"blend_px='4,1': need 0 ≤ VOLUME_PX < PARTICLE_PX"):
+        ndfi.render(p, method="blend", blend_px=(4, 1))
+    with pytest.raises(TypeError, match="shade\\(\\) got an unexpected keyword argument 'tf_color'"):
+        ndfi.bake(p, gas_file[0].with_suffix(".ndf"), res=8, views=1).shade(tf_color=1)
     with pytest.raises(ValueError, match="field of view must be below 180"):
         ndfi.render(p, perspective=190)
 

@@ -910,6 +910,106 @@ pub fn parse_fov(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// The volume and blend options of `render --method volume|blend`
+/// (`--volume-grid … --blend-px`), for the CLI and the Python package.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VolumeSpec {
+    /// Voxels along the longest box side; `None`: a voxel ≈ the mean radius.
+    pub grid: Option<u32>,
+    /// Budget of the volume and its mip levels, in MiB.
+    pub max_mib: u64,
+    pub tf: crate::volume::TransferFunction,
+    pub blend: crate::volume::BlendParams,
+}
+
+impl Default for VolumeSpec {
+    fn default() -> Self {
+        VolumeSpec {
+            grid: None,
+            max_mib: crate::volume::VolumeParams::default().max_bytes >> 20,
+            tf: Default::default(),
+            blend: Default::default(),
+        }
+    }
+}
+
+impl VolumeSpec {
+    /// The options [`VolumeSpec::set`] takes.
+    pub const OPTIONS: [&'static str; 6] = [
+        "--volume-grid",
+        "--volume-max-mib",
+        "--tf-density-scale",
+        "--tf-opacity-scale",
+        "--tf-color",
+        "--blend-px",
+    ];
+
+    /// Sets the option `name` from `value`; `Ok(false)` when `name` is not
+    /// a volume option.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
+        let err = |e: String| format!("{name} {value}: {e}");
+        let count = |what: &str| format!("`{value}` is not {what}");
+        match name {
+            "--volume-grid" => {
+                self.grid = Some(value.parse().map_err(|_| err(count("a voxel count")))?)
+            }
+            "--volume-max-mib" => {
+                self.max_mib = value.parse().map_err(|_| err(count("a size in MiB")))?
+            }
+            "--tf-density-scale" => self.tf.density_scale = positive_f32(value).map_err(err)?,
+            "--tf-opacity-scale" => self.tf.opacity_scale = positive_f32(value).map_err(err)?,
+            "--tf-color" => self.tf.color = parse_rgb(value).map_err(err)?,
+            "--blend-px" => {
+                let (v, p) = parse_blend(value).map_err(err)?;
+                self.blend = crate::volume::BlendParams {
+                    volume_px: v,
+                    particle_px: p,
+                };
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// The volume's build parameters.
+    pub fn params(&self) -> crate::volume::VolumeParams {
+        crate::volume::VolumeParams {
+            grid: self.grid,
+            max_bytes: self.max_mib.saturating_mul(1 << 20),
+            ..Default::default()
+        }
+    }
+
+    /// The volume `vol` of `set` ray marched (`blend`: crisp glyphs of
+    /// `scene` where particles are large enough), unexposed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw(
+        &self,
+        vol: &crate::volume::Volume,
+        scene: &crate::raycast::Scene,
+        set: &crate::particles::ParticleSet,
+        cam: &Camera,
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+        blend: bool,
+    ) -> Image {
+        if blend {
+            crate::volume::render_blend(vol, scene, set, cam, brdf, lighting, &self.tf, self.blend)
+        } else {
+            crate::volume::render_volume(vol, cam, brdf, lighting, &self.tf)
+        }
+    }
+}
+
+/// `--blend-px V,P`: `0 ≤ V < P`.
+pub fn parse_blend(s: &str) -> Result<(f32, f32), String> {
+    let v = parse_list::<f64>(s, 2, 2)?;
+    if !(v[0] >= 0.0 && v[1] > v[0]) {
+        return Err("need 0 ≤ VOLUME_PX < PARTICLE_PX".into());
+    }
+    Ok((v[0] as f32, v[1] as f32))
+}
+
 /// The options of every command that reads particles, in one place for the
 /// CLI and the viewer: the frame, radii, and the colour source
 /// ([`crate::color::ColorSpec`], applied right after reading).

@@ -7,13 +7,10 @@ use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
 use ndfi::particles::BoundingSphere;
 use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
-use ndfi::volume::{
-    render_blend, render_volume, BlendParams, TransferFunction, Volume, VolumeParams,
-};
+use ndfi::spec::{parse_blend, VolumeSpec};
+use ndfi::volume::{BlendParams, TransferFunction, Volume};
 
-use crate::common::{
-    legend_to_draw, parse_list, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs,
-};
+use crate::common::{legend_to_draw, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -63,12 +60,23 @@ pub struct VolumeArgs {
     pub blend_px: (f32, f32),
 }
 
-fn parse_blend(s: &str) -> Result<(f32, f32), String> {
-    let v = parse_list::<f64>(s, 2, 2)?;
-    if !(v[0] >= 0.0 && v[1] > v[0]) {
-        return Err("need 0 ≤ VOLUME_PX < PARTICLE_PX".into());
+impl VolumeArgs {
+    /// The options as the library's one definition.
+    pub fn spec(&self) -> VolumeSpec {
+        VolumeSpec {
+            grid: self.volume_grid,
+            max_mib: self.volume_max_mib,
+            tf: TransferFunction {
+                density_scale: self.tf_density_scale,
+                opacity_scale: self.tf_opacity_scale,
+                color: self.tf_color,
+            },
+            blend: BlendParams {
+                volume_px: self.blend_px.0,
+                particle_px: self.blend_px.1,
+            },
+        }
     }
-    Ok((v[0] as f32, v[1] as f32))
 }
 
 #[derive(clap::Args)]
@@ -294,38 +302,21 @@ fn run_volume(
     if args.pyramid > 0 || args.spp.is_some_and(|s| s > 1) {
         bail!("--pyramid and --spp apply to --method direct and ndf only");
     }
-    let v = &args.volume;
-    let params = VolumeParams {
-        grid: v.volume_grid,
-        max_bytes: v.volume_max_mib.saturating_mul(1 << 20),
-        ..VolumeParams::default()
-    };
+    let v = args.volume.spec();
     let t0 = Instant::now();
-    let vol = Volume::build(set, &params)
+    let vol = Volume::build(set, &v.params())
         .with_context(|| format!("volume of {}", args.data.display()))?;
     let t_build = t0.elapsed();
-    let tf = TransferFunction {
-        density_scale: v.tf_density_scale,
-        opacity_scale: v.tf_opacity_scale,
-        color: v.tf_color,
-    };
     let t1 = Instant::now();
-    let mut img = match args.method {
-        Method::Blend => render_blend(
-            &vol,
-            scene,
-            set,
-            cam,
-            brdf,
-            lighting,
-            &tf,
-            BlendParams {
-                volume_px: v.blend_px.0,
-                particle_px: v.blend_px.1,
-            },
-        ),
-        _ => render_volume(&vol, cam, brdf, lighting, &tf),
-    };
+    let mut img = v.draw(
+        &vol,
+        scene,
+        set,
+        cam,
+        brdf,
+        lighting,
+        args.method == Method::Blend,
+    );
     args.shading.spec().expose(&mut img);
     out.write(&args.output, &mut img)?;
     let dims = vol.level(0).dims();
@@ -404,4 +395,41 @@ fn run_ndf(
         t_shade.as_secs_f64(),
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    #[derive(Parser)]
+    struct Vol {
+        #[command(flatten)]
+        volume: VolumeArgs,
+    }
+
+    /// clap's volume defaults and parses are the library's (the Python
+    /// package takes them from there).
+    #[test]
+    fn clap_volume_options_mean_what_the_spec_says() {
+        let parse = |w: &[&str]| Vol::try_parse_from(std::iter::once("v").chain(w.iter().copied()));
+        assert_eq!(parse(&[]).unwrap().volume.spec(), VolumeSpec::default());
+        let words = [
+            ("--volume-grid", "96"),
+            ("--volume-max-mib", "64"),
+            ("--tf-density-scale", "2.5"),
+            ("--tf-opacity-scale", "0.3"),
+            ("--tf-color", "0.2,0.4,0.9"),
+            ("--blend-px", "0.5,6"),
+        ];
+        let flat: Vec<&str> = words.iter().flat_map(|(n, v)| [*n, *v]).collect();
+        let mut spec = VolumeSpec::default();
+        for (n, v) in words {
+            assert!(spec.set(n, v).unwrap(), "{n}");
+        }
+        assert_eq!(parse(&flat).unwrap().volume.spec(), spec);
+        assert!(parse(&["--blend-px", "4,1"]).is_err());
+        assert!(VolumeSpec::default().set("--blend-px", "4,1").is_err());
+    }
 }

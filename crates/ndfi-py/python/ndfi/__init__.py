@@ -8,7 +8,8 @@ through the live NDF of one camera; :func:`bake` writes an imposter file, and
 Every shading and view option has the name and the default of the CLI's
 option of the same name, with ``_`` for ``-`` (``env_intensity`` is
 ``--env-intensity``); they are listed in :data:`SHADING_OPTIONS` and
-:data:`VIEW_OPTIONS`. Values are written as on the command line or as
+:data:`VIEW_OPTIONS` (and :data:`VOLUME_OPTIONS` for ``render``'s volume
+methods). Values are written as on the command line or as
 Python values: ``albedo=(0.9, 0.5, 0.2)``, ``view=(30, 20)``,
 ``light=[(30, 40), (200, 10, 0.5)]``, ``normalized=True``.
 
@@ -21,6 +22,7 @@ rest (a corrupt file, say). Long calls release the GIL.
 from ._ndfi import (
     SHADING_OPTIONS,
     VIEW_OPTIONS,
+    VOLUME_OPTIONS,
     Error,
     Imposter,
     Particles,
@@ -42,6 +44,7 @@ __all__ = [
     "Particles",
     "SHADING_OPTIONS",
     "VIEW_OPTIONS",
+    "VOLUME_OPTIONS",
     "__version__",
     "bake",
     "from_ase",

@@ -14,6 +14,7 @@ _Option = Any
 
 SHADING_OPTIONS: list[str]
 VIEW_OPTIONS: list[str]
+VOLUME_OPTIONS: list[str]
 INPUT_OPTIONS: list[str]
 __version__: str
 
