@@ -14,7 +14,7 @@ use ndfi::spec::{
     parse_range, parse_rgba, parse_vec3, positive_f64, AzEl, BrdfKind, Env, InputSpec, Light,
     LightFrame, ShadeSpec, ViewSpec,
 };
-pub use ndfi::spec::{parse_list, parse_rgb, positive_f32};
+pub use ndfi::spec::{parse_rgb, positive_f32};
 
 #[derive(Args, Clone, Debug, Default)]
 pub struct InputArgs {
