@@ -302,13 +302,7 @@ pub fn peak_rss_bytes() -> u64 {
 /// its first list has a colour, that colour's RGBA]`, as f32 for one
 /// all-gather.
 pub fn color_facts(set: &ParticleSet) -> [f32; 8] {
-    let mut lists = set
-        .lists
-        .iter()
-        .filter(|l| !l.range.is_empty())
-        .map(|l| l.color);
-    let first = lists.next().flatten();
-    let uniform = lists.all(|c| c == first);
+    let (first, uniform) = set.list_colors();
     let c = first.unwrap_or([0.0; 4]);
     let b = |v: bool| v as u8 as f32;
     [

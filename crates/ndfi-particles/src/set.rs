@@ -203,15 +203,20 @@ impl ParticleSet {
     /// Whether particles differ in colour (per-particle colours, or lists of
     /// different colours): what makes colour in a baked NDF worth its 4×.
     pub fn has_varying_colors(&self) -> bool {
-        self.color.is_some() || {
-            let mut list = self
-                .lists
-                .iter()
-                .filter(|l| !l.range.is_empty())
-                .map(|l| l.color);
-            let first = list.next().flatten();
-            first.is_some() && list.any(|c| c != first)
-        }
+        let (first, uniform) = self.list_colors();
+        self.color.is_some() || (first.is_some() && !uniform)
+    }
+
+    /// The colour of the first non-empty list, and whether every non-empty
+    /// list has that same colour (or none, as it has).
+    pub fn list_colors(&self) -> (Option<[f32; 4]>, bool) {
+        let mut lists = self
+            .lists
+            .iter()
+            .filter(|l| !l.range.is_empty())
+            .map(|l| l.color);
+        let first = lists.next().flatten();
+        (first, lists.all(|c| c == first))
     }
 
     /// Every particle's linear RGB albedo, [`Self::color_of`] without its
