@@ -306,11 +306,7 @@ impl ShadingArgs {
     }
 
     pub fn colors<'a>(&self, set: &'a ParticleSet) -> ColorSource<'a> {
-        if self.no_colors || !set.has_colors() {
-            ColorSource::White
-        } else {
-            ColorSource::Particles(set)
-        }
+        ColorSource::of(set, !self.no_colors)
     }
 }
 

@@ -105,15 +105,20 @@ fn scalar_text(v: &Bound<'_, PyAny>) -> PyResult<String> {
     Ok(v.str()?.to_string())
 }
 
-fn seq_text(v: &Bound<'_, PyAny>) -> PyResult<Option<Vec<String>>> {
-    if v.is_instance_of::<PyTuple>() || v.is_instance_of::<PyList>() {
-        return v
-            .try_iter()?
-            .map(|x| scalar_text(&x?))
-            .collect::<PyResult<Vec<_>>>()
-            .map(Some);
+fn is_seq(v: &Bound<'_, PyAny>) -> bool {
+    v.is_instance_of::<PyTuple>() || v.is_instance_of::<PyList>()
+}
+
+/// One option value: a sequence as `a,b,c`, else the scalar's text.
+fn value_text(v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if !is_seq(v) {
+        return scalar_text(v);
     }
-    Ok(None)
+    let items = v
+        .try_iter()?
+        .map(|x| scalar_text(&x?))
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(items.join(","))
 }
 
 fn words(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<Word>> {
@@ -136,14 +141,15 @@ fn words(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<Word>> {
             }
             continue;
         }
-        let values = match seq_text(&v)? {
-            // A list of sequences: the option once for each.
-            Some(_) if v.is_instance_of::<PyList>() && is_nested(&v)? => v
-                .try_iter()?
-                .map(|x| Ok(seq_text(&x?)?.unwrap_or_default().join(",")))
-                .collect::<PyResult<Vec<_>>>()?,
-            Some(items) => vec![items.join(",")],
-            None => vec![scalar_text(&v)?],
+        // A list of sequences: the option once for each.
+        let repeated =
+            v.is_instance_of::<PyList>() && v.try_iter()?.any(|x| x.is_ok_and(|x| is_seq(&x)));
+        let values = if repeated {
+            v.try_iter()?
+                .map(|x| value_text(&x?))
+                .collect::<PyResult<Vec<_>>>()?
+        } else {
+            vec![value_text(&v)?]
         };
         out.push(Word {
             name,
@@ -152,16 +158,6 @@ fn words(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<Word>> {
         });
     }
     Ok(out)
-}
-
-fn is_nested(v: &Bound<'_, PyAny>) -> PyResult<bool> {
-    for x in v.try_iter()? {
-        let x = x?;
-        if x.is_instance_of::<PyTuple>() || x.is_instance_of::<PyList>() {
-            return Ok(true);
-        }
-    }
-    Ok(false)
 }
 
 /// The shading, view and (for `render`) volume options of a call.
@@ -419,14 +415,6 @@ impl Particles {
             set,
             legend,
             source,
-        }
-    }
-
-    fn colors_for(&self, no_colors: bool) -> ColorSource<'_> {
-        if no_colors || !self.set.has_colors() {
-            ColorSource::White
-        } else {
-            ColorSource::Particles(&self.set)
         }
     }
 }
@@ -799,7 +787,7 @@ fn render<'py>(
             )))
         }
     };
-    let colors = p.colors_for(no_colors);
+    let colors = ColorSource::of(set, !no_colors);
     let img = py.detach(|| -> PyResult<Image> {
         let scene = Scene::with_frame(set, set.bounding_sphere());
         let cam = o.view.camera(scene.frame(), width, height);

@@ -22,7 +22,17 @@ pub enum ColorSource<'a> {
     Particles(&'a ParticleSet),
 }
 
-impl ColorSource<'_> {
+impl<'a> ColorSource<'a> {
+    /// The particles' own colours, or white when `use_colors` is off or
+    /// the set has none (`--no-colors` of every drawing command).
+    pub fn of(set: &'a ParticleSet, use_colors: bool) -> Self {
+        if use_colors && set.has_colors() {
+            ColorSource::Particles(set)
+        } else {
+            ColorSource::White
+        }
+    }
+
     #[inline]
     fn tint(&self, particle: u32) -> [f32; 3] {
         match self {
