@@ -788,7 +788,7 @@ mod tests {
 }
 
 /// Where the camera looks from and how it projects (`--view … --distance`),
-/// for the CLI, the viewer and the Python package alike.
+/// for the CLI and the Python package alike (the viewer orbits its own).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ViewSpec {
     /// View direction as azimuth, elevation in degrees; `dir` overrides it.
