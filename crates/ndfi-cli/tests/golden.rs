@@ -1,0 +1,285 @@
+//! Golden outputs: small files from seeded generators, committed under
+//! `tests/golden/`, that the current code must reproduce byte for byte.
+//!
+//! Every other bit-identity test compares two paths of the same build, so a
+//! change that moves every path at once (a mip rounding, a renamed header
+//! key, a PNG encoder setting) passes them; it fails here. Each stage reads
+//! the *committed* output of the stage before (renders and bakes read the
+//! golden `.mmpld`, shading reads the golden imposters), so one change shows
+//! up where it happens, and files of every format version written so far
+//! (dense version 1, sparse version 2, with and without colour) keep being
+//! read by the current reader.
+//!
+//! Tolerance: none, byte for byte. A change meant to move an output is
+//! blessed with
+//!
+//! ```sh
+//! NDFI_BLESS=1 cargo test -p ndfi-cli --test golden
+//! ```
+//!
+//! which rewrites the files that differ (and says which); run it until it
+//! blesses nothing (a blessed input moves the stages that read it), then
+//! commit the files with a note of why they moved. The files were made on x86-64 with AVX2; every
+//! SIMD path gives the scalar path's bits (their own tests check that).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn golden(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(name)
+}
+
+fn scratch_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ndfi-golden");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `ndfi args…` with `OUT` standing for a scratch file of `name`'s, and
+/// compares that file with the golden `name` (or rewrites the golden file
+/// under `NDFI_BLESS=1`). Returns a failure message, or none.
+fn check<S: AsRef<str>>(name: &str, args: &[S]) -> Option<String> {
+    let out = scratch_dir().join(name);
+    let _ = std::fs::remove_file(&out);
+    let out_s = out.to_str().unwrap();
+    let g = |f: &str| golden(f).to_str().unwrap().to_string();
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| match a.as_ref() {
+            "OUT" => out_s.to_string(),
+            a if a.starts_with("golden:") => g(&a["golden:".len()..]),
+            a => a.to_string(),
+        })
+        .collect();
+    let o = Command::new(env!("CARGO_BIN_EXE_ndfi"))
+        .args(&args)
+        .output()
+        .expect("run ndfi");
+    if !o.status.success() {
+        return Some(format!(
+            "{name}: `ndfi {}` failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&o.stderr)
+        ));
+    }
+    let got = std::fs::read(&out).expect("output written");
+    compare(name, &got, &out)
+}
+
+/// Compares `got` (kept at `kept`) with the golden `name`, or rewrites the
+/// golden file under `NDFI_BLESS=1`. Returns a failure message, or none.
+fn compare(name: &str, got: &[u8], kept: &Path) -> Option<String> {
+    let path = golden(name);
+    let want = std::fs::read(&path).ok();
+    if want.as_deref() == Some(got) {
+        return None;
+    }
+    if std::env::var_os("NDFI_BLESS").is_some() {
+        std::fs::write(&path, got).unwrap();
+        eprintln!("blessed {}", path.display());
+        return None;
+    }
+    Some(match want {
+        None => format!("{name}: no golden file {} (bless it)", path.display()),
+        Some(want) => {
+            let at = got
+                .iter()
+                .zip(&want)
+                .position(|(a, b)| a != b)
+                .unwrap_or(got.len().min(want.len()));
+            format!(
+                "{name}: {} bytes against the golden {}, first difference at byte {at}; \
+                 output kept at {}",
+                got.len(),
+                want.len(),
+                kept.display()
+            )
+        }
+    })
+}
+
+/// Checks every case and fails once with all mismatches, so a deliberate
+/// change shows its whole reach in one run.
+fn check_all<S: AsRef<str>>(cases: &[(&str, Vec<S>)]) {
+    let failures: Vec<String> = cases
+        .iter()
+        .filter_map(|(name, args)| check(name, args))
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} of {} golden outputs differ (NDFI_BLESS=1 cargo test -p ndfi-cli --test golden \
+         rewrites them when the change is meant):\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
+}
+
+/// A LAMMPS dump of a 12×12×8 lattice in three typed layers with a
+/// spherical pit: typed data for the coloured cases (`ndfi gen` writes
+/// MMPLD, which has no types). Written here, so its text is pinned too.
+fn lattice_dump() -> String {
+    let mut s = String::from(
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\nN\nITEM: BOX BOUNDS pp pp pp\n\
+         0 12\n0 12\n0 8\nITEM: ATOMS id type x y z\n",
+    );
+    let mut id = 0;
+    for z in 0..8 {
+        for y in 0..12 {
+            for x in 0..12 {
+                let (dx, dy, dz) = (x as f64 - 6.0, y as f64 - 6.0, z as f64 - 8.0);
+                if dx * dx + dy * dy + dz * dz < 16.0 {
+                    continue;
+                }
+                id += 1;
+                let shift = if z % 2 == 0 { 0.0 } else { 0.5 };
+                s += &format!(
+                    "{id} {} {:.3} {:.3} {:.3}\n",
+                    1 + z / 3,
+                    x as f64 + shift,
+                    y as f64 + shift,
+                    z as f64 * 0.9
+                );
+            }
+        }
+    }
+    s.replace("\nN\n", &format!("\n{id}\n"))
+}
+
+#[test]
+fn generators_write_the_golden_particle_files() {
+    check_all(&[
+        (
+            "shell.mmpld",
+            vec!["gen", "sphere-vgroove", "-o", "OUT", "--n", "3000", "--seed", "7"],
+        ),
+        (
+            "slab.mmpld",
+            vec!["gen", "slab", "-o", "OUT", "--n", "3000", "--seed", "7"],
+        ),
+    ]);
+    // The lattice is no generator's, but it is pinned the same way.
+    let dump = scratch_dir().join("lattice.dump");
+    std::fs::write(&dump, lattice_dump()).unwrap();
+    let differs = compare("lattice.dump", lattice_dump().as_bytes(), &dump);
+    assert!(differs.is_none(), "{}", differs.unwrap_or_default());
+}
+
+/// W 32, V 2, B 4, S 2: every level, both views, a few hundred bytes to a
+/// few hundred KiB.
+const SMALL: [&str; 8] = [
+    "--res", "32", "--views", "2", "--bins", "4", "--spp", "2",
+];
+
+#[test]
+fn bakes_write_the_golden_imposters() {
+    let bake = |data: &str, extra: &[&str]| -> Vec<String> {
+        let data = format!("golden:{data}");
+        // Dense colour is four tensors a level: one view of W 16 keeps it small.
+        let size: &[&str] = match extra.contains(&"dense") && extra.contains(&"type") {
+            true => &["--res", "16", "--views", "1", "--bins", "4", "--spp", "2"],
+            false => &SMALL,
+        };
+        ["bake", &data, "-o", "OUT"]
+            .into_iter()
+            .chain(size.iter().copied())
+            .chain(extra.iter().copied())
+            .map(String::from)
+            .collect()
+    };
+    let sparse = bake("shell.mmpld", &[]);
+    let dense = bake("shell.mmpld", &["--repr", "dense"]);
+    let f16 = bake("shell.mmpld", &["--repr", "dense", "--dtype", "f16"]);
+    let colored = bake("lattice.dump", &["--color-by", "type"]);
+    let colored_dense = bake("lattice.dump", &["--color-by", "type", "--repr", "dense"]);
+    check_all(&[
+        ("sparse.ndf", sparse),
+        ("dense.ndf", dense),
+        ("dense-f16.ndf", f16),
+        ("colored.ndf", colored),
+        ("colored-dense.ndf", colored_dense),
+    ]);
+}
+
+#[test]
+fn every_render_method_draws_the_golden_pixels() {
+    const R: [&str; 4] = ["-o", "OUT", "--res", "64"];
+    let render = |data: &str, extra: &[&str]| -> Vec<String> {
+        let data = format!("golden:{data}");
+        ["render", &data]
+            .into_iter()
+            .chain(R)
+            .chain(extra.iter().copied())
+            .map(String::from)
+            .collect()
+    };
+    let direct = render("shell.mmpld", &["--spp", "1"]);
+    let truth = render("shell.mmpld", &["--spp", "4", "--view", "30,20"]);
+    let ndf = render("shell.mmpld", &["--method", "ndf", "--view", "30,20"]);
+    let persp = render(
+        "shell.mmpld",
+        &["--method", "ndf", "--perspective", "40", "--brdf", "blinn-phong"],
+    );
+    let volume = render("shell.mmpld", &["--method", "volume"]);
+    let blend = render("shell.mmpld", &["--method", "blend"]);
+    let colored = render("lattice.dump", &["--method", "ndf", "--color-by", "type", "--view", "30,40"]);
+    let colored_truth = render("lattice.dump", &["--spp", "2", "--color-by", "type", "--view", "30,40"]);
+    check_all(&[
+        ("render-direct.png", direct),
+        ("render-truth.png", truth),
+        ("render-ndf.png", ndf),
+        ("render-ndf-perspective.png", persp),
+        ("render-volume.png", volume),
+        ("render-blend.png", blend),
+        ("render-ndf-colored.png", colored),
+        ("render-truth-colored.png", colored_truth),
+    ]);
+}
+
+/// Shading reads the committed imposters: files of every format version
+/// written so far keep shading to the same pixels.
+#[test]
+fn golden_imposters_shade_to_the_golden_pixels() {
+    check_all(&[
+        (
+            "shade-sparse.png",
+            vec!["shade", "golden:sparse.ndf", "-o", "OUT", "--res", "64"],
+        ),
+        (
+            "shade-dense.png",
+            vec!["shade", "golden:dense.ndf", "-o", "OUT", "--res", "64"],
+        ),
+        (
+            "shade-dense-f16.png",
+            vec![
+                "shade",
+                "golden:dense-f16.ndf",
+                "-o",
+                "OUT",
+                "--res",
+                "48",
+                "--view",
+                "30,20",
+            ],
+        ),
+        (
+            "shade-colored.png",
+            vec!["shade", "golden:colored.ndf", "-o", "OUT", "--res", "64"],
+        ),
+        (
+            "shade-colored-dense.png",
+            vec![
+                "shade",
+                "golden:colored-dense.ndf",
+                "-o",
+                "OUT",
+                "--res",
+                "16",
+                "--mip",
+                "1",
+            ],
+        ),
+    ]);
+}
