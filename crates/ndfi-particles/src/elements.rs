@@ -106,21 +106,38 @@ pub fn element_of_atom_name(name: &str, residue: &str) -> Option<&'static Elemen
     element(first.get(..1)?)
 }
 
-/// Gives every particle of `set` whose type is labelled with an element
-/// its van der Waals radius (in Å), the others keeping theirs; `false`
-/// (and nothing changed) when no label is an element.
+/// Gives every particle of `set` whose element is known its van der Waals
+/// radius (in Å), the others keeping theirs: its own element where the
+/// set has one per particle ([`crate::ParticleSet::elements`]), else its
+/// type's label. `false` (and nothing changed) when no symbol is an element.
 pub fn radii_from_labels(set: &mut crate::ParticleSet) -> bool {
-    let (Some(kinds), Some(labels)) = (&set.kind, &set.kind_labels) else {
-        return false;
+    let radii = match (&set.elements, &set.kind, &set.kind_labels) {
+        (Some(e), _, _) => radii_of(set, &e.symbols, |i| Some(e.of[i] as usize)),
+        (None, Some(kinds), Some(labels)) => {
+            radii_of(set, labels, |i| (kinds[i] as usize).checked_sub(1))
+        }
+        _ => None,
     };
-    let radius_of: Vec<Option<f32>> = labels.iter().map(|l| element(l).map(|e| e.vdw)).collect();
-    if radius_of.iter().all(Option::is_none) {
-        return false;
+    let found = radii.is_some();
+    if let Some(r) = radii {
+        set.radius = Some(r);
     }
-    let radii: Vec<f32> = kinds
-        .iter()
-        .enumerate()
-        .map(|(i, &k)| {
+    found
+}
+
+/// Every particle's radius: that of `symbols[which(i)]` where it is an
+/// element, else its own; `None` when no symbol is an element.
+fn radii_of(
+    set: &crate::ParticleSet,
+    symbols: &[String],
+    which: impl Fn(usize) -> Option<usize>,
+) -> Option<Vec<f32>> {
+    let radius_of: Vec<Option<f32>> = symbols.iter().map(|l| element(l).map(|e| e.vdw)).collect();
+    if radius_of.iter().all(Option::is_none) {
+        return None;
+    }
+    let radii = (0..set.len())
+        .map(|i| {
             // Lists may not be laid out yet: their radius, else the default.
             let own = || match &set.radius {
                 Some(r) => r[i],
@@ -130,13 +147,12 @@ pub fn radii_from_labels(set: &mut crate::ParticleSet) -> bool {
                     .find(|l| l.range.contains(&i))
                     .map_or(crate::DEFAULT_RADIUS, |l| l.radius),
             };
-            k.checked_sub(1)
-                .and_then(|k| radius_of.get(k as usize).copied().flatten())
+            which(i)
+                .and_then(|k| radius_of.get(k).copied().flatten())
                 .unwrap_or_else(own)
         })
         .collect();
-    set.radius = Some(radii);
-    true
+    Some(radii)
 }
 
 #[cfg(test)]

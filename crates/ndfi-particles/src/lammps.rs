@@ -9,10 +9,11 @@
 //! (scaled by the box, triclinic tilt included). Wrapped `x` wins when several
 //! are present because it keeps a periodic system inside its box. `radius`
 //! wins over `diameter`; `type` becomes [`ParticleSet::kind`] (an `element`
-//! column is mapped to 1-based types when `type` is absent). Of the other
-//! columns (`c_pe`, `vx`, `q`, …) only the one named by
-//! [`ReadOptions::column`] is read, into [`ParticleSet::column`]; a note
-//! lists them all for `ndfi info`.
+//! column is mapped to 1-based types when `type` is absent, and names the
+//! types beside it; where one type holds several elements each atom keeps
+//! its own, [`ParticleSet::elements`]). Of the other columns (`c_pe`, `vx`,
+//! `q`, …) only the one named by [`ReadOptions::column`] is read, into
+//! [`ParticleSet::column`]; a note lists them all for `ndfi info`.
 //!
 //! Order: with an `id` column the atoms are stably sorted by id, so the set
 //! does not depend on the MPI rank order a parallel run wrote them in (equal
@@ -26,7 +27,7 @@ use std::path::Path;
 
 use crate::error::{Location, ParticleError, Result};
 use crate::read::{ReadOptions, DEFAULT_RADIUS};
-use crate::set::{ListInfo, ParticleSet, SourceInfo};
+use crate::set::{Elements, ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, clip, line_err, Cell, Column, Lines};
 
 const TIMESTEP: &[u8] = b"ITEM: TIMESTEP";
@@ -399,31 +400,15 @@ fn parse_atoms(
         cell: if scaled { cell } else { None },
         extra_ok: false,
     };
-    let rows = text::read_rows(path, lines, &opts.limits, count, &table)?;
-    let mut set = rows.set;
+    let mut rows = text::read_rows(path, lines, &opts.limits, count, &table)?;
+    let mut set = std::mem::take(&mut rows.set);
     set.source.value_columns = value_columns;
     if roles.contains(&Column::Label) {
         notes.push(("types".into(), rows.labels.describe()));
         set.kind_labels = Some(rows.labels.labels().to_vec());
     }
-    if !rows.type_labels.is_empty() {
-        // Types keep their numbers; the element column names them.
-        let max = rows.type_labels.keys().max().copied().unwrap_or(0);
-        let names: Vec<String> = (1..=max)
-            .map(|t| {
-                rows.type_labels
-                    .get(&t)
-                    .cloned()
-                    .unwrap_or_else(|| t.to_string())
-            })
-            .collect();
-        let described: Vec<String> = rows
-            .type_labels
-            .iter()
-            .map(|(t, l)| format!("{t}={l}"))
-            .collect();
-        notes.push(("types".into(), described.join(", ")));
-        set.kind_labels = Some(names);
+    if !rows.type_symbols.is_empty() {
+        name_types(&mut set, &mut rows, radius_col.is_none(), notes);
     }
     let element_radii = radius_col.is_none() && crate::elements::radii_from_labels(&mut set);
     if element_radii {
@@ -476,4 +461,102 @@ fn sort_by_id(set: &mut ParticleSet, ids: &[u64]) {
     if let Some(c) = set.column.as_mut() {
         permute(&mut c.values, &order);
     }
+    if let Some(e) = set.elements.as_mut() {
+        permute(&mut e.of, &order);
+    }
+}
+
+/// Names the types from an `element` column beside `type` (their numbers
+/// are kept). A type whose atoms all name one symbol is labelled with it.
+/// Real dumps also put atoms of several elements in one type (a dummy `X`
+/// beside `H`): such a type is labelled with its symbols sorted and joined
+/// by `/` (`H/X`; sorted, so not the MPI rank order the file was written
+/// in), and every atom keeps its own symbol in [`ParticleSet::elements`]
+/// for its radius and colour; one note says so, another names the symbols
+/// that are no element.
+fn name_types(
+    set: &mut ParticleSet,
+    rows: &mut text::Rows,
+    no_radius_column: bool,
+    notes: &mut Vec<(String, String)>,
+) {
+    let symbols = rows.symbols.labels();
+    let label = |of_type: &[u32]| {
+        let mut names: Vec<&str> = of_type
+            .iter()
+            .map(|&e| symbols[e as usize].as_str())
+            .collect();
+        names.sort_unstable();
+        names
+    };
+    let max = rows.type_symbols.keys().max().copied().unwrap_or(0);
+    set.kind_labels = Some(
+        (1..=max)
+            .map(|t| match rows.type_symbols.get(&t) {
+                Some(of_type) => label(of_type).join("/"),
+                None => t.to_string(),
+            })
+            .collect(),
+    );
+    let described: Vec<String> = rows
+        .type_symbols
+        .iter()
+        .map(|(t, of_type)| format!("{t}={}", label(of_type).join("/")))
+        .collect();
+    notes.push(("types".into(), described.join(", ")));
+    let mixed: Vec<String> = rows
+        .type_symbols
+        .iter()
+        .filter(|(_, of_type)| of_type.len() > 1)
+        .map(|(t, of_type)| {
+            let names: Vec<&str> = label(of_type).into_iter().map(clip).collect();
+            let (last, rest) = names.split_last().expect("several");
+            format!("type {t} holds {} and {last}", rest.join(", "))
+        })
+        .collect();
+    if mixed.is_empty() {
+        return;
+    }
+    notes.push((
+        "elements".into(),
+        format!(
+            "{}; each atom keeps its own element",
+            listed(&mixed, "types")
+        ),
+    ));
+    let mut unknown: Vec<&str> = symbols
+        .iter()
+        .filter(|s| crate::elements::element(s).is_none())
+        .map(|s| clip(s))
+        .collect();
+    unknown.sort_unstable();
+    if !unknown.is_empty() {
+        let radius = if no_radius_column {
+            format!("radius {DEFAULT_RADIUS}, ")
+        } else {
+            String::new()
+        };
+        notes.push((
+            "unknown elements".into(),
+            format!(
+                "{} ({radius}grey under --color-by element)",
+                listed(&unknown, "symbols")
+            ),
+        ));
+    }
+    set.elements = Some(Elements {
+        symbols: symbols.to_vec(),
+        of: std::mem::take(&mut rows.element_of),
+    });
+}
+
+/// `items` joined by `, `, the first few only: a file may hold thousands.
+fn listed(items: &[impl AsRef<str>], what: &str) -> String {
+    const SHOWN: usize = 8;
+    let mut s: Vec<&str> = items.iter().take(SHOWN).map(AsRef::as_ref).collect();
+    let more = format!("… {} more {what}", items.len().saturating_sub(SHOWN));
+    if items.len() > SHOWN {
+        s.push(&more);
+    }
+    s.join(", ")
 }

@@ -26,5 +26,6 @@ pub use read::{
     DEFAULT_RADIUS,
 };
 pub use set::{
-    BoundingSphere, Checksum, ListInfo, ParticleSet, Scale, Share, SourceInfo, ValueColumn,
+    BoundingSphere, Checksum, Elements, ListInfo, ParticleSet, Scale, Share, SourceInfo,
+    ValueColumn,
 };

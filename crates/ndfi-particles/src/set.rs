@@ -91,6 +91,63 @@ pub struct ValueColumn {
     pub values: Vec<f32>,
 }
 
+/// Each particle's own element symbol, where a file names one per atom and
+/// a type holds atoms of several elements (one LAMMPS type for `H` and the
+/// dummy `X`), so the type's label cannot name it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Elements {
+    /// The symbols as the file spells them, each once (a symbol the
+    /// element table lacks, such as `X`, included).
+    pub symbols: Vec<String>,
+    /// Each particle's symbol, as an index into `symbols`.
+    pub of: Vec<u32>,
+}
+
+impl Elements {
+    /// The symbol of particle `i`.
+    pub fn symbol(&self, i: usize) -> &str {
+        &self.symbols[self.of[i] as usize]
+    }
+
+    /// The index of `symbol`, added if new.
+    fn index(&mut self, symbol: &str) -> u32 {
+        match self.symbols.iter().position(|s| s == symbol) {
+            Some(i) => i as u32,
+            None => {
+                self.symbols.push(symbol.to_string());
+                self.symbols.len() as u32 - 1
+            }
+        }
+    }
+
+    /// The elements of a set that has none of its own: each particle's
+    /// type label, or `""` (no element) where its type has none.
+    fn of_types(from: &ParticleSet) -> Elements {
+        let mut e = Elements::default();
+        let labels = from.kind_labels.as_deref().unwrap_or_default();
+        // Index 0 stands for a type without a label.
+        let none = e.index("");
+        let by_type: Vec<u32> = labels.iter().map(|l| e.index(l)).collect();
+        e.of = match &from.kind {
+            Some(kinds) => kinds
+                .iter()
+                .map(|&t| {
+                    let t = (t as usize).checked_sub(1);
+                    t.and_then(|t| by_type.get(t)).copied().unwrap_or(none)
+                })
+                .collect(),
+            None => vec![none; from.len()],
+        };
+        e
+    }
+
+    /// Appends `other`'s particles, renumbering its symbols into ours.
+    fn extend(&mut self, other: Elements) {
+        let to: Vec<u32> = other.symbols.iter().map(|s| self.index(s)).collect();
+        self.of.extend(other.of.iter().map(|&i| to[i as usize]));
+    }
+}
+
 /// Particles as a structure of arrays. Optional attributes are either present
 /// for every particle or absent.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -107,8 +164,15 @@ pub struct ParticleSet {
     /// Per-particle atom type (LAMMPS `type`, XYZ element index).
     pub kind: Option<Vec<u32>>,
     /// The label of type `t` at index `t − 1` (an element symbol, where the
-    /// file named the types: XYZ species, a LAMMPS `element` column).
+    /// file named the types: XYZ species, a LAMMPS `element` column). A
+    /// type whose atoms name several elements is labelled with them all,
+    /// sorted and joined by `/` (`H/X`), and its atoms' own are in
+    /// [`Self::elements`].
     pub kind_labels: Option<Vec<String>>,
+    /// Each particle's own element, only where a type holds several
+    /// (otherwise `kind_labels` names every particle's element). Radii and
+    /// `--color-by element` then follow the particle, not its type.
+    pub elements: Option<Elements>,
     /// The per-particle column asked for with [`crate::ReadOptions::column`].
     pub column: Option<ValueColumn>,
     pub lists: Vec<ListInfo>,
@@ -247,7 +311,8 @@ impl ParticleSet {
 
     /// Appends `other`'s particles as new lists. Attributes present on only one
     /// side are filled in for the other (radius and colour from the list, type 0,
-    /// intensity and column value 0), so every attribute stays all-or-nothing.
+    /// intensity and column value 0, element the type's label), so every
+    /// attribute stays all-or-nothing.
     pub fn append(&mut self, mut other: ParticleSet) {
         let base = self.len();
         if self.radius.is_some() || other.radius.is_some() {
@@ -297,6 +362,19 @@ impl ParticleSet {
         );
         let ib = other.intensity.take();
         merge(&mut self.intensity, ib, na, nb, |_| 0.0, |_| 0.0);
+        // Elements before kinds: a side without them takes its types' labels.
+        match (self.elements.is_some(), other.elements.take()) {
+            (false, None) => {}
+            (true, eb) => {
+                let eb = eb.unwrap_or_else(|| Elements::of_types(&other));
+                self.elements.as_mut().expect("checked").extend(eb);
+            }
+            (false, Some(eb)) => {
+                let mut ea = Elements::of_types(self);
+                ea.extend(eb);
+                self.elements = Some(ea);
+            }
+        }
         let kb = other.kind.take();
         merge(&mut self.kind, kb, na, nb, |_| 0, |_| 0);
         let name = self
@@ -428,9 +506,15 @@ impl ParticleSet {
             self.intensity.as_ref().map(Vec::len),
             self.kind.as_ref().map(Vec::len),
             self.column.as_ref().map(|c| c.values.len()),
+            self.elements.as_ref().map(|e| e.of.len()),
         ];
         if lens.iter().flatten().any(|&l| l != n) {
             return Err(bad("attribute arrays differ in length".into()));
+        }
+        if let Some(e) = &self.elements {
+            if let Some(i) = e.of.iter().position(|&s| s as usize >= e.symbols.len()) {
+                return Err(bad(format!("particle {i} has no element symbol")));
+            }
         }
         let mut next = 0;
         for l in &self.lists {
@@ -518,6 +602,9 @@ impl ParticleSet {
         }
         if let Some(c) = &mut self.column {
             cut(&mut c.values, &range);
+        }
+        if let Some(e) = &mut self.elements {
+            cut(&mut e.of, &range);
         }
         self.lists.retain_mut(|l| {
             let (a, b) = (l.range.start.max(range.start), l.range.end.min(range.end));

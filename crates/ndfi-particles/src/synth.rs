@@ -231,6 +231,7 @@ fn assemble(
         intensity: None,
         kind,
         kind_labels: None,
+        elements: None,
         column: None,
         lists,
         source: SourceInfo {

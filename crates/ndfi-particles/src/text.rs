@@ -291,8 +291,9 @@ pub(crate) enum Column {
     Type,
     /// Text label mapped to a 1-based type (element symbol).
     Label,
-    /// The element symbol of the line's numeric [`Column::Type`] (a LAMMPS
-    /// `element` column beside `type`): names the types.
+    /// The element symbol of the line's atom beside its numeric
+    /// [`Column::Type`] (a LAMMPS `element` column beside `type`): names
+    /// the types, and the atom where its type holds several elements.
     TypeLabel,
     /// Position along an axis; scaled when the table has a cell.
     Pos(usize),
@@ -347,8 +348,13 @@ pub(crate) struct Rows {
     /// Ids, if the table had an id column.
     pub ids: Vec<u64>,
     pub labels: LabelTable,
-    /// With [`Column::TypeLabel`]: the label of each type, by type number.
-    pub type_labels: std::collections::BTreeMap<u32, String>,
+    /// With [`Column::TypeLabel`]: each atom's symbol (0-based, into
+    /// `symbols`), so that a type of several elements loses none.
+    pub element_of: Vec<u32>,
+    pub symbols: LabelTable,
+    /// With [`Column::TypeLabel`]: the symbols (into `symbols`) of each
+    /// type's atoms, by type number, in order of first appearance.
+    pub type_symbols: std::collections::BTreeMap<u32, Vec<u32>>,
 }
 
 /// Reads `n` atom lines of `table` in one pass, validating every value as it
@@ -366,10 +372,13 @@ pub(crate) fn read_rows(
     let has_id = has(Column::Id);
     let has_kind = has(Column::Type) || has(Column::Label);
     let has_radius = has(Column::Radius) || has(Column::Diameter);
+    let has_element = has(Column::TypeLabel);
     let value_col = cols.iter().position(|c| *c == Column::Value);
-    // x, y, z, plus type, radius, value, and id with a sort index when present.
+    // x, y, z, plus type, element, radius, value, and id with a sort index
+    // when present.
     let bytes_each = 12
         + 4 * has_kind as u64
+        + 4 * has_element as u64
         + 4 * has_radius as u64
         + 4 * value_col.is_some() as u64
         + 16 * has_id as u64;
@@ -383,7 +392,11 @@ pub(crate) fn read_rows(
     let mut values: Vec<f32> = Vec::with_capacity(if value_col.is_some() { cap } else { 0 });
     let mut ids: Vec<u64> = Vec::with_capacity(if has_id { cap } else { 0 });
     let mut labels = LabelTable::default();
-    let mut type_labels = std::collections::BTreeMap::new();
+    let mut element_of: Vec<u32> = Vec::with_capacity(if has_element { cap } else { 0 });
+    let mut symbols = LabelTable::default();
+    let mut type_symbols: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    // The last (type, symbol) pair seen: neighbouring atoms often repeat it.
+    let mut last_pair = None;
     let pos_name = |axis: usize| {
         let c = cols.iter().position(|c| *c == Column::Pos(axis));
         table.names[c.expect("a position column per axis")].as_str()
@@ -451,22 +464,14 @@ pub(crate) fn read_rows(
             ));
         }
         if let (Some(label), Some(&t)) = (type_label, kind.as_ref().and_then(|k| k.last())) {
-            match type_labels.get(&t) {
-                None => {
-                    type_labels.insert(t, label.to_string());
+            let e = symbols.kind(label) - 1;
+            element_of.push(e);
+            if last_pair != Some((t, e)) {
+                let of_type = type_symbols.entry(t).or_default();
+                if !of_type.contains(&e) {
+                    of_type.push(e);
                 }
-                Some(l) if l == label => {}
-                Some(l) => {
-                    return Err(line_err(
-                        path,
-                        ln,
-                        format!(
-                            "type {t} is `{}` here but `{}` on an earlier line",
-                            clip(label),
-                            clip(l)
-                        ),
-                    ))
-                }
+                last_pair = Some((t, e));
             }
         }
         if let Some(cell) = table.cell {
@@ -498,7 +503,9 @@ pub(crate) fn read_rows(
         set,
         ids,
         labels,
-        type_labels,
+        element_of,
+        symbols,
+        type_symbols,
     })
 }
 

@@ -292,9 +292,16 @@ fn lammps_element_column_names_types_and_gives_radii() {
         ndfi_particles::DEFAULT_RADIUS,
         "no element: the default"
     );
-    let clash = DUMP.replacen("3 1 Al", "3 1 O", 1);
-    let p = write("clash.dump", clash.as_bytes());
-    assert_line_error(read(&p, 0), &p, 12, "type 1 is `O` here but `Al`");
+    assert!(s.elements.is_none(), "the types name every atom's element");
+    // A type of two elements reads, each atom keeping its own.
+    let mixed = DUMP.replacen("3 1 Al", "3 1 O", 1);
+    let p = write("mixed.dump", mixed.as_bytes());
+    let s = read(&p, 0).unwrap();
+    assert_eq!(s.kind.as_ref().unwrap(), &[1, 2, 1, 3]);
+    assert_eq!(labels(&s), ["Al/O", "O", "Al/O", "Xq"]);
+    assert_eq!(s.radius_of(2), element("O").unwrap().vdw);
+    let e = s.elements.as_ref().unwrap();
+    assert_eq!((e.symbol(0), e.symbol(2)), ("Al", "O"));
 }
 
 /// `DUMP` compressed by each codec's encoder.

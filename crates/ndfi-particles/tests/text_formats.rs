@@ -145,6 +145,74 @@ fn lammps_element_column_and_scaled_unwrapped() {
     assert_eq!(note(&s, "types"), "1=Cu, 2=Au");
 }
 
+/// The elements of a set, atom by atom (its own where it has them).
+fn own_elements(s: &ParticleSet) -> Vec<&str> {
+    let e = s.elements.as_ref().expect("per-atom elements");
+    (0..s.len()).map(|i| e.symbol(i)).collect()
+}
+
+#[test]
+fn lammps_type_of_several_elements_keeps_each_atoms_own() {
+    // MDAnalysisTests 2.11.0 data/lammps/nomass_elemx.lammpstrj (see the
+    // fixtures' README): type 6 holds the dummy `X` and two `H`.
+    let s = read("nomass_elemx.lammpstrj", 0);
+    assert_eq!(s.len(), 5);
+    assert_eq!(s.kind.as_deref(), Some(&[9, 6, 6, 6, 7][..]));
+    assert_eq!(own_elements(&s), ["C", "X", "H", "H", "C"]);
+    let vdw = |e: &str| ndfi_particles::elements::element(e).unwrap().vdw;
+    assert!(ndfi_particles::elements::element("X").is_none());
+    assert_eq!(
+        s.radius.as_deref(),
+        Some(&[vdw("C"), DEFAULT_RADIUS, vdw("H"), vdw("H"), vdw("C")][..])
+    );
+    let labels = s.kind_labels.as_ref().unwrap();
+    assert_eq!((labels[5].as_str(), labels[6].as_str()), ("H/X", "C"));
+    assert_eq!(note(&s, "types"), "6=H/X, 7=C, 9=C");
+    assert_eq!(
+        note(&s, "elements"),
+        "type 6 holds H and X; each atom keeps its own element"
+    );
+    assert_eq!(
+        note(&s, "unknown elements"),
+        "X (radius 0.5, grey under --color-by element)"
+    );
+}
+
+#[test]
+fn own_elements_follow_the_id_sort_the_share_cut_and_append() {
+    // Written in rank order (ids 3, 1, 2): the elements move with their atoms.
+    let text = dump(
+        "3",
+        "id type element x y z",
+        &["3 1 O 3 0 0", "1 1 H 1 0 0", "2 2 Na 2 0 0"],
+    );
+    let parse = |opts: &ReadOptions| lammps::parse(Path::new("m.dump"), text.as_bytes(), opts);
+    let s = parse(&ReadOptions::default()).unwrap();
+    assert_eq!(s.x, [1.0, 2.0, 3.0]);
+    assert_eq!(own_elements(&s), ["H", "Na", "O"]);
+    assert_eq!(s.kind_labels.as_ref().unwrap(), &["H/O", "Na"]);
+    let vdw = |e: &str| ndfi_particles::elements::element(e).unwrap().vdw;
+    assert_eq!(s.radii().as_ref(), &[vdw("H"), vdw("Na"), vdw("O")]);
+    assert!(!s.source.notes.iter().any(|(k, _)| k == "unknown elements"));
+    s.validate(Path::new("m.dump")).unwrap();
+    // The last of two shares, as an MPI rank reads it.
+    let mut share = s.clone();
+    share.keep_range(1..3);
+    assert_eq!(own_elements(&share), ["Na", "O"]);
+    share.validate(Path::new("m.dump")).unwrap();
+    // Appended to a set whose types name its elements, and the other way.
+    let mut named = ParticleSet::from_positions(&[[0.0; 3]], 0.5);
+    named.kind = Some(vec![1]);
+    named.kind_labels = Some(vec!["Cl".into()]);
+    let mut both = s.clone();
+    both.append(named.clone());
+    assert_eq!(own_elements(&both), ["H", "Na", "O", "Cl"]);
+    both.validate(Path::new("m")).unwrap();
+    named.append(s);
+    assert_eq!(own_elements(&named), ["Cl", "H", "Na", "O"]);
+    named.validate(Path::new("m")).unwrap();
+}
+
 #[test]
 fn radius_by_type_through_read_path() {
     let opts = ReadOptions {
