@@ -11,7 +11,9 @@
 //!   `t` taking entry `(t − 1) mod 10`.
 //! * `element`: Jmol's CPK colours of the element each type is labelled
 //!   with (XYZ species, a LAMMPS `element` column); a label Jmol lacks gets
-//!   its type's palette colour.
+//!   its type's palette colour. Where a type holds several elements the
+//!   particles carry their own (`ParticleSet::elements`): each takes its
+//!   element's colour, and a symbol Jmol lacks (a dummy `X`) [`UNKNOWN_ELEMENT`].
 //! * `intensity`, or the name of a per-particle column (`c_pe`, `vx`, an
 //!   extended-XYZ property): the value through a perceptually uniform
 //!   colour map (colorous: viridis, magma, inferno, plasma, cividis, turbo,
@@ -29,6 +31,7 @@ pub mod legend;
 use std::collections::BTreeSet;
 
 use ndfi_math::srgb_to_linear;
+use ndfi_particles::elements::{element, ELEMENTS};
 use ndfi_particles::ParticleSet;
 
 /// What colours the particles.
@@ -41,7 +44,8 @@ pub enum ColorBy {
     Type,
     /// The per-particle value (MMPLD intensity) through a colour map.
     Intensity,
-    /// Jmol's colour of each type's element label.
+    /// Jmol's colour of each type's element label, or of each particle's
+    /// own element where a type holds several (`ParticleSet::elements`).
     Element,
     /// A per-particle column of a text file (LAMMPS dump, extended XYZ),
     /// by its name, through a colour map. The reader keeps only this
@@ -235,8 +239,22 @@ pub fn type_color(t: u32) -> [f32; 3] {
 /// Jmol's colour of element `symbol` (any letter case) as linear RGB, or
 /// `None` for a label the element table lacks.
 pub fn element_color(symbol: &str) -> Option<[f32; 3]> {
-    let hex = ndfi_particles::elements::element(symbol)?.jmol;
-    Some([hex >> 16, (hex >> 8) & 0xFF, hex & 0xFF].map(|v| srgb_to_linear(v as f32 / 255.0)))
+    Some(srgb_hex(element(symbol)?.jmol))
+}
+
+/// The colour of a particle's own element symbol that the element table
+/// lacks (a dummy `X`), sRGB: a neutral grey, darker than Jmol's carbon
+/// (#909090) so that it is not taken for carbon. Types keep their palette
+/// colour for such a label, as before per-particle elements.
+pub const UNKNOWN_ELEMENT: u32 = 0x606060;
+
+/// [`element_color`], or [`UNKNOWN_ELEMENT`] for a symbol the table lacks.
+fn element_color_or_grey(symbol: &str) -> [f32; 3] {
+    element_color(symbol).unwrap_or_else(|| srgb_hex(UNKNOWN_ELEMENT))
+}
+
+fn srgb_hex(hex: u32) -> [f32; 3] {
+    [hex >> 16, (hex >> 8) & 0xFF, hex & 0xFF].map(|v| srgb_to_linear(v as f32 / 255.0))
 }
 
 /// Why colours could not be applied.
@@ -426,7 +444,26 @@ impl ColorSpec {
                     }
                 };
                 let colors = kinds.iter().map(|&t| rgba(type_color(t))).collect();
-                let legend = swatches("type", kinds, |t| (label(t), type_color(t)));
+                let legend = swatches("type", &present(kinds), |t| (label(t), type_color(t)));
+                Ok(Some(Coloring { colors, legend }))
+            }
+            ColorBy::Element if set.elements.is_some() => {
+                let e = set.elements.as_ref().expect("matched");
+                let per_symbol: Vec<[f32; 3]> =
+                    e.symbols.iter().map(|s| element_color_or_grey(s)).collect();
+                let colors = e.of.iter().map(|&s| rgba(per_symbol[s as usize])).collect();
+                // By atomic number, then the unknown symbols by name: the
+                // order the file first names them in is no order.
+                let mut present = present(&e.of);
+                present.sort_by_key(|&s| {
+                    let symbol = e.symbols[s as usize].as_str();
+                    let z = element(symbol)
+                        .and_then(|el| ELEMENTS.iter().position(|o| o.symbol == el.symbol));
+                    (z.unwrap_or(usize::MAX), symbol)
+                });
+                let legend = swatches("element", &present, |s| {
+                    (e.symbols[s as usize].clone(), per_symbol[s as usize])
+                });
                 Ok(Some(Coloring { colors, legend }))
             }
             ColorBy::Element => {
@@ -453,7 +490,7 @@ impl ColorSpec {
                         .unwrap_or_else(|| t.to_string())
                 };
                 let colors = kinds.iter().map(|&t| rgba(of(t))).collect();
-                let legend = swatches("element", kinds, |t| (name(t), of(t)));
+                let legend = swatches("element", &present(kinds), |t| (name(t), of(t)));
                 Ok(Some(Coloring { colors, legend }))
             }
             ColorBy::Intensity => ramp(
@@ -477,9 +514,8 @@ impl ColorSpec {
     }
 }
 
-/// A swatch legend of the types present in `kinds`, in type order, each
-/// entry from `entry(type)`.
-fn swatches(title: &str, kinds: &[u32], entry: impl Fn(u32) -> (String, [f32; 3])) -> Legend {
+/// The types present in `kinds` (or symbol indices), ascending.
+fn present(kinds: &[u32]) -> Vec<u32> {
     // A set of the types present keeps them ordered without sorting the
     // particles; there are few, so it stays small.
     let (mut present, mut last) = (BTreeSet::new(), None);
@@ -489,12 +525,13 @@ fn swatches(title: &str, kinds: &[u32], entry: impl Fn(u32) -> (String, [f32; 3]
             last = Some(t);
         }
     }
-    let more = present.len().saturating_sub(MAX_SWATCHES);
-    let entries = present
-        .iter()
-        .take(MAX_SWATCHES)
-        .map(|&t| entry(t))
-        .collect();
+    present.into_iter().collect()
+}
+
+/// A swatch legend of `keys` in their order, each entry from `entry(key)`.
+fn swatches(title: &str, keys: &[u32], entry: impl Fn(u32) -> (String, [f32; 3])) -> Legend {
+    let more = keys.len().saturating_sub(MAX_SWATCHES);
+    let entries = keys.iter().take(MAX_SWATCHES).map(|&t| entry(t)).collect();
     Legend::Swatches {
         title: title.to_string(),
         entries,

@@ -4,8 +4,10 @@
 //! survives its metadata string.
 
 use ndfi_color::legend::{self, Layout};
-use ndfi_color::{ColorBy, ColorError, ColorSpec, Colormap, Legend, MAX_SWATCHES};
-use ndfi_math::Image;
+use ndfi_color::{
+    element_color, type_color, ColorBy, ColorError, ColorSpec, Colormap, Legend, MAX_SWATCHES,
+};
+use ndfi_math::{srgb_to_linear, Image};
 use ndfi_particles::{ParticleSet, ValueColumn};
 
 fn set_with_column(values: &[f32]) -> ParticleSet {
@@ -208,4 +210,83 @@ fn legends_survive_their_metadata_string() {
         .unwrap_err()
         .contains("pie"));
     assert!(Legend::from_metadata("nope").is_err());
+}
+
+/// A fixture of the particle reader's tests.
+fn text_fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../ndfi-particles/tests/data/text")
+        .join(name)
+}
+
+/// A swatch legend's entries: label and linear RGB.
+type Swatches = Vec<(String, [f32; 3])>;
+
+/// `--color-by element` of `s`: each particle's RGB, the legend's
+/// swatches and how many it left out.
+fn by_element(s: &ParticleSet) -> (Vec<[f32; 3]>, Swatches, usize) {
+    let spec = ColorSpec {
+        by: ColorBy::Element,
+        ..Default::default()
+    };
+    let coloring = spec.colors(s).unwrap().unwrap();
+    let rgb = coloring.colors.iter().map(|c| [c[0], c[1], c[2]]).collect();
+    let Legend::Swatches {
+        title,
+        entries,
+        more,
+    } = coloring.legend
+    else {
+        panic!("{:?}", coloring.legend)
+    };
+    assert_eq!(title, "element");
+    (rgb, entries, more)
+}
+
+fn swatch_list(entries: &[(&str, [f32; 3])]) -> Swatches {
+    entries.iter().map(|(l, c)| (l.to_string(), *c)).collect()
+}
+
+#[test]
+fn own_elements_colour_each_atom_and_an_unknown_symbol_grey() {
+    // MDAnalysisTests 2.11.0 data/lammps/nomass_elemx.lammpstrj: atoms 1-5
+    // are C, X, H, H, C, and X (a dummy) shares type 6 with both H.
+    let path = text_fixture("nomass_elemx.lammpstrj");
+    let s = ndfi_particles::read_path(&path, &Default::default()).unwrap();
+    let (c, entries, _) = by_element(&s);
+    let (carbon, hydrogen) = (element_color("C").unwrap(), element_color("H").unwrap());
+    let grey = [srgb_to_linear(0x60 as f32 / 255.0); 3];
+    assert_eq!(c, [carbon, grey, hydrogen, hydrogen, carbon]);
+    assert_ne!(grey, carbon, "a dummy must not look like carbon");
+    // By atomic number, the unknown symbol last.
+    let expect = swatch_list(&[("H", hydrogen), ("C", carbon), ("X", grey)]);
+    assert_eq!(entries, expect);
+}
+
+#[test]
+fn a_consistent_element_column_colours_and_names_by_type_as_before() {
+    // Every type names one element: the types carry them, an unknown label
+    // keeps its type's palette colour, and no new note appears.
+    let dump = "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n4\nITEM: BOX BOUNDS pp pp pp\n\
+                0 10\n0 10\n0 10\nITEM: ATOMS id type element x y z\n\
+                2 2 O 2 2 2\n1 1 Al 1 1 1\n3 1 Al 3 3 3\n4 3 Xq 4 4 4\n";
+    let s = ndfi_particles::lammps::parse(
+        std::path::Path::new("oxide.dump"),
+        dump.as_bytes(),
+        &Default::default(),
+    )
+    .unwrap();
+    assert!(s.elements.is_none());
+    assert_eq!(s.kind.as_deref(), Some(&[1, 2, 1, 3][..]));
+    assert_eq!(s.kind_labels.as_ref().unwrap(), &["Al", "O", "Xq"]);
+    let keys: Vec<&str> = s.source.notes.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        keys.join(", "),
+        "timestep, boundary, box, value columns, positions, types, radius, order"
+    );
+    let (c, entries, more) = by_element(&s);
+    let (al, o) = (element_color("Al").unwrap(), element_color("O").unwrap());
+    assert_eq!(c, [al, o, al, type_color(3)]);
+    let expect = swatch_list(&[("Al", al), ("O", o), ("Xq", type_color(3))]);
+    assert_eq!((entries, more), (expect, 0));
 }
