@@ -153,7 +153,16 @@ fn generators_write_the_golden_particle_files() {
     check_all(&[
         (
             "shell.mmpld",
-            vec!["gen", "sphere-vgroove", "-o", "OUT", "--n", "3000", "--seed", "7"],
+            vec![
+                "gen",
+                "sphere-vgroove",
+                "-o",
+                "OUT",
+                "--n",
+                "3000",
+                "--seed",
+                "7",
+            ],
         ),
         (
             "slab.mmpld",
@@ -169,9 +178,7 @@ fn generators_write_the_golden_particle_files() {
 
 /// W 32, V 2, B 4, S 2: every level, both views, a few hundred bytes to a
 /// few hundred KiB.
-const SMALL: [&str; 8] = [
-    "--res", "32", "--views", "2", "--bins", "4", "--spp", "2",
-];
+const SMALL: [&str; 8] = ["--res", "32", "--views", "2", "--bins", "4", "--spp", "2"];
 
 #[test]
 fn bakes_write_the_golden_imposters() {
@@ -220,12 +227,25 @@ fn every_render_method_draws_the_golden_pixels() {
     let ndf = render("shell.mmpld", &["--method", "ndf", "--view", "30,20"]);
     let persp = render(
         "shell.mmpld",
-        &["--method", "ndf", "--perspective", "40", "--brdf", "blinn-phong"],
+        &[
+            "--method",
+            "ndf",
+            "--perspective",
+            "40",
+            "--brdf",
+            "blinn-phong",
+        ],
     );
     let volume = render("shell.mmpld", &["--method", "volume"]);
     let blend = render("shell.mmpld", &["--method", "blend"]);
-    let colored = render("lattice.dump", &["--method", "ndf", "--color-by", "type", "--view", "30,40"]);
-    let colored_truth = render("lattice.dump", &["--spp", "2", "--color-by", "type", "--view", "30,40"]);
+    let colored = render(
+        "lattice.dump",
+        &["--method", "ndf", "--color-by", "type", "--view", "30,40"],
+    );
+    let colored_truth = render(
+        "lattice.dump",
+        &["--spp", "2", "--color-by", "type", "--view", "30,40"],
+    );
     check_all(&[
         ("render-direct.png", direct),
         ("render-truth.png", truth),

@@ -11,15 +11,14 @@ use ndfi_math::{NormalBins, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
 use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
 
-use crate::hits::ViewHits;
-use rayon::prelude::*;
-
 use crate::error::{NdfError, Result};
+use crate::film::{bake_sampled, ChannelValues, NormalSink, SampleSink, ViewSamples, ViewSlices};
 use crate::format::ImposterSink;
-use crate::header;
+use crate::header::{self, DatasetInfo};
+use crate::hits::ViewHits;
 use crate::layout::{level_resolutions, level_sizes};
+use crate::mip::canonical_mips;
 use crate::params::{BakeParams, Repr, BUFFER_SETS, UP};
-use crate::sparse::canonical_mips;
 
 /// What a finished bake did.
 #[derive(Clone, Debug, PartialEq)]
@@ -75,8 +74,8 @@ pub fn view_camera(frame: BoundingSphere, omega: Vec3, res: u32) -> Camera {
 
 /// Every level of one view into `levels` (finest first, level `l` being
 /// `[W_l, W_l, B, B]` row-major; `NDF[p][b] = count/S²` at level 0, each
-/// coarser level [`downsample_ndf`] of the one before); returns the number
-/// of hits.
+/// coarser level [`crate::downsample_ndf`] of the one before); returns the
+/// number of hits.
 ///
 /// The view is prepared once ([`Scene::sampler`]), then sampled in parallel
 /// over the sampler's bands of rows; each pixel's bins are integer counts
@@ -95,346 +94,17 @@ pub fn bake_view(
     levels: &mut [Vec<f32>],
 ) -> u64 {
     let (w, h) = (cam.width() as usize, cam.height() as usize);
-    let mut unknown = [vec![false; w * h], vec![false; (w / 2) * (h / 2)]];
-    bake_sampled(&scene.sampler(cam, spp), bins, levels, &mut unknown, None)
-}
-
-/// What the per-view loop samples: a prepared view whose hits arrive as
-/// view-plane normals `(n_x, n_y)` in pixel order (a [`Sampler`], or the
-/// live NDF's perspective sampler that expresses them per block).
-/// Where [`ViewSamples::view_normals`] hands each pixel's normals.
-pub(crate) type NormalSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]]) + 'a;
-/// Where [`ViewSamples::view_samples`] hands each pixel's normals and
-/// particle indices.
-pub(crate) type SampleSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]], &[u32]) + 'a;
-
-pub(crate) trait ViewSamples: Sync {
-    fn camera(&self) -> &Camera;
-    /// Samples taken per pixel side.
-    fn spp(&self) -> u32;
-    fn band_pixels(&self) -> u32;
-    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>);
-    /// [`Self::view_normals`] with each hit's particle index.
-    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>);
-}
-
-impl ViewSamples for Sampler<'_> {
-    fn camera(&self) -> &Camera {
-        Sampler::camera(self)
-    }
-    fn spp(&self) -> u32 {
-        Sampler::spp(self)
-    }
-    fn band_pixels(&self) -> u32 {
-        Sampler::band_pixels(self)
-    }
-    fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
-        Sampler::view_normals(self, rows, &mut |x, y, n| sink(x, y, n))
-    }
-    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
-        Sampler::view_samples(self, rows, &mut |x, y, n, i| sink(x, y, n, i))
-    }
-}
-
-/// One view's slice of every level, reused view after view, and which
-/// pixels of levels 0 and 1 are known to hold zeros: an empty pixel that
-/// was empty in the set's last view too is not written again. Rewriting the
-/// zeros of a sparse view's empty pixels was a sixth of the bake.
-pub(crate) struct ViewSlices {
-    pub levels: Vec<Vec<f32>>,
-    pub zero: [Vec<bool>; 2],
-    /// The colour sums of each level (`3·B²` a pixel), or none.
-    pub color: Vec<Vec<f32>>,
-}
-
-impl ViewSlices {
-    /// All zeros, for levels of `(width, height)` `sizes` (finest first).
-    pub fn new(sizes: &[(u32, u32)], b2: usize) -> Self {
-        let levels: Vec<Vec<f32>> = sizes
-            .iter()
-            .map(|&(w, h)| vec![0.0f32; w as usize * h as usize * b2])
-            .collect();
-        let (w, h) = (sizes[0].0 as usize, sizes[0].1 as usize);
-        let zero = [vec![true; w * h], vec![true; (w / 2) * (h / 2)]];
-        ViewSlices {
-            levels,
-            zero,
-            color: Vec::new(),
-        }
-    }
-
-    /// With colour levels, all zeros.
-    pub fn with_color(mut self) -> Self {
-        self.color = self.levels.iter().map(|l| vec![0.0; 3 * l.len()]).collect();
-        self
-    }
-}
-
-/// `v` (rows of `row` elements) cut into `parts` runs of `rows` rows, the
-/// last ones shorter or empty where `v` runs out.
-fn row_runs<T>(mut v: &mut [T], parts: usize, rows: usize, row: usize) -> Vec<&mut [T]> {
-    (0..parts)
-        .map(|_| {
-            let n = (rows * row).min(v.len() / row.max(1) * row);
-            let (mine, rest) = std::mem::take(&mut v).split_at_mut(n);
-            v = rest;
-            mine
-        })
-        .collect()
-}
-
-/// [`bake_view`] of a view already prepared, so that the next view's
-/// preparation (partly serial) can overlap this one's sampling. `zero`:
-/// pixels of levels 0 and 1 known to be all zeros (kept up to date).
-pub(crate) fn bake_sampled(
-    sampler: &(impl ViewSamples + ?Sized),
-    bins: &NormalBins,
-    levels: &mut [Vec<f32>],
-    zero: &mut [Vec<bool>; 2],
-    color: Option<ColorLevels<'_>>,
-) -> u64 {
-    let cam = sampler.camera();
-    let (w, h, spp) = (cam.width() as usize, cam.height() as usize, sampler.spp());
-    let b2 = bins.len();
-    let sizes = level_sizes(w as u32, h as u32);
-    // A caller may keep fewer levels (a perspective live NDF stops at its
-    // block size), never other sizes.
-    assert!(
-        !levels.is_empty()
-            && levels.len() <= sizes.len()
-            && levels
-                .iter()
-                .zip(&sizes)
-                .all(|(l, &(lw, lh))| l.len() == lw as usize * lh as usize * b2),
-        "level slice lengths"
-    );
-    // Whole pairs of rows, so that every band makes its own level-1 rows.
-    let band = (sampler.band_pixels() as usize).next_multiple_of(2);
-    let s2 = (spp * spp) as f32;
-    assert!(zero[0].len() == w * h && zero[1].len() == (w / 2) * (h / 2));
-    let n_levels = levels.len();
-    let (level0, coarser) = levels.split_first_mut().expect("level 0");
-    // Level-1 rows of each band (none past the last whole pair, nor at W 1).
-    let (w1, bands) = (w / 2, h.div_ceil(band));
-    let has_level1 = !coarser.is_empty();
-    let level1 = row_runs(
-        coarser.first_mut().map_or(&mut [][..], |l| &mut l[..]),
-        bands,
-        band / 2,
-        w1 * b2,
-    );
-    let [zero0, zero1] = zero;
-    // Without a level 1 (a side of 1, or a caller keeping level 0 only)
-    // its known-zero map stays as it is.
-    let zero1 = if has_level1 {
-        row_runs(zero1, bands, band / 2, w1)
-    } else {
-        row_runs(&mut [][..], bands, band / 2, w1)
+    let mut film = ViewSlices {
+        levels: levels.iter_mut().map(std::mem::take).collect(),
+        // Nothing is known to be zero in the caller's levels.
+        zero: [vec![false; w * h], vec![false; (w / 2) * (h / 2)]],
+        channels: Vec::new(),
     };
-    // Colour: `3·B²` values a pixel (channel-major), the same bands; none
-    // without colour.
-    let c2 = 3 * b2;
-    let (albedo, mut color_levels) = match color {
-        Some(c) => {
-            assert!(
-                c.levels.len() == n_levels
-                    && c.levels
-                        .iter()
-                        .zip(&sizes)
-                        .all(|(c, &(lw, lh))| c.len() == lw as usize * lh as usize * c2),
-                "colour level lengths"
-            );
-            (Some(c.albedo), Some(c.levels))
-        }
-        None => (None, None),
-    };
-    let (color0, color1) = match color_levels.as_deref_mut() {
-        Some([c0, c1, ..]) => (
-            row_runs(c0, bands, band, w * c2),
-            row_runs(c1, bands, band / 2, w1 * c2),
-        ),
-        Some([c0]) => (
-            row_runs(c0, bands, band, w * c2),
-            row_runs(&mut [][..], bands, band / 2, w1 * c2),
-        ),
-        _ => (
-            row_runs(&mut [][..], bands, band, w * c2),
-            row_runs(&mut [][..], bands, band / 2, w1 * c2),
-        ),
-    };
-    let hits = level0
-        .par_chunks_mut(band * w * b2)
-        .zip(zero0.par_chunks_mut(band * w))
-        .zip(level1)
-        .zip(zero1)
-        .zip(color0)
-        .zip(color1)
-        .enumerate()
-        .map(
-            |(band_index, (((((chunk, zero0), level1), zero1), color0), color1))| {
-                let y0 = (band_index * band) as u32;
-                let pixels = chunk.len() / b2;
-                let y1 = y0 + (pixels / w) as u32;
-                let mut counts = vec![0u32; b2];
-                let mut sums = vec![0.0f32; if albedo.is_some() { c2 } else { 0 }];
-                let mut sample_bins = vec![0u32; (spp * spp) as usize];
-                let (mut hits, mut seen) = (0u64, 0usize);
-                let mut pixel = |x: u32, y: u32, samples: &[[f32; 2]], ids: &[u32]| {
-                    let p = (y - y0) as usize * w + x as usize;
-                    let at = p * b2;
-                    seen += 1;
-                    if samples.is_empty() {
-                        // Most pixels of a sparse view: no bins to count, and
-                        // mostly zeros already.
-                        if !zero0[p] {
-                            chunk[at..at + b2].fill(0.0);
-                            if albedo.is_some() {
-                                color0[p * c2..(p + 1) * c2].fill(0.0);
-                            }
-                            zero0[p] = true;
-                        }
-                        return;
-                    }
-                    zero0[p] = false;
-                    let sample_bins = &mut sample_bins[..samples.len()];
-                    bins.bin_planes(samples, sample_bins);
-                    counts.fill(0);
-                    for &b in sample_bins.iter() {
-                        counts[b as usize] += 1;
-                    }
-                    hits += samples.len() as u64;
-                    for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
-                        *dst = c as f32 / s2;
-                    }
-                    if let Some(albedo) = albedo {
-                        // Premultiplied: each sample's albedo in its bin, over S².
-                        sums.fill(0.0);
-                        for (&b, &id) in sample_bins.iter().zip(ids) {
-                            let a = albedo[id as usize];
-                            for (c, v) in a.iter().enumerate() {
-                                sums[c * b2 + b as usize] += v;
-                            }
-                        }
-                        for (dst, &v) in color0[p * c2..(p + 1) * c2].iter_mut().zip(&sums) {
-                            *dst = v / s2;
-                        }
-                    }
-                };
-                if albedo.is_some() {
-                    sampler.view_samples(y0..y1, &mut pixel);
-                } else {
-                    sampler.view_normals(y0..y1, &mut |x, y, s| pixel(x, y, s, &[]));
-                }
-                // A skipped pixel would keep an earlier view's values.
-                assert_eq!(seen, pixels, "the sampler hands every pixel once");
-                // Level 1: a pixel over four empty ones is zero (and mostly was).
-                for q in 0..zero1.len() {
-                    let p = q / w1 * 2 * w + q % w1 * 2;
-                    let out = &mut level1[q * b2..(q + 1) * b2];
-                    let colored = albedo.is_some();
-                    if zero0[p] & zero0[p + 1] & zero0[p + w] & zero0[p + w + 1] {
-                        if !zero1[q] {
-                            out.fill(0.0);
-                            if colored {
-                                color1[q * c2..(q + 1) * c2].fill(0.0);
-                            }
-                            zero1[q] = true;
-                        }
-                        continue;
-                    }
-                    let px = |p: usize| &chunk[p * b2..(p + 1) * b2];
-                    mean4(px(p), px(p + 1), px(p + w), px(p + w + 1), out);
-                    if colored {
-                        let cx = |p: usize| &color0[p * c2..(p + 1) * c2];
-                        let out = &mut color1[q * c2..(q + 1) * c2];
-                        mean4(cx(p), cx(p + 1), cx(p + w), cx(p + w + 1), out);
-                    }
-                    zero1[q] = false;
-                }
-                hits
-            },
-        )
-        .sum();
-    for l in 2..levels.len() {
-        let (fw, fh) = sizes[l - 1];
-        let (fine, coarse) = levels.split_at_mut(l);
-        downsample_rect_into(&fine[l - 1], fw as usize, fh as usize, b2, &mut coarse[0]);
-        if let Some(cl) = color_levels.as_deref_mut() {
-            let (fine, coarse) = cl.split_at_mut(l);
-            downsample_rect_into(&fine[l - 1], fw as usize, fh as usize, c2, &mut coarse[0]);
-        }
+    let hits = bake_sampled(&scene.sampler(cam, spp), bins, &mut film, &[]);
+    for (dst, src) in levels.iter_mut().zip(film.levels) {
+        *dst = src;
     }
     hits
-}
-
-/// The colour half of a coloured view: each particle's linear albedo (by
-/// particle index) and the `[H_l, W_l, 3, B²]` levels the premultiplied
-/// per-bin sums go to (docs/design.md §3.9).
-pub(crate) struct ColorLevels<'a> {
-    pub albedo: &'a [[f32; 3]],
-    pub levels: &'a mut [Vec<f32>],
-}
-
-/// One mip step of a `[w, w, B², …]` slice: pixel `(x, y)` of the result is
-/// `((a + b) + (c + d)) · 0.25` of the pixels `a = (2x, 2y)`, `b = (2x+1, 2y)`,
-/// `c = (2x, 2y+1)`, `d = (2x+1, 2y+1)`, bin by bin, in f32. An odd side drops
-/// its last row and column. A side below 2 is copied.
-pub fn downsample_ndf(src: &[f32], w: usize, b2: usize) -> Vec<f32> {
-    if w < 2 {
-        return src.to_vec();
-    }
-    let mut dst = vec![0.0f32; (w / 2).pow(2) * b2];
-    downsample_ndf_into(src, w, b2, &mut dst);
-    dst
-}
-
-/// [`downsample_ndf`] into `dst` (`⌊w/2⌋²·B²` long, every element written).
-/// Each output element is a pure function of four inputs, so any split into
-/// rows gives the same bits.
-///
-/// # Panics
-/// If `w < 2` or a length does not match.
-pub fn downsample_ndf_into(src: &[f32], w: usize, b2: usize, dst: &mut [f32]) {
-    downsample_rect_into(src, w, w, b2, dst)
-}
-
-/// [`downsample_ndf_into`] of a `[h, w, B²]` slice into `⌊h/2⌋·⌊w/2⌋·B²`.
-///
-/// # Panics
-/// If a side is below 2 or a length does not match.
-pub fn downsample_rect_into(src: &[f32], w: usize, h: usize, b2: usize, dst: &mut [f32]) {
-    let w2 = w / 2;
-    let row = w * b2;
-    assert!(w >= 2 && h >= 2 && src.len() == h * row && dst.len() == (h / 2) * w2 * b2);
-    dst.par_chunks_mut(w2 * b2)
-        .zip(src.par_chunks_exact(2 * row))
-        .for_each(|(out, pair)| {
-            let (top, bottom) = pair.split_at(row);
-            downsample_row(top, bottom, b2, out);
-        });
-}
-
-/// One row of [`downsample_ndf`]: `out` (`⌊w/2⌋·B²`) from the rows `top`
-/// and `bottom` (`w·B²` each) above it.
-fn downsample_row(top: &[f32], bottom: &[f32], b2: usize, out: &mut [f32]) {
-    // `chunks_exact(2·B²)` leaves out an odd side's last column.
-    for ((o, t), b) in out
-        .chunks_exact_mut(b2)
-        .zip(top.chunks_exact(2 * b2))
-        .zip(bottom.chunks_exact(2 * b2))
-    {
-        let (a, bb) = t.split_at(b2);
-        let (c, d) = b.split_at(b2);
-        mean4(a, bb, c, d, o);
-    }
-}
-
-/// One pixel of [`downsample_ndf`] from its four (`a b` above `c d`).
-#[inline]
-fn mean4(a: &[f32], b: &[f32], c: &[f32], d: &[f32], out: &mut [f32]) {
-    for ((((o, a), b), c), d) in out.iter_mut().zip(a).zip(b).zip(c).zip(d) {
-        *o = ((a + b) + (c + d)) * 0.25;
-    }
 }
 
 /// What [`bake_views`] hands every view to: `(view index, its f32 slice of
@@ -566,13 +236,8 @@ pub fn bake_views_from(
         let (consumed, back) = mpsc::channel::<(Levels, Result<()>)>();
         let consumer = scope.spawn(move || {
             for (k, levels) in to_consume {
-                // Counts of every level, then their colour sums (file order).
-                let slices: Vec<&[f32]> = levels
-                    .levels
-                    .iter()
-                    .chain(&levels.color)
-                    .map(Vec::as_slice)
-                    .collect();
+                // Counts of every level, then each channel's (file order).
+                let slices = levels.tensors();
                 let result = consume(k, &slices);
                 drop(slices);
                 let failed = result.is_err();
@@ -600,26 +265,19 @@ pub fn bake_views_from(
             for k in 0..total {
                 if free.is_empty() {
                     if k < BUFFER_SETS {
-                        let set = ViewSlices::new(&sizes[..kept], b2);
-                        free.push(if params.color { set.with_color() } else { set });
+                        free.push(ViewSlices::new(&sizes[..kept], b2, &params.channels()));
                     } else {
                         take_back(&mut free, &mut done)?;
                     }
                 }
                 let mut set = free.pop().expect("a free set");
                 let source = next.take().expect("prepared")?;
-                let view_albedo = view_albedo(params.color, albedo, &source)?;
-                let ViewSlices {
-                    levels,
-                    zero,
-                    color,
-                } = &mut set;
-                let color = view_albedo.map(|albedo| ColorLevels {
-                    albedo,
-                    levels: color,
-                });
+                let values: Vec<ChannelValues> = view_albedo(params.color, albedo, &source)?
+                    .map(ChannelValues::albedo)
+                    .into_iter()
+                    .collect();
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&source, &bins, levels, zero, color),
+                    || bake_sampled(&source, &bins, &mut set, &values),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
@@ -664,27 +322,6 @@ fn view_albedo<'a>(
             ))
         }
     })
-}
-
-/// What an imposter file records of the dataset it was baked from.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DatasetInfo {
-    pub particles: u64,
-    /// [`ParticleSet::checksum`] of the whole set.
-    pub checksum: u64,
-    /// The framing sphere of every view.
-    pub frame: BoundingSphere,
-}
-
-impl DatasetInfo {
-    /// Of a whole set in memory.
-    pub fn of(set: &ParticleSet) -> DatasetInfo {
-        DatasetInfo {
-            particles: set.len() as u64,
-            checksum: set.checksum(),
-            frame: set.bounding_sphere(),
-        }
-    }
 }
 
 /// What [`bake_to_file`] did: hits counted and the file's size.

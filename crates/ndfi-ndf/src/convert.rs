@@ -44,10 +44,11 @@ pub fn convert(
     let views = (params.views as usize).pow(2);
     for k in 0..views {
         let counts = (0..levels).map(|l| src.view_slice(l, k));
-        let color = (0..levels)
-            .filter(|_| params.color)
-            .map(|l| src.color_slice(l, k));
-        let slices: Option<Vec<_>> = counts.chain(color).collect();
+        let sums = params
+            .channels()
+            .into_iter()
+            .flat_map(|c| (0..levels).map(move |l| src.channel_slice(c, l, k)));
+        let slices: Option<Vec<_>> = counts.chain(sums).collect();
         let slices = slices.expect("every level and view of a checked file");
         let refs: Vec<&[f32]> = slices.iter().map(|s| &s[..]).collect();
         if let Err(e) = sink.write_view(k, &refs) {

@@ -9,7 +9,7 @@
 //! ambient`. Environments are not tabulated (they would need the table
 //! integrated against the map per frame); [`shade_effective`] ignores them.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
 
@@ -18,9 +18,9 @@ use ndfi_raycast::ViewBasis;
 use ndfi_shade::{Brdf, Lighting};
 use rayon::prelude::*;
 
+use crate::container::{header_json, Container, TensorEntry};
 use crate::error::{NdfError, Result};
 use crate::format::Imposter;
-use crate::header::{header_json, TensorEntry};
 
 /// The `format` metadata value of an effective-BRDF file.
 pub const EFFECTIVE_FORMAT: &str = "ndfi-effective-brdf";
@@ -192,29 +192,19 @@ impl EffectiveBrdf {
         let bad = |m: String| NdfError::format(path, None, m);
         // Read the metadata from the raw header, so that a damaged table is
         // still recognised as a table (and rejected) rather than passed on.
-        let Some(meta) = raw_metadata(&map) else {
+        let Ok(c) = Container::read(path, &map) else {
             return Ok(None);
         };
-        if meta.get("format").map(String::as_str) != Some(EFFECTIVE_FORMAT) {
+        if c.metadata.get("format").map(String::as_str) != Some(EFFECTIVE_FORMAT) {
             return Ok(None);
         }
-        let num = |k: &str, hi: u32| -> Result<u32> {
-            let v: u32 = meta
-                .get(k)
-                .and_then(|v| v.parse().ok())
-                .ok_or_else(|| bad(format!("metadata `{k}` is missing or not a number")))?;
-            if (1..=hi).contains(&v) {
-                Ok(v)
-            } else {
-                Err(bad(format!("metadata `{k}` = {v} is outside 1..={hi}")))
-            }
-        };
+        let num = |k: &str, hi: u32| c.number(path, k, 1, hi);
         let (res, v, l) = (
             num("res", crate::MAX_RES)?,
             num("views", crate::MAX_VIEWS)?,
             num("light_res", MAX_LIGHT_RES)?,
         );
-        let hemisphere = meta.get("hemisphere").map(String::as_str) == Some("true");
+        let hemisphere = c.metadata.get("hemisphere").map(String::as_str) == Some("true");
         let st = SafeTensors::deserialize(&map[..]).map_err(|e| bad(e.to_string()))?;
         let (vu, wu, lu) = (v as usize, res as usize, l as usize);
         let tensor = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>> {
@@ -304,21 +294,4 @@ pub fn effective_brdf(
 pub fn shade_effective(eff: &EffectiveBrdf, omega: Vec3, lighting: &Lighting) -> Image {
     let (i, j) = eff.views.nearest(omega);
     eff.shade_view((j * eff.views.v + i) as usize, lighting)
-}
-
-/// The `__metadata__` strings of a safetensors header, if `bytes` starts
-/// with a well-formed one (length checked against the bytes present).
-fn raw_metadata(bytes: &[u8]) -> Option<HashMap<String, String>> {
-    let len = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
-    if len > crate::MAX_HEADER_BYTES {
-        return None;
-    }
-    let header = bytes.get(8..8usize.checked_add(len as usize)?)?;
-    let json: serde_json::Value = serde_json::from_slice(header).ok()?;
-    let meta = json.get("__metadata__")?.as_object()?;
-    Some(
-        meta.iter()
-            .filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string())))
-            .collect(),
-    )
 }

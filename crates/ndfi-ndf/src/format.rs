@@ -30,13 +30,16 @@ use std::path::{Path, PathBuf};
 use half::slice::HalfBitsSliceExt;
 use ndfi_atomic::AtomicFile;
 
+use crate::container::header_json;
 use crate::error::{NdfError, Result};
-use crate::header::{
-    header_json, keys, parse, ImposterInfo, LevelInfo, Storage, STATE_COMPLETE, STATE_PARTIAL,
+use crate::header::{keys, parse, ImposterInfo, LevelInfo, Storage, STATE_COMPLETE, STATE_PARTIAL};
+use crate::layout::{
+    writes_in_place, Channel, Dtype, Layout, SYNC_EVERY_BYTES, WRITE_BUFFER_BYTES,
 };
-use crate::layout::{writes_in_place, Dtype, Layout, SYNC_EVERY_BYTES, WRITE_BUFFER_BYTES};
 use crate::params::{BakeParams, Repr};
-use crate::sparse::{self, SliceRef};
+use crate::sparse::layout::check_contents;
+use crate::sparse::read::SliceRef;
+use crate::sparse::write::SparseWriter;
 
 /// The temporary name a bake writes to before the rename (the one scheme of
 /// `ndfi_atomic`).
@@ -160,10 +163,11 @@ impl ImposterWriter {
 
 /// The writer of either representation, as the bake and `convert` use it:
 /// the dense slices of each view in file order (counts of every level,
-/// then colour; a sparse writer takes level 0's only), in view order.
+/// then each channel's; a sparse writer takes level 0's only), in view
+/// order.
 pub(crate) enum ImposterSink {
     Dense(ImposterWriter),
-    Sparse(sparse::SparseWriter),
+    Sparse(SparseWriter),
 }
 
 impl ImposterSink {
@@ -177,7 +181,7 @@ impl ImposterSink {
             Repr::Dense => {
                 ImposterSink::Dense(ImposterWriter::create(path, meta, params.layout())?)
             }
-            Repr::Sparse => ImposterSink::Sparse(sparse::SparseWriter::create(path, meta, params)?),
+            Repr::Sparse => ImposterSink::Sparse(SparseWriter::create(path, meta, params)?),
         })
     }
     pub fn write_view(&mut self, view: usize, tensors: &[&[f32]]) -> Result<()> {
@@ -186,8 +190,8 @@ impl ImposterSink {
                 .iter()
                 .enumerate()
                 .try_for_each(|(t, data)| w.write_view(t, view, data)),
-            // Level 0 only, then its colour sums (see `ViewConsumer`).
-            ImposterSink::Sparse(w) => w.write_view(view, tensors[0], tensors.get(1).copied()),
+            // Level 0 only, then each channel's (see `ViewConsumer`).
+            ImposterSink::Sparse(w) => w.write_view(view, tensors[0], &tensors[1..]),
         }
     }
     pub fn finish(self) -> Result<()> {
@@ -217,8 +221,9 @@ pub struct Imposter {
     decoded: std::sync::Mutex<Vec<Decoded>>,
 }
 
-/// One decoded slice of the cache: `(level, view, colour)` and its values.
-type Decoded = ((usize, usize, bool), std::sync::Arc<Vec<f32>>);
+/// One decoded slice of the cache: `(level, view, channel or counts)` and
+/// its values.
+type Decoded = ((usize, usize, Option<Channel>), std::sync::Arc<Vec<f32>>);
 
 /// Most bytes of decoded coarse slices a sparse [`Imposter`] keeps, so that
 /// shading the same view again (relighting) reads f32 at the dense file's
@@ -249,7 +254,7 @@ impl Imposter {
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| NdfError::io(path, e))?;
         let (info, metadata, storage) = parse(path, &map)?;
         if let Storage::Sparse(d) = &storage {
-            sparse::check_contents(path, &map, d, &info.params)?;
+            check_contents(path, &map, d, &info.params)?;
         }
         Ok(Imposter {
             path: path.to_path_buf(),
@@ -320,17 +325,46 @@ impl Imposter {
         ))
     }
 
+    /// View `view`'s sums of `channel` at level `level` (`[W_l, W_l, width,
+    /// B, B]`, value-major within a pixel), as [`Self::view_slice`]. `None`
+    /// if an index is out of range or the file does not carry the channel.
+    pub fn channel_slice(
+        &self,
+        channel: Channel,
+        level: usize,
+        view: usize,
+    ) -> Option<Cow<'_, [f32]>> {
+        if let Some(s) = self.sparse_slice(level, view) {
+            self.has(channel).then_some(())?;
+            return Some(Cow::Owned(s.dense_channel(channel, level)));
+        }
+        let l = self.info.channel_levels(channel).get(level)?;
+        let t = self.tensor_index(channel)? + level;
+        let bytes = self.tensor_view_bytes(t, l, view)?;
+        Some(decode(bytes, self.info.params.dtype))
+    }
+
     /// View `view`'s colour sums of level `level` (`[W_l, W_l, 3, B, B]`,
     /// channel-major within a pixel), as [`Self::view_slice`]. `None` if an
     /// index is out of range or the file has no colour.
     pub fn color_slice(&self, level: usize, view: usize) -> Option<Cow<'_, [f32]>> {
-        if let Some(s) = self.sparse_slice(level, view) {
-            self.info.params.color.then_some(())?;
-            return Some(Cow::Owned(s.dense_color(level)));
-        }
-        let l = self.info.color_levels.get(level)?;
-        let bytes = self.tensor_view_bytes(self.info.levels.len() + level, l, view)?;
-        Some(decode(bytes, self.info.params.dtype))
+        self.channel_slice(Channel::Albedo, level, view)
+    }
+
+    /// Whether the file carries `channel`'s sums.
+    pub fn has(&self, channel: Channel) -> bool {
+        !self.info.channel_levels(channel).is_empty()
+    }
+
+    /// The index of `channel`'s first tensor (its level 0) in a dense file.
+    fn tensor_index(&self, channel: Channel) -> Option<usize> {
+        let n = self.info.levels.len();
+        let k = self
+            .info
+            .channel_levels
+            .iter()
+            .position(|(c, _)| *c == channel)?;
+        Some(n * (1 + k))
     }
 
     /// A sparse file's level `level` (≥ 1) of view `view` decoded to dense
@@ -343,24 +377,27 @@ impl Imposter {
         view: usize,
     ) -> Option<std::sync::Arc<Vec<f32>>> {
         let s = self.sparse_slice(level, view).filter(|_| level > 0)?;
-        self.cached((level, view, false), || s.dense(level))
+        self.cached((level, view, None), || s.dense(level))
     }
 
-    /// [`Self::decoded_slice`] of the colour sums (`None` without colour).
-    pub(crate) fn decoded_color_slice(
+    /// [`Self::decoded_slice`] of `channel`'s sums (`None` without it).
+    pub(crate) fn decoded_channel_slice(
         &self,
+        channel: Channel,
         level: usize,
         view: usize,
     ) -> Option<std::sync::Arc<Vec<f32>>> {
         let s = self.sparse_slice(level, view).filter(|_| level > 0)?;
-        self.info.params.color.then_some(())?;
-        self.cached((level, view, true), || s.dense_color(level))
+        self.has(channel).then_some(())?;
+        self.cached((level, view, Some(channel)), || {
+            s.dense_channel(channel, level)
+        })
     }
 
     /// The cache entry `key`, made by `decode` if missing.
     fn cached(
         &self,
-        key: (usize, usize, bool),
+        key: (usize, usize, Option<Channel>),
         decode: impl FnOnce() -> Vec<f32>,
     ) -> Option<std::sync::Arc<Vec<f32>>> {
         let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());

@@ -1,21 +1,19 @@
 //! The imposter header, encoded and decoded in one place: the metadata a
-//! bake records ([`encode`]), the JSON with the tensor table
-//! ([`header_json`]), and the validating parser ([`parse`]) that every
-//! reader goes through.
+//! bake records ([`encode`]) and the validating parser ([`parse`]) that every
+//! reader goes through, on the safetensors frame of `crate::container`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
-use ndfi_particles::BoundingSphere;
-
-use crate::bake::DatasetInfo;
+use ndfi_particles::{BoundingSphere, ParticleSet};
 use serde_json::Value;
 
+use crate::container::{check_table, Container};
 use crate::error::{NdfError, Result};
-use crate::layout::{level_resolutions, Dtype, Layout, MAX_RES, MAX_VIEWS};
+use crate::layout::{level_resolutions, Channel, Dtype, Layout, MAX_RES, MAX_VIEWS};
 use crate::params::{BakeParams, Repr, UP};
-use crate::sparse::{self, SparseData, SparseInfo};
+use crate::sparse::layout::{self as sparse, SparseData, SparseInfo};
 
 /// Value of the `format` metadata key.
 pub const FORMAT_NAME: &str = "ndfi-imposter";
@@ -24,8 +22,26 @@ pub const FORMAT_VERSION: &str = "1";
 /// Value of the `format_version` metadata key of a sparse file (older
 /// readers refuse it by its version rather than by a confusing table).
 pub const FORMAT_VERSION_SPARSE: &str = "2";
-/// Longest header accepted (the safetensors limit).
-pub const MAX_HEADER_BYTES: u64 = 100 << 20;
+/// What an imposter file records of the dataset it was baked from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DatasetInfo {
+    pub particles: u64,
+    /// [`ParticleSet::checksum`] of the whole set.
+    pub checksum: u64,
+    /// The framing sphere of every view.
+    pub frame: BoundingSphere,
+}
+
+impl DatasetInfo {
+    /// Of a whole set in memory.
+    pub fn of(set: &ParticleSet) -> DatasetInfo {
+        DatasetInfo {
+            particles: set.len() as u64,
+            checksum: set.checksum(),
+            frame: set.bounding_sphere(),
+        }
+    }
+}
 
 /// Metadata keys. All values are strings (safetensors requires it).
 pub mod keys {
@@ -68,6 +84,28 @@ pub mod keys {
 /// Value of the `color` metadata key of a file with colour tensors.
 pub const COLOR_ALBEDO_SUMS: &str = "albedo-sums";
 
+/// How the metadata declares a channel: its key, the value that names
+/// what it sums, and the key and text of its definition.
+struct ChannelMeta {
+    key: &'static str,
+    value: &'static str,
+    definition_key: &'static str,
+    definition: &'static str,
+}
+
+fn channel_meta(c: Channel) -> ChannelMeta {
+    match c {
+        Channel::Albedo => ChannelMeta {
+            key: keys::COLOR,
+            value: COLOR_ALBEDO_SUMS,
+            definition_key: keys::COLOR_DEFINITION,
+            definition: "colorL[k][row][col][c][bin_j][bin_i] = sum over the pixel's samples in \
+                 the bin of the hit particle's linear albedo (channel c of RGB) / S^2; mips as the \
+                 counts; shading: RGB_c = sum_b color_c[b]*diffuse_c(n_b) + NDF[b]*specular_c(n_b)",
+        },
+    }
+}
+
 pub(crate) const STATE_COMPLETE: &str = "complete";
 pub(crate) const STATE_PARTIAL: &str = "partial";
 
@@ -90,9 +128,9 @@ pub struct ImposterInfo {
     pub levels: Vec<LevelInfo>,
     /// The form and entry count of a sparse file (docs/design.md §5.1.1).
     pub sparse: Option<SparseInfo>,
-    /// The colour sums of each level (`[V, V, W_l, W_l, 3, B, B]`); empty
-    /// without colour.
-    pub color_levels: Vec<LevelInfo>,
+    /// Each channel's sums of each level (`[V, V, W_l, W_l, width, B, B]`),
+    /// in file order; empty without channels.
+    pub channel_levels: ChannelLevels,
     pub frame: BoundingSphere,
     pub up: Vec3,
     pub dataset_checksum: u64,
@@ -109,6 +147,18 @@ impl ImposterInfo {
     /// The bins with their representative normals (computed, not read).
     pub fn normal_bins(&self) -> NormalBins {
         NormalBins::new(self.params.mapping, self.params.bins)
+    }
+    /// The levels of `channel`'s sums (empty if the file has none).
+    pub fn channel_levels(&self, channel: Channel) -> &[LevelInfo] {
+        self.channel_levels
+            .iter()
+            .find(|(c, _)| *c == channel)
+            .map_or(&[], |(_, l)| l.as_slice())
+    }
+    /// The colour sums of each level (`[V, V, W_l, W_l, 3, B, B]`); empty
+    /// without colour.
+    pub fn color_levels(&self) -> &[LevelInfo] {
+        self.channel_levels(Channel::Albedo)
     }
 }
 
@@ -231,62 +281,13 @@ pub(crate) fn encode(
     if let Some(legend) = &p.color_legend {
         put(keys::COLOR_LEGEND, legend.clone());
     }
-    if p.color {
-        put(keys::COLOR, COLOR_ALBEDO_SUMS.into());
-        put(
-            keys::COLOR_DEFINITION,
-            "colorL[k][row][col][c][bin_j][bin_i] = sum over the pixel's samples in the bin of \
-             the hit particle's linear albedo (channel c of RGB) / S^2; mips as the counts; \
-             shading: RGB_c = sum_b color_c[b]*diffuse_c(n_b) + NDF[b]*specular_c(n_b)"
-                .into(),
-        );
+    for c in p.channels() {
+        let m = channel_meta(c);
+        put(m.key, m.value.into());
+        put(m.definition_key, m.definition.into());
     }
     set_storage(&mut m, p);
     m
-}
-
-/// One tensor of a safetensors header, stored after the previous one.
-pub(crate) struct TensorEntry {
-    pub name: String,
-    pub dtype: &'static str,
-    pub shape: Vec<u64>,
-    pub bytes: u64,
-}
-
-/// A safetensors header (JSON padded with spaces to a multiple of 8, at
-/// least `min_len` long) for `tensors` stored contiguously in the given
-/// order; shared by imposters and effective-BRDF tables.
-pub(crate) fn header_json(
-    meta: &BTreeMap<String, String>,
-    tensors: &[TensorEntry],
-    min_len: usize,
-) -> Vec<u8> {
-    let mut root = serde_json::Map::new();
-    root.insert(
-        "__metadata__".into(),
-        Value::Object(
-            meta.iter()
-                .map(|(k, v)| (k.clone(), Value::String(v.clone())))
-                .collect(),
-        ),
-    );
-    let mut at = 0u64;
-    for t in tensors {
-        let end = at + t.bytes;
-        root.insert(
-            t.name.clone(),
-            serde_json::json!({
-                "dtype": t.dtype,
-                "shape": t.shape,
-                "data_offsets": [at, end],
-            }),
-        );
-        at = end;
-    }
-    let mut bytes = serde_json::to_vec(&Value::Object(root)).expect("JSON of strings");
-    let len = bytes.len().max(min_len).next_multiple_of(8);
-    bytes.resize(len, b' ');
-    bytes
 }
 
 /// Where a file's histograms are: the dense layout, or the sparse levels.
@@ -300,54 +301,9 @@ pub(crate) type Parsed = (ImposterInfo, BTreeMap<String, String>, Storage);
 
 pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     let file_len = bytes.len() as u64;
-    let err = |offset: u64, m: String| NdfError::format(path, Some(offset), m);
-    if file_len < 8 {
-        return Err(err(
-            0,
-            format!("file is {file_len} bytes, too short for the 8-byte header length"),
-        ));
-    }
-    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap());
-    if n > MAX_HEADER_BYTES {
-        return Err(err(
-            0,
-            format!("header length {n} exceeds the limit of {MAX_HEADER_BYTES} bytes"),
-        ));
-    }
-    let data_start = 8 + n;
-    if data_start > file_len {
-        return Err(err(
-            0,
-            format!("header length {n} runs past the end of the {file_len}-byte file (truncated?)"),
-        ));
-    }
-    let header = &bytes[8..data_start as usize];
-    let root: BTreeMap<String, Value> = serde_json::from_slice(header).map_err(|e| {
-        // Our headers are one line, so the column is the byte position.
-        let at = if e.line() == 1 {
-            8 + e.column().saturating_sub(1) as u64
-        } else {
-            8
-        };
-        err(at, format!("header is not valid JSON: {e}"))
-    })?;
-    let meta_err = |m: String| err(8, m);
-    let metadata: BTreeMap<String, String> = match root.get("__metadata__") {
-        Some(Value::Object(m)) => m
-            .iter()
-            .map(|(k, v)| match v {
-                Value::String(s) => Ok((k.clone(), s.clone())),
-                _ => Err(meta_err(format!("metadata `{k}` is not a string"))),
-            })
-            .collect::<Result<_>>()?,
-        _ => return Err(meta_err("header has no `__metadata__` object".into())),
-    };
-    let get = |k: &str| {
-        metadata
-            .get(k)
-            .map(String::as_str)
-            .ok_or_else(|| meta_err(format!("metadata has no `{k}`")))
-    };
+    let c = Container::read(path, bytes)?;
+    let meta_err = |m: String| NdfError::format(path, Some(8), m);
+    let get = |k: &str| c.get(path, k);
     if get(keys::FORMAT)? != FORMAT_NAME {
         return Err(meta_err(format!(
             "metadata `format` is `{}`, not `{FORMAT_NAME}`: not an ndfi imposter",
@@ -355,7 +311,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         )));
     }
     let version = get(keys::FORMAT_VERSION)?;
-    let repr = match (version, metadata.get(keys::REPR).map(String::as_str)) {
+    let repr = match (version, c.metadata.get(keys::REPR).map(String::as_str)) {
         (FORMAT_VERSION, None) => Repr::Dense,
         (FORMAT_VERSION_SPARSE, Some("sparse")) => Repr::Sparse,
         (FORMAT_VERSION | FORMAT_VERSION_SPARSE, r) => {
@@ -379,34 +335,11 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             state: state.to_string(),
         });
     }
-    fn num<T>(k: &str, v: &str, lo: T, hi: T, e: &dyn Fn(String) -> NdfError) -> Result<T>
-    where
-        T: std::str::FromStr + PartialOrd + std::fmt::Display,
-    {
-        match v.parse::<T>() {
-            Ok(x) if x >= lo && x <= hi => Ok(x),
-            _ => Err(e(format!(
-                "metadata `{k}` = `{v}` is not a number in {lo}..={hi}"
-            ))),
-        }
-    }
-    let res = num(keys::RES, get(keys::RES)?, 1, MAX_RES, &meta_err)?;
-    let views = num(keys::VIEWS, get(keys::VIEWS)?, 1, MAX_VIEWS, &meta_err)?;
-    let bins = num(
-        keys::BINS,
-        get(keys::BINS)?,
-        1,
-        NormalBins::MAX_BINS,
-        &meta_err,
-    )?;
-    let spp = num(keys::SPP, get(keys::SPP)?, 1, u32::MAX, &meta_err)?;
-    let particles = num(
-        keys::PARTICLES,
-        get(keys::PARTICLES)?,
-        0,
-        u64::MAX,
-        &meta_err,
-    )?;
+    let res = c.number(path, keys::RES, 1, MAX_RES)?;
+    let views = c.number(path, keys::VIEWS, 1, MAX_VIEWS)?;
+    let bins = c.number(path, keys::BINS, 1, NormalBins::MAX_BINS)?;
+    let spp = c.number(path, keys::SPP, 1, u32::MAX)?;
+    let particles = c.number(path, keys::PARTICLES, 0, u64::MAX)?;
     let hemisphere = match get(keys::HEMISPHERE)? {
         "true" => true,
         "false" => false,
@@ -422,16 +355,22 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     let dtype_name = get(keys::DTYPE)?;
     let dtype = Dtype::from_name(dtype_name)
         .ok_or_else(|| meta_err(format!("unknown dtype `{dtype_name}`")))?;
-    // Files without colour have no `color` key (and read as before).
-    let color = match metadata.get(keys::COLOR).map(String::as_str) {
-        None => false,
-        Some(COLOR_ALBEDO_SUMS) => true,
-        Some(v) => {
-            return Err(meta_err(format!(
-                "metadata `color` = `{v}` is not `{COLOR_ALBEDO_SUMS}`"
-            )))
+    // A file without a channel has no key for it (and reads as before).
+    let mut channels = Vec::new();
+    for channel in Channel::ALL {
+        let m = channel_meta(channel);
+        match c.metadata.get(m.key).map(String::as_str) {
+            None => {}
+            Some(v) if v == m.value => channels.push(channel),
+            Some(v) => {
+                return Err(meta_err(format!(
+                    "metadata `{}` = `{v}` is not `{}`",
+                    m.key, m.value
+                )))
+            }
         }
-    };
+    }
+    let color = channels.contains(&Channel::Albedo);
     let vec3 = |k: &str| -> Result<Vec3> {
         let v = get(k)?;
         let c: Vec<f64> = v
@@ -472,18 +411,19 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         dtype,
         color,
         repr,
-        source: metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
-        color_legend: metadata.get(keys::COLOR_LEGEND).cloned(),
+        source: c.metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
+        color_legend: c.metadata.get(keys::COLOR_LEGEND).cloned(),
     };
     let res_of = level_resolutions(res);
-    let (levels, sparse, color_levels, storage) = match repr {
+    let (root, data_start) = (&c.root, c.data_start);
+    let (levels, sparse, channel_levels, storage) = match repr {
         Repr::Dense => {
-            let (levels, color_levels, layout) =
-                dense_tensors(path, &root, &params, data_start, file_len)?;
-            (levels, None, color_levels, Storage::Dense(layout))
+            let (levels, channel_levels, layout) =
+                dense_tensors(path, root, &params, data_start, file_len)?;
+            (levels, None, channel_levels, Storage::Dense(layout))
         }
         Repr::Sparse => {
-            let d = sparse::parse_tensors(path, &root, &params, data_start, file_len)?;
+            let d = sparse::parse_tensors(path, root, &params, data_start, file_len)?;
             // Levels past 0 are summed from it: no bytes of their own.
             let level = |l: usize, at: u64, bytes: u64| LevelInfo {
                 res: res_of[l],
@@ -493,119 +433,36 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             let levels = (0..res_of.len())
                 .map(|l| level(l, d.offset(), d.bytes))
                 .collect();
-            let color_levels = match d.color_offset() {
-                Some(at) => (0..res_of.len())
-                    .map(|l| level(l, at, d.color_bytes))
-                    .collect(),
-                None => Vec::new(),
-            };
-            (levels, Some(d.info), color_levels, Storage::Sparse(d))
+            let channel_levels = d
+                .channels()
+                .map(|(c, at, bytes)| (c, (0..res_of.len()).map(|l| level(l, at, bytes)).collect()))
+                .collect();
+            (levels, Some(d.info), channel_levels, Storage::Sparse(d))
         }
     };
     let info = ImposterInfo {
         params,
         levels,
         sparse,
-        color_levels,
+        channel_levels,
         frame: BoundingSphere { center, radius },
         up,
         dataset_checksum,
         particles,
-        ndfi_version: metadata
+        ndfi_version: c
+            .metadata
             .get(keys::NDFI_VERSION)
             .cloned()
             .unwrap_or_default(),
         header_bytes: data_start,
     };
-    Ok((info, metadata, storage))
+    Ok((info, c.metadata, storage))
 }
 
-/// Checks a header's tensor table against the one expected (`what` names
-/// it in the message): as many tensors, each with exactly its dtype, shape
-/// and contiguous data offsets in the given order, inside the file, and no
-/// bytes after the last. Returns each tensor's absolute offset. Dense and
-/// sparse files both go through here.
-pub(crate) fn check_table(
-    path: &Path,
-    root: &BTreeMap<String, Value>,
-    expected: &[TensorEntry],
-    what: &str,
-    data_start: u64,
-    file_len: u64,
-) -> Result<Vec<u64>> {
-    let err = |offset: u64, m: String| NdfError::format(path, Some(offset), m);
-    let stated = root.len() - 1;
-    if stated != expected.len() {
-        return Err(err(
-            8,
-            format!(
-                "header has {stated} tensors, expected {} for {what}",
-                expected.len()
-            ),
-        ));
-    }
-    let data_len = file_len - data_start;
-    let mut at = 0u64;
-    let mut offsets = Vec::with_capacity(expected.len());
-    let numbers = |v: &Value| -> Option<Vec<u64>> {
-        v.as_array()
-            .and_then(|s| s.iter().map(Value::as_u64).collect())
-    };
-    for e in expected {
-        let name = &e.name;
-        let t = root
-            .get(name)
-            .ok_or_else(|| err(8, format!("header has no tensor `{name}`")))?;
-        if t["dtype"].as_str() != Some(e.dtype) {
-            return Err(err(
-                8,
-                format!(
-                    "tensor `{name}` has dtype {}, expected {}",
-                    t["dtype"], e.dtype
-                ),
-            ));
-        }
-        if numbers(&t["shape"]).as_deref() != Some(&e.shape[..]) {
-            return Err(err(
-                8,
-                format!(
-                    "tensor `{name}` has shape {}, expected {:?}",
-                    t["shape"], e.shape
-                ),
-            ));
-        }
-        let end = at + e.bytes;
-        if numbers(&t["data_offsets"]).as_deref() != Some(&[at, end][..]) {
-            return Err(err(
-                8,
-                format!(
-                    "tensor `{name}` has data_offsets {}, expected [{at}, {end}] (contiguous, in file order)",
-                    t["data_offsets"]
-                ),
-            ));
-        }
-        if end > data_len {
-            return Err(err(
-                file_len,
-                format!(
-                    "tensor `{name}` ends at byte offset {} but the file ends here (truncated)",
-                    data_start + end
-                ),
-            ));
-        }
-        offsets.push(data_start + at);
-        at = end;
-    }
-    if at != data_len {
-        return Err(err(
-            data_start + at,
-            format!("{} bytes after the last tensor", data_len - at),
-        ));
-    }
-    Ok(offsets)
-}
+/// Each channel's levels, in file order.
+type ChannelLevels = Vec<(Channel, Vec<LevelInfo>)>;
 
-/// The levels (counts, then colour sums) of a dense file, every tensor
+/// The levels (counts, then each channel's sums) of a dense file, every tensor
 /// checked against the layout of `p` and the bytes present.
 fn dense_tensors(
     path: &Path,
@@ -613,7 +470,7 @@ fn dense_tensors(
     p: &BakeParams,
     data_start: u64,
     file_len: u64,
-) -> Result<(Vec<LevelInfo>, Vec<LevelInfo>, Layout)> {
+) -> Result<(Vec<LevelInfo>, ChannelLevels, Layout)> {
     let meta_err = |m: String| NdfError::format(path, Some(8), m);
     let (res, color) = (p.res, p.color);
     let layout = p.layout();
@@ -632,7 +489,14 @@ fn dense_tensors(
             bytes: t.bytes,
         })
         .collect();
-    // Counts first, then (with colour) the colour sums of the same levels.
-    let color_levels = levels.split_off(layout.level_res.len());
-    Ok((levels, color_levels, layout))
+    // Counts first, then each channel's sums of the same levels.
+    let n = layout.level_res.len();
+    let sums = levels.split_off(n);
+    let channel_levels = layout
+        .channels
+        .iter()
+        .zip(sums.chunks(n))
+        .map(|(&c, l)| (c, l.to_vec()))
+        .collect();
+    Ok((levels, channel_levels, layout))
 }

@@ -10,8 +10,8 @@ use std::ops::Range;
 use ndfi_raycast::{Camera, Depth, Sampler};
 use rayon::prelude::*;
 
-use crate::bake::{NormalSink, SampleSink, ViewSamples};
 use crate::error::{NdfError, Result};
+use crate::film::{NormalSink, SampleSink, ViewSamples};
 
 /// Rows of pixels a [`ViewHits`] hands the bake at a time: the unit of its
 /// parallel loop (any whole number of row pairs gives the same bits).

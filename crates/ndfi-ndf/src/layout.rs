@@ -1,8 +1,9 @@
 //! The tensor layout of an imposter file (docs/design.md §5): element
-//! types, the mip chain's sides and every tensor's shape, size and offset.
-//! Writer, reader and the bake's memory estimate all size from here.
+//! types, the mip chain's sides, the channels beside the counts, and every
+//! dense tensor's shape, size and offset. Writer, reader and the bake's
+//! memory estimate all size from here.
 
-use crate::header::TensorEntry;
+use crate::container::TensorEntry;
 
 /// Largest imposter side accepted when reading or baking.
 pub const MAX_RES: u32 = 1 << 15;
@@ -73,54 +74,87 @@ pub fn level_sizes(w: u32, h: u32) -> Vec<(u32, u32)> {
     out
 }
 
+/// A linear per-bin sum carried beside the counts (docs/design.md §3.9):
+/// every sample adds its `width` values to its bin, and the sums are
+/// divided, mipped, stored and shaded as the counts are (see `crate::film`).
+/// A file holds the channels its bake asked for, in this order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Channel {
+    /// The hit particle's linear albedo (RGB): what colour tints the
+    /// diffuse part of each bin's radiance by.
+    Albedo,
+}
+
+impl Channel {
+    pub const ALL: [Channel; 1] = [Channel::Albedo];
+
+    /// Values a sample adds.
+    pub fn width(self) -> usize {
+        match self {
+            Channel::Albedo => 3,
+        }
+    }
+
+    /// The stem of its tensors' names: `{stem}{l}` in a dense file,
+    /// `level0.{stem}` in a sparse one.
+    pub fn stem(self) -> &'static str {
+        match self {
+            Channel::Albedo => "color",
+        }
+    }
+}
+
 /// Sizes of every tensor, from the bake parameters; shared by writer and
 /// reader. Tensor `t` of `0..tensor_count()`: the counts of level `t`, then
-/// (with colour) the colour sums of level `t − L` (`L` levels).
+/// each channel's sums of every level, channel after channel.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(crate) struct Layout {
     pub dtype: Dtype,
     pub views: u32,
     pub bins: u32,
     pub level_res: Vec<u32>,
-    /// Colour sums beside the counts (docs/design.md §5.1).
-    pub color: bool,
+    /// The channels beside the counts (docs/design.md §5.1).
+    pub channels: Vec<Channel>,
 }
 
 impl Layout {
-    /// Tensors in the file: one per level, twice that with colour.
+    /// Tensors in the file: one per level, and one per level per channel.
     pub fn tensor_count(&self) -> usize {
-        self.level_res.len() * (1 + self.color as usize)
+        self.level_res.len() * (1 + self.channels.len())
     }
-    /// The level tensor `t` belongs to, and its channels (1 counts, 3 colour).
-    fn level_channels(&self, t: usize) -> (usize, u64) {
+    /// The level tensor `t` belongs to, and its channel (`None`: counts).
+    fn level_channel(&self, t: usize) -> (usize, Option<Channel>) {
         let l = self.level_res.len();
-        if t < l {
-            (t, 1)
-        } else {
-            (t - l, 3)
+        match t.checked_sub(l) {
+            None => (t, None),
+            Some(c) => (c % l, Some(self.channels[c / l])),
         }
+    }
+    /// Values a pixel's bin holds in tensor `t`.
+    fn width(&self, t: usize) -> u64 {
+        self.level_channel(t).1.map_or(1, |c| c.width() as u64)
     }
     /// Elements in one view's slice of tensor `t`, or `None` on overflow.
     pub fn view_len(&self, t: usize) -> Option<u64> {
-        let (l, ch) = self.level_channels(t);
+        let (l, ch) = (self.level_channel(t).0, self.width(t));
         let w = self.level_res[l] as u64;
         let b = self.bins as u64;
         w.checked_mul(w)?
             .checked_mul(b.checked_mul(b)?)?
             .checked_mul(ch)
     }
-    /// `[V, V, W, W, B, B]` for counts, `[V, V, W, W, 3, B, B]` for colour.
+    /// `[V, V, W, W, B, B]` for counts, `[V, V, W, W, width, B, B]` for a
+    /// channel (colour: `width` 3).
     pub fn shape(&self, t: usize) -> Vec<u64> {
-        let (l, ch) = self.level_channels(t);
+        let (l, channel) = self.level_channel(t);
         let (v, w, b) = (
             self.views as u64,
             self.level_res[l] as u64,
             self.bins as u64,
         );
-        if ch == 1 {
-            vec![v, v, w, w, b, b]
-        } else {
-            vec![v, v, w, w, ch, b, b]
+        match channel {
+            None => vec![v, v, w, w, b, b],
+            Some(c) => vec![v, v, w, w, c.width() as u64, b, b],
         }
     }
     /// Bytes of tensor `t`, or `None` on overflow.
@@ -130,11 +164,12 @@ impl Layout {
             .checked_mul(v * v)?
             .checked_mul(self.dtype.size())
     }
-    /// The header's name of tensor `t`: `level{l}`, or `color{l}`.
+    /// The header's name of tensor `t`: `level{l}`, or the channel's
+    /// `{stem}{l}` (`color{l}`).
     pub fn tensor_name(&self, t: usize) -> String {
-        match self.level_channels(t) {
-            (l, 1) => format!("level{l}"),
-            (l, _) => format!("color{l}"),
+        match self.level_channel(t) {
+            (l, None) => format!("level{l}"),
+            (l, Some(c)) => format!("{}{l}", c.stem()),
         }
     }
     /// The header's tensor table, in file order. `None` on overflow.

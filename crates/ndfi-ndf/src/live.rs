@@ -28,10 +28,10 @@ use rayon::prelude::*;
 
 use std::sync::Arc;
 
-use crate::bake::{bake_sampled, ColorLevels, NormalSink, SampleSink, ViewSamples, ViewSlices};
-use crate::layout::level_sizes;
+use crate::film::{bake_sampled, ChannelValues, NormalSink, SampleSink, ViewSamples, ViewSlices};
+use crate::layout::{level_sizes, Channel};
+use crate::mip::canonical_mips;
 use crate::render::{accumulate_resampled, levels_for, MipChoice};
-use crate::sparse::canonical_mips;
 
 /// Pixels per side of a perspective block: its normals share one binning
 /// basis and one viewing direction. 8 keeps a block's angular size a few
@@ -76,7 +76,8 @@ pub struct LiveNdf {
     /// Perspective: the basis of every block, row-major.
     blocks: Option<Blocks>,
     /// Colour: every particle's linear albedo; the `[H_l, W_l, 3, B²]`
-    /// premultiplied sums of each level are `slices.color`, as in a bake.
+    /// premultiplied sums of each level are the film's albedo channel, as
+    /// in a bake.
     albedo: Option<Arc<[[f32; 3]]>>,
 }
 
@@ -175,7 +176,7 @@ impl LiveNdf {
         LiveNdf {
             cam: *cam,
             params: *params,
-            slices: ViewSlices::new(&sizes, bins.len()),
+            slices: ViewSlices::new(&sizes, bins.len(), &[]),
             bins,
             sizes,
             rounds: Strata::rounds(params.spp),
@@ -192,7 +193,7 @@ impl LiveNdf {
     /// Shading then tints each bin's diffuse part by its colour and keeps
     /// highlights white. Unsampled (call [`Self::refine`]).
     pub fn with_albedo(mut self, albedo: Arc<[[f32; 3]]>) -> LiveNdf {
-        self.slices = self.slices.with_color();
+        self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &[Channel::Albedo]);
         self.albedo = Some(albedo);
         self.done = 0;
         self
@@ -206,7 +207,10 @@ impl LiveNdf {
     /// Level `l`'s colour sums, `[H_l, W_l, 3, B²]` row-major (channel-major
     /// within a pixel); `None` without colour.
     pub fn level_color(&self, l: usize) -> Option<&[f32]> {
-        self.slices.color.get(l).map(Vec::as_slice)
+        self.slices
+            .channel(Channel::Albedo)?
+            .get(l)
+            .map(Vec::as_slice)
     }
 
     /// `(width, height)` of the levels a live NDF of `cam` keeps.
@@ -332,32 +336,29 @@ impl LiveNdf {
 
     fn sample_round(&mut self, scene: &Scene, round: usize) {
         let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
-        let ViewSlices {
-            levels,
-            zero,
-            color,
-        } = &mut self.slices;
-        let color = self.albedo.as_deref().map(|albedo| ColorLevels {
-            albedo,
-            levels: color,
-        });
+        let values: Vec<ChannelValues> = self
+            .albedo
+            .as_deref()
+            .map(ChannelValues::albedo)
+            .into_iter()
+            .collect();
+        let film = &mut self.slices;
         self.hits = match &self.blocks {
-            None => bake_sampled(&sampler, &self.bins, levels, zero, color),
+            None => bake_sampled(&sampler, &self.bins, film, &values),
             Some(blocks) => bake_sampled(
                 &BlockNormals {
                     sampler: &sampler,
                     blocks,
                 },
                 &self.bins,
-                levels,
-                zero,
-                color,
+                film,
+                &values,
             ),
         };
         // The same values a bake of these samples holds (see `bake_views`).
         let (w, h) = (self.cam.width(), self.cam.height());
         let spp = self.rounds[round].per_side();
-        canonical_mips(levels, &level_sizes(w, h), spp, self.bins.len());
+        canonical_mips(&mut film.levels, &level_sizes(w, h), spp, self.bins.len());
         self.done = round + 1;
     }
 
@@ -408,13 +409,7 @@ impl LiveNdf {
 
     /// Bytes held: the levels and their known-zero maps.
     pub fn memory_bytes(&self) -> usize {
-        self.slices
-            .levels
-            .iter()
-            .chain(&self.slices.color)
-            .map(|l| l.len() * 4)
-            .sum::<usize>()
-            + self.slices.zero.iter().map(Vec::len).sum::<usize>()
+        self.slices.memory_bytes()
             + self
                 .blocks
                 .as_ref()
@@ -474,9 +469,10 @@ impl LiveNdf {
                     .par_iter()
                     .map(|b| bin_radiance_parts(&self.bins, frame(b), brdf, lighting))
                     .collect();
+                let albedo = self.slices.channel(Channel::Albedo).expect("colour");
                 shade_colored_blocks_into(
                     &self.slices.levels[level],
-                    &self.slices.color[level],
+                    &albedo[level],
                     w as usize,
                     h as usize,
                     block as usize,

@@ -5,7 +5,8 @@ use ndfi_math::{NormalBins, NormalMapping, Vec3};
 
 use crate::error::{NdfError, Result};
 use crate::layout::{
-    level_resolutions, writes_in_place, Dtype, Layout, MAX_RES, MAX_VIEWS, WRITE_BUFFER_BYTES,
+    level_resolutions, writes_in_place, Channel, Dtype, Layout, MAX_RES, MAX_VIEWS,
+    WRITE_BUFFER_BYTES,
 };
 
 /// The world's up hint for every view basis (docs/design.md §2: `+z` up).
@@ -130,8 +131,26 @@ impl BakeParams {
             views: self.views,
             bins: self.bins,
             level_res: level_resolutions(self.res),
-            color: self.color,
+            channels: self.channels(),
         }
+    }
+
+    /// The channels the bake carries beside the counts, in file order.
+    pub fn channels(&self) -> Vec<Channel> {
+        Channel::ALL
+            .into_iter()
+            .filter(|c| match c {
+                Channel::Albedo => self.color,
+            })
+            .collect()
+    }
+
+    /// Bytes the sparse writer holds besides the slices: one view's encoded
+    /// bytes in both forms (at most about `17·W²·B²`, in practice a few per
+    /// cent), 2 a bin and 2 more a bin for the channels.
+    pub(crate) fn sparse_writer_bytes(&self) -> u64 {
+        let channels = !self.channels().is_empty() as u64;
+        (self.res as u64).pow(2) * (self.bins as u64).pow(2) * (2 + 2 * channels)
     }
 
     /// Bytes of tensor data of the dense form (excluding the header): a
@@ -149,7 +168,7 @@ impl BakeParams {
     /// themselves). At the defaults (W 256, B 8) that is about 43 MiB; colour
     /// adds three sums to every count (about 4× the slices). A sparse bake
     /// keeps level 0 only (3/4 of that) and adds one encoded view
-    /// (`SparseWriter::memory_bytes`, 8 MiB at the defaults).
+    /// (`sparse_writer_bytes`, 8 MiB at the defaults).
     pub fn peak_slice_bytes(&self) -> u64 {
         let layout = self.layout();
         let buffer = if writes_in_place(self.dtype) {
@@ -170,7 +189,7 @@ impl BakeParams {
             .saturating_add(buffer)
             .saturating_add(match self.repr {
                 Repr::Dense => 0,
-                Repr::Sparse => crate::sparse::SparseWriter::memory_bytes(self),
+                Repr::Sparse => self.sparse_writer_bytes(),
             })
     }
 }

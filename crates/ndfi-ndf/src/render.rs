@@ -16,7 +16,7 @@ use ndfi_shade::{
 };
 
 use crate::format::Imposter;
-use crate::layout::Dtype;
+use crate::layout::{Channel, Dtype};
 
 /// Which mip level(s) to shade.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -147,7 +147,7 @@ fn shade_view_into(
     let w = info.levels.get(level)?.res as usize;
     let frame = [basis.right, basis.up, basis.omega];
     let bg = lighting.background;
-    if info.params.color {
+    if imp.has(Channel::Albedo) {
         // Colour sums tint each bin's diffuse part (docs/design.md §3.9).
         let rads = [bin_radiance_parts(
             &info.normal_bins(),
@@ -170,7 +170,7 @@ fn shade_view_into(
         }
         if let (Some(counts), Some(color)) = (
             imp.decoded_slice(level, view),
-            imp.decoded_color_slice(level, view),
+            imp.decoded_channel_slice(Channel::Albedo, level, view),
         ) {
             shade_colored_blocks_into(&counts, &color, w, w, w.max(1), &rads, bg, out);
             return Some(());

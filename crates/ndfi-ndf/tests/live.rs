@@ -574,7 +574,7 @@ fn coloured_bakes_equal_coloured_live_ndfs_at_baked_views() {
     };
     let imp = bake_open(&set, &params, "live_vs_bake_colour.ndf");
     assert!(imp.info().params.color);
-    assert_eq!(imp.info().color_levels.len(), imp.info().levels.len());
+    assert_eq!(imp.info().color_levels().len(), imp.info().levels.len());
     let scene = Scene::new(&set);
     let live_params = LiveParams {
         bins: params.bins,
@@ -612,6 +612,6 @@ fn coloured_bakes_equal_coloured_live_ndfs_at_baked_views() {
         },
         "live_vs_bake_plain.ndf",
     );
-    assert!(plain.info().color_levels.is_empty() && plain.color_slice(0, 0).is_none());
+    assert!(plain.info().color_levels().is_empty() && plain.color_slice(0, 0).is_none());
     assert!(!plain.metadata().contains_key("color"));
 }

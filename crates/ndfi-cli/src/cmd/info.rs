@@ -1,5 +1,4 @@
 use std::fmt::Write as _;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
@@ -169,18 +168,11 @@ fn fmt_box6(b: &[f32; 6]) -> String {
     )
 }
 
-/// An imposter is recognised by its extension or by the format name in its
-/// safetensors header (which starts within the first few hundred bytes).
+/// An imposter (or effective-BRDF table) is recognised by its extension or
+/// by the `ndfi-…` format its safetensors header states.
 fn is_imposter(path: &Path) -> bool {
-    if path.extension().is_some_and(|e| e == "ndf") {
-        return true;
-    }
-    let mut head = [0u8; 512];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut head))
-        .unwrap_or(0);
-    // Both the imposter and the effective-BRDF table name start with it.
-    n > 8 && head[8] == b'{' && head[..n].windows(5).any(|w| w == b"ndfi-")
+    path.extension().is_some_and(|e| e == "ndf")
+        || ndfi::ndf::format_of(path).is_some_and(|f| f.starts_with("ndfi-"))
 }
 
 /// A description of an imposter file for `ndfi info`.
@@ -233,7 +225,7 @@ pub fn describe_imposter(imp: &Imposter) -> String {
     let total: u64 = i
         .levels
         .iter()
-        .chain(&i.color_levels)
+        .chain(i.channel_levels.iter().flat_map(|(_, l)| l))
         .map(|l| l.bytes)
         .sum();
     let ratio = dense_f32 as f64 / total.max(1) as f64;
@@ -339,8 +331,13 @@ pub fn describe_imposter(imp: &Imposter) -> String {
         return o;
     }
     for (k, l) in i.levels.iter().enumerate() {
-        let color = i.color_levels.get(k).map_or(0, |c| c.bytes);
-        let mib = (l.bytes + color) as f64 / 1048576.0;
+        let sums: u64 = i
+            .channel_levels
+            .iter()
+            .filter_map(|(_, c)| c.get(k))
+            .map(|c| c.bytes)
+            .sum();
+        let mib = (l.bytes + sums) as f64 / 1048576.0;
         let _ = writeln!(
             o,
             "  level{k}: {}×{} pixels, shape [{v}, {v}, {}, {}, {b}, {b}], {mib:.2} MiB at offset {}",
