@@ -3,16 +3,15 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use ndfi::particles::mmpld::{self, WriteOptions};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::ViewBasis;
 
 use crate::data::set_as_dump;
-use crate::report::{median, Figure, Section};
+use crate::report::{median, run_process, Figure, Section};
 use crate::{Ctx, Scratch, Which};
 
 /// The shared view of both comparisons.
@@ -21,22 +20,13 @@ const VIEW: &str = "30,30";
 /// Wall seconds of `runs` whole runs of `cmd` in `dir`; fails with the
 /// command's stderr if one exits non-zero.
 fn time_process(runs: usize, dir: &Path, cmd: &mut dyn FnMut() -> Command) -> Result<Vec<f64>> {
-    let mut secs = Vec::new();
-    for _ in 0..runs {
-        let mut c = cmd();
-        c.current_dir(dir).stdin(Stdio::null());
-        let t = Instant::now();
-        let out = c.output().with_context(|| format!("starting {c:?}"))?;
-        secs.push(t.elapsed().as_secs_f64());
-        if !out.status.success() {
-            bail!(
-                "{c:?} failed ({}): {}",
-                out.status,
-                String::from_utf8_lossy(&out.stderr).trim()
-            );
-        }
-    }
-    Ok(secs)
+    (0..runs)
+        .map(|_| {
+            let mut c = cmd();
+            c.current_dir(dir);
+            Ok(run_process(c)?.0)
+        })
+        .collect()
 }
 
 /// `ndfi render` of `data` at 256², 8×8 spp: the ground truth, as a child

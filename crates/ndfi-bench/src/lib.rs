@@ -43,6 +43,8 @@ pub enum Which {
     Live,
     /// The live NDF of the 48M slab (slow).
     LiveSlab,
+    /// `ndfi render --method ndf` against the ground truth, whole processes, by colouring.
+    LiveProcess,
     /// Colour through the NDF: bake time and file size with colour, shading fps.
     Color,
     /// Volume splatting and ray marching.
@@ -138,6 +140,7 @@ pub fn run(args: Args) -> Result<()> {
         all.extend([
             Which::SlabBake,
             Which::LiveSlab,
+            Which::LiveProcess,
             Which::Compact,
             Which::Povray,
             Which::Ovito,
@@ -178,6 +181,7 @@ pub fn run(args: Args) -> Result<()> {
             Which::Shade => vec![render::shade(&ctx)?],
             Which::Live => live::live(&ctx)?,
             Which::LiveSlab => vec![live::live_slab(&ctx)?],
+            Which::LiveProcess => vec![live::live_process(&ctx)?],
             Which::Color => vec![color::color(&ctx)?],
             Which::Volume => vec![render::volume(&ctx)?],
             Which::Compare => vec![render::compare(&ctx)?],

@@ -4,14 +4,15 @@
 use anyhow::Result;
 use ndfi::math::Image;
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
+use ndfi::particles::mmpld::{self, WriteOptions};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::{render as render_direct, Camera, ColorSource, Scene, ViewBasis};
 use ndfi::shade::{Brdf, DirectionalLight, EnvLight, EnvMap, Lighting, Phong};
 
 use crate::data::{gas, shell};
-use crate::report::{median, time_runs, Figure, Section, Target, MIB};
-use crate::{Ctx, Which};
+use crate::report::{median, run_process, time_runs, Figure, Section, Target, MIB};
+use crate::{Ctx, Scratch, Which};
 
 fn lighting() -> Lighting {
     Lighting::new(
@@ -217,6 +218,88 @@ pub fn live_slab(ctx: &Ctx) -> Result<Section> {
     s.note(format!(
         "views 30,20 / 77,41 / 143,-12 in turn; scene build {:.1} s (once)",
         builds[0]
+    ));
+    Ok(s)
+}
+
+/// `ndfi render --method ndf` against the ground truth of the same samples
+/// (`--spp 4`), whole processes at 512² (reading, scene, sampling, shading,
+/// PNG), interleaved, with each process's own peak RSS. Particles that
+/// share one colour are a tint (docs/design.md §3.9), so the live NDF of such
+/// a file costs what an uncoloured one does: the target is 1.1× the ground
+/// truth. Per-particle colours carry per-bin sums and are shown for scale.
+pub fn live_process(ctx: &Ctx) -> Result<Section> {
+    let runs = ctx.runs(Which::LiveProcess);
+    let n = ctx.size(1_000_000, 100_000);
+    let res = ctx.size(512, 128).to_string();
+    let dir = Scratch::new("live-process")?;
+    let write = |name: &str, set: &ParticleSet| -> Result<()> {
+        mmpld::write(&dir.path(name), set, &WriteOptions::default())?;
+        Ok(())
+    };
+    // `ndfi gen gas`: one list, written with MMPLD's white global colour.
+    let mut set = SynthKind::parse("gas", n)?.generate(1);
+    write("gas.mmpld", &set)?;
+    for l in &mut set.lists {
+        l.color = Some([0.9, 0.3, 0.2, 1.0]);
+    }
+    write("red.mmpld", &set)?;
+    set.color = Some(
+        (0..set.len())
+            .map(|i| [(i % 7) as f32 / 6.0, 0.5, (i % 3) as f32 / 2.0, 1.0])
+            .collect(),
+    );
+    write("varying.mmpld", &set)?;
+    let mut s = Section::new(format!(
+        "live-process: ndfi render --method ndf vs the ground truth, {} gas particles, {res}², S 4, whole processes",
+        set.len()
+    ));
+    drop(set);
+    let exe = std::env::current_exe()?;
+    let at_target = !ctx.quick;
+    let cases: [(&str, &str, &[&str], bool); 4] = [
+        ("one white list (ndfi gen gas)", "gas.mmpld", &[], true),
+        ("one red list (a tint)", "red.mmpld", &[], true),
+        ("--no-colors", "gas.mmpld", &["--no-colors"], true),
+        (
+            "a colour per particle (per-bin sums)",
+            "varying.mmpld",
+            &[],
+            false,
+        ),
+    ];
+    for (label, file, extra, uniform) in cases {
+        let render = |method: &[&str]| {
+            let mut c = std::process::Command::new(&exe);
+            c.current_dir(dir.dir())
+                .args(["render", file, "-o", "out.png", "--res", &res, "--spp", "4"])
+                .args(method)
+                .args(extra);
+            run_process(c)
+        };
+        let (mut truth, mut ndf) = (Vec::new(), Vec::new());
+        for _ in 0..runs {
+            truth.push(render(&[])?);
+            ndf.push(render(&["--method", "ndf"])?);
+        }
+        let secs = |v: &[(f64, u64)]| v.iter().map(|r| r.0).collect::<Vec<_>>();
+        let mib = |v: &[(f64, u64)]| v.iter().map(|r| r.1 as f64 / MIB).collect::<Vec<_>>();
+        let ratio: Vec<f64> = ndf.iter().zip(&truth).map(|(a, b)| a.0 / b.0).collect();
+        s.push(Figure::new(
+            format!("{label}: ground truth"),
+            "s",
+            secs(&truth),
+        ));
+        s.push(Figure::new("  live NDF", "s", secs(&ndf)));
+        s.push(
+            Figure::new("  live NDF / ground truth", "×", ratio)
+                .target_if(at_target && uniform, Target::AtMost(1.1)),
+        );
+        s.push(Figure::new("  peak RSS, ground truth", "MiB", mib(&truth)));
+        s.push(Figure::new("  peak RSS, live NDF", "MiB", mib(&ndf)));
+    }
+    s.note(format!(
+        "each run is `ndfi render FILE -o out.png --res {res} --spp 4 [--method ndf]`, the two interleaved; peak RSS from wait4"
     ));
     Ok(s)
 }

@@ -237,6 +237,53 @@ pub fn reset_peak_rss() -> bool {
 
 pub const MIB: f64 = (1u64 << 20) as f64;
 
+/// One whole run of `cmd`: its wall seconds and its own peak RSS in bytes
+/// (from `wait4`; 0 where the platform does not say). Fails with the
+/// command's stderr if it exits non-zero.
+pub fn run_process(mut cmd: std::process::Command) -> anyhow::Result<(f64, u64)> {
+    use anyhow::{bail, Context};
+    use std::process::Stdio;
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let t = Instant::now();
+    let mut child = cmd.spawn().with_context(|| format!("starting {cmd:?}"))?;
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut stderr);
+    }
+    let (ok, peak) = wait_with_peak(&mut child)?;
+    let secs = t.elapsed().as_secs_f64();
+    if !ok {
+        bail!("{cmd:?} failed: {}", stderr.trim());
+    }
+    Ok((secs, peak))
+}
+
+/// Waits for `child`: whether it succeeded, and its peak RSS in bytes.
+#[cfg(unix)]
+fn wait_with_peak(child: &mut std::process::Child) -> anyhow::Result<(bool, u64)> {
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: `rusage` is plain old data, valid all zeros.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: the pointers are to live locals; the pid is our own child,
+    // reaped here once (std's `Child` is not waited on again).
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    if r != pid {
+        anyhow::bail!("wait4: {}", std::io::Error::last_os_error());
+    }
+    let ok = libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
+    // Linux reports ru_maxrss in KiB.
+    Ok((ok, usage.ru_maxrss as u64 * 1024))
+}
+
+#[cfg(not(unix))]
+fn wait_with_peak(child: &mut std::process::Child) -> anyhow::Result<(bool, u64)> {
+    Ok((child.wait()?.success(), 0))
+}
+
 fn command_line(cmd: &str, args: &[&str]) -> Option<String> {
     let out = std::process::Command::new(cmd).args(args).output().ok()?;
     out.status
