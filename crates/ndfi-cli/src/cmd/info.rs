@@ -111,6 +111,7 @@ pub fn describe(name: &str, set: &ParticleSet, res: u32) -> String {
         (set.color.is_some(), "colour"),
         (set.intensity.is_some(), "intensity"),
         (set.kind.is_some(), "type"),
+        (set.elements.is_some(), "element"),
     ]
     .iter()
     .filter(|(has, _)| *has)
