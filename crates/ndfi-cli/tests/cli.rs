@@ -325,11 +325,12 @@ fn render_method_ndf_is_the_live_ndf_of_the_render_camera() {
         spp: 3,
         ..LiveParams::default()
     };
-    // As the CLI: coloured when the file has colours (here its list colour).
-    let mut live = LiveNdf::new(&cam, &params);
-    if set.has_colors() {
-        live = live.with_albedo(set.albedos().into());
-    }
+    // As the CLI colours it: the file's one white list colour is no tint,
+    // and no per-bin sums either (docs/design.md §3.9).
+    let colors = ndfi::raycast::ColorSource::of(&set, true);
+    assert!(matches!(colors, ndfi::raycast::ColorSource::White));
+    let mut live = LiveNdf::new(&cam, &params).colored(&colors);
+    assert!(!live.is_colored());
     live.converge(&scene);
     let spec = ndfi::spec::ShadeSpec::parse_args(&["--light", "20,30,1.5", "--ambient", "0"])
         .unwrap()

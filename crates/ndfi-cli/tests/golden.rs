@@ -169,6 +169,17 @@ fn generators_write_the_golden_particle_files() {
             vec!["gen", "slab", "-o", "OUT", "--n", "3000", "--seed", "7"],
         ),
     ]);
+    // The shell in one red list colour: a tint, not per-bin sums.
+    let mut red = ndfi::particles::synth::SynthKind::parse("sphere-vgroove", 3000)
+        .unwrap()
+        .generate(7);
+    for l in &mut red.lists {
+        l.color = Some([0.9, 0.3, 0.2, 1.0]);
+    }
+    let file = scratch_dir().join("red.mmpld");
+    ndfi::particles::mmpld::write(&file, &red, &Default::default()).unwrap();
+    let differs = compare("red.mmpld", &std::fs::read(&file).unwrap(), &file);
+    assert!(differs.is_none(), "{}", differs.unwrap_or_default());
     // The lattice is no generator's, but it is pinned the same way.
     let dump = scratch_dir().join("lattice.dump");
     std::fs::write(&dump, lattice_dump()).unwrap();
@@ -200,12 +211,14 @@ fn bakes_write_the_golden_imposters() {
     let dense = bake("shell.mmpld", &["--repr", "dense"]);
     let f16 = bake("shell.mmpld", &["--repr", "dense", "--dtype", "f16"]);
     let colored = bake("lattice.dump", &["--color-by", "type"]);
+    let tinted = bake("red.mmpld", &[]);
     let colored_dense = bake("lattice.dump", &["--color-by", "type", "--repr", "dense"]);
     check_all(&[
         ("sparse.ndf", sparse),
         ("dense.ndf", dense),
         ("dense-f16.ndf", f16),
         ("colored.ndf", colored),
+        ("tinted.ndf", tinted),
         ("colored-dense.ndf", colored_dense),
     ]);
 }
@@ -242,6 +255,7 @@ fn every_render_method_draws_the_golden_pixels() {
         "lattice.dump",
         &["--method", "ndf", "--color-by", "type", "--view", "30,40"],
     );
+    let tinted = render("red.mmpld", &["--method", "ndf", "--view", "30,20"]);
     let colored_truth = render(
         "lattice.dump",
         &["--spp", "2", "--color-by", "type", "--view", "30,40"],
@@ -254,6 +268,7 @@ fn every_render_method_draws_the_golden_pixels() {
         ("render-volume.png", volume),
         ("render-blend.png", blend),
         ("render-ndf-colored.png", colored),
+        ("render-ndf-tinted.png", tinted),
         ("render-truth-colored.png", colored_truth),
     ]);
 }
@@ -283,6 +298,10 @@ fn golden_imposters_shade_to_the_golden_pixels() {
                 "--view",
                 "30,20",
             ],
+        ),
+        (
+            "shade-tinted.png",
+            vec!["shade", "golden:tinted.ndf", "-o", "OUT", "--res", "64"],
         ),
         (
             "shade-colored.png",

@@ -81,17 +81,18 @@ impl Job {
         self.world.size() as u32
     }
 
-    /// [`ParticleSet::has_varying_colors`] of the whole dataset whose
-    /// shares (in rank order) the ranks hold (a collective).
-    pub fn colors_vary(&self, share: &ParticleSet) -> bool {
+    /// [`ParticleSet::uniform_color`] of the whole dataset whose shares
+    /// (in rank order) the ranks hold (a collective).
+    pub fn uniform_color(&self, share: &ParticleSet) -> Option<[f32; 3]> {
+        const N: usize = 5;
         let mine = crate::color_facts(share);
-        let mut all = vec![0f32; 8 * self.size() as usize];
+        let mut all = vec![0f32; N * self.size() as usize];
         self.world.all_gather_into(&mine[..], &mut all[..]);
-        let facts: Vec<[f32; 8]> = all
-            .chunks_exact(8)
-            .map(|c| c.try_into().expect("8 a rank"))
+        let facts: Vec<[f32; N]> = all
+            .chunks_exact(N)
+            .map(|c| c.try_into().expect("N a rank"))
             .collect();
-        crate::colors_vary(&facts)
+        crate::uniform_color(&facts)
     }
 
     /// Particles of the whole dataset whose shares the ranks hold (a

@@ -297,39 +297,29 @@ pub fn peak_rss_bytes() -> u64 {
         .unwrap_or(0)
 }
 
-/// What a share says about [`ParticleSet::has_varying_colors`] of the whole:
-/// `[non-empty, has per-particle colours, its lists agree with its first,
-/// its first list has a colour, that colour's RGBA]`, as f32 for one
+/// What a share says about [`ParticleSet::uniform_color`] of the whole:
+/// `[non-empty, its colour is uniform, that colour's RGB]`, as f32 for one
 /// all-gather.
-pub fn color_facts(set: &ParticleSet) -> [f32; 8] {
-    let (first, uniform) = set.list_colors();
-    let c = first.unwrap_or([0.0; 4]);
-    let b = |v: bool| v as u8 as f32;
-    [
-        b(!set.is_empty()),
-        b(set.color.is_some()),
-        b(uniform),
-        b(first.is_some()),
-        c[0],
-        c[1],
-        c[2],
-        c[3],
-    ]
+pub fn color_facts(set: &ParticleSet) -> [f32; 5] {
+    let c = set.uniform_color();
+    let [r, g, b] = c.unwrap_or([0.0; 3]);
+    let t = |v: bool| v as u8 as f32;
+    [t(!set.is_empty()), t(c.is_some()), r, g, b]
+}
+
+/// [`ParticleSet::uniform_color`] of the whole from every share's
+/// [`color_facts`]: the colour every non-empty share has, if they agree.
+pub fn uniform_color(facts: &[[f32; 5]]) -> Option<[f32; 3]> {
+    let mut shares = facts.iter().filter(|f| f[0] != 0.0);
+    let Some(first) = shares.next() else {
+        return Some([1.0; 3]);
+    };
+    let agree = first[1] != 0.0 && shares.all(|f| f[1] != 0.0 && f[2..] == first[2..]);
+    agree.then_some([first[2], first[3], first[4]])
 }
 
 /// [`ParticleSet::has_varying_colors`] of the whole from every share's
-/// [`color_facts`], in rank order.
-pub fn colors_vary(facts: &[[f32; 8]]) -> bool {
-    let nonempty: Vec<&[f32; 8]> = facts.iter().filter(|f| f[0] != 0.0).collect();
-    if nonempty.iter().any(|f| f[1] != 0.0) {
-        return true;
-    }
-    // The whole's first list is the first non-empty share's first list.
-    let Some(first) = nonempty.first() else {
-        return false;
-    };
-    first[3] != 0.0
-        && nonempty
-            .iter()
-            .any(|f| f[2] == 0.0 || f[3..8] != first[3..8])
+/// [`color_facts`].
+pub fn colors_vary(facts: &[[f32; 5]]) -> bool {
+    uniform_color(facts).is_none()
 }

@@ -74,6 +74,9 @@ pub mod keys {
     pub const COLOR_DEFINITION: &str = "color_definition";
     /// The colouring's legend as JSON (`ndfi_color::Legend`), when recorded.
     pub const COLOR_LEGEND: &str = "color_legend";
+    /// The colour every particle shares (`r g b`, linear), where it is not
+    /// white; absent: white.
+    pub const TINT: &str = "tint";
     /// `sparse` in a sparse file (docs/design.md §5.1.1); absent in a dense one.
     pub const REPR: &str = "repr";
     pub const REPR_DEFINITION: &str = "repr_definition";
@@ -281,6 +284,10 @@ pub(crate) fn encode(
     if let Some(legend) = &p.color_legend {
         put(keys::COLOR_LEGEND, legend.clone());
     }
+    if p.tint != [1.0; 3] {
+        let [r, g, b] = p.tint;
+        put(keys::TINT, format!("{r} {g} {b}"));
+    }
     for c in p.channels() {
         let m = channel_meta(c);
         put(m.key, m.value.into());
@@ -385,6 +392,22 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         }
     };
     let center = vec3(keys::CENTER)?;
+    // Files without the key are white (and read as before).
+    let tint = match c.metadata.get(keys::TINT) {
+        None => [1.0; 3],
+        Some(_) => {
+            let v = vec3(keys::TINT)?;
+            let t = [v.x as f32, v.y as f32, v.z as f32];
+            if !t.iter().all(|c| c.is_finite() && *c >= 0.0) {
+                return Err(meta_err(format!(
+                    "metadata `{}` = `{}` is not three non-negative numbers",
+                    keys::TINT,
+                    get(keys::TINT)?
+                )));
+            }
+            t
+        }
+    };
     let up = vec3(keys::UP)?;
     let radius: f64 = get(keys::RADIUS)?
         .parse()
@@ -413,6 +436,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         repr,
         source: c.metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
         color_legend: c.metadata.get(keys::COLOR_LEGEND).cloned(),
+        tint,
     };
     let res_of = level_resolutions(res);
     let (root, data_start) = (&c.root, c.data_start);

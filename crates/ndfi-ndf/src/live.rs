@@ -19,7 +19,7 @@
 //! the last it is the one-shot NDF at `S`, bit for bit.
 
 use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
-use ndfi_raycast::{Camera, Hit, Sampler, Scene, Strata, ViewBasis};
+use ndfi_raycast::{Camera, ColorSource, Hit, Sampler, Scene, Strata, ViewBasis};
 use ndfi_shade::{
     bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, BinRadiance,
     Brdf, Lighting,
@@ -79,6 +79,9 @@ pub struct LiveNdf {
     /// premultiplied sums of each level are the film's albedo channel, as
     /// in a bake.
     albedo: Option<Arc<[[f32; 3]]>>,
+    /// The colour every particle shares, multiplied in at shading (white
+    /// with per-particle colours, whose sums hold them).
+    tint: [f32; 3],
 }
 
 /// The per-block bases of a perspective live NDF.
@@ -184,6 +187,7 @@ impl LiveNdf {
             hits: 0,
             blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
             albedo: None,
+            tint: [1.0; 3],
         }
     }
 
@@ -195,8 +199,34 @@ impl LiveNdf {
     pub fn with_albedo(mut self, albedo: Arc<[[f32; 3]]>) -> LiveNdf {
         self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &[Channel::Albedo]);
         self.albedo = Some(albedo);
+        self.tint = [1.0; 3];
         self.done = 0;
         self
+    }
+
+    /// This NDF tinted by `tint`, the one colour every particle has: it
+    /// multiplies each bin's diffuse part at shading, as the ground truth
+    /// tints every hit, at no cost to the sampling (docs/design.md §3.9).
+    /// Samples taken stay valid.
+    pub fn with_tint(mut self, tint: [f32; 3]) -> LiveNdf {
+        self.tint = tint;
+        self
+    }
+
+    /// The NDF `colors` asks for: per-bin albedo sums for colours that vary,
+    /// a tint for one colour, neither for white ([`ColorSource::of`]).
+    /// Unsampled.
+    pub fn colored(self, colors: &ColorSource<'_>) -> LiveNdf {
+        match colors {
+            ColorSource::Particles(set) => self.with_albedo(set.albedos().into()),
+            ColorSource::Uniform(c) => self.with_tint(*c),
+            ColorSource::White => self,
+        }
+    }
+
+    /// The tint multiplied in at shading.
+    pub fn tint(&self) -> [f32; 3] {
+        self.tint
     }
 
     /// Whether this NDF carries colour.
@@ -245,17 +275,17 @@ impl LiveNdf {
             .fold(w * h + (w / 2) * (h / 2), u64::saturating_add)
     }
 
-    /// The converged live NDF of `scene` (built from `set`) seen by `cam`,
-    /// with the particles' albedos beside the counts when `colored`: what
+    /// The converged live NDF of `scene` seen by `cam`, coloured as
+    /// `colors` says (built from the scene's set: [`Self::colored`]): what
     /// `ndfi render --method ndf` and the Python package draw. Refuses a
     /// size above [`crate::MAX_SLICE_BYTES`] before allocating.
     pub fn of_scene(
-        set: &ndfi_particles::ParticleSet,
         scene: &Scene,
         cam: &Camera,
         params: &LiveParams,
-        colored: bool,
+        colors: &ColorSource<'_>,
     ) -> crate::Result<LiveNdf> {
+        let colored = matches!(colors, ColorSource::Particles(_));
         let bytes = Self::bytes_for(cam, params, colored);
         if bytes > crate::MAX_SLICE_BYTES {
             return Err(crate::NdfError::Params(format!(
@@ -269,10 +299,7 @@ impl LiveNdf {
                 crate::MAX_SLICE_BYTES >> 30
             )));
         }
-        let mut live = LiveNdf::new(cam, params);
-        if colored {
-            live = live.with_albedo(set.albedos().into());
-        }
+        let mut live = LiveNdf::new(cam, params).colored(colors);
         live.converge(scene);
         Ok(live)
     }
@@ -284,12 +311,12 @@ impl LiveNdf {
     pub fn retarget(&mut self, cam: &Camera) {
         let sizes = Self::sizes_for(cam);
         if sizes != self.sizes {
-            // New buffers; the bins and the albedos stay.
+            // New buffers; the bins, the albedos and the tint stay.
             let albedo = self.albedo.take();
             let fresh = LiveNdf::with_bins(cam, &self.params, self.bins.clone());
             *self = match albedo {
                 Some(a) => fresh.with_albedo(a),
-                None => fresh,
+                None => fresh.with_tint(self.tint),
             };
             return;
         }
@@ -416,7 +443,7 @@ impl LiveNdf {
                 .map_or(0, |b| b.bases.len() * std::mem::size_of::<ViewBasis>())
     }
 
-    /// Shades level `level` at its own size with white tint.
+    /// Shades level `level` at its own size.
     pub fn shade_level(&self, level: usize, brdf: &dyn Brdf, lighting: &Lighting) -> Image {
         let (w, h) = self.sizes[level];
         let mut img = Image::new(w, h, [0.0; 4]);
@@ -452,7 +479,7 @@ impl LiveNdf {
             None => {
                 let rads: Vec<BinRadiance> = bases
                     .par_iter()
-                    .map(|b| bin_radiance(&self.bins, frame(b), brdf, lighting, [1.0; 3]))
+                    .map(|b| bin_radiance(&self.bins, frame(b), brdf, lighting, self.tint))
                     .collect();
                 shade_blocks_into(
                     &self.slices.levels[level],

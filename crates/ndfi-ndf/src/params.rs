@@ -68,6 +68,11 @@ pub struct BakeParams {
     /// The colouring's legend (`ndfi_color::Legend::to_metadata`), kept as
     /// the `color_legend` metadata for `ndfi shade --legend`.
     pub color_legend: Option<String>,
+    /// The linear RGB colour every particle shares, multiplied into each
+    /// bin's diffuse part when shading (docs/design.md §3.9): one colour is
+    /// a tint, not per-bin sums. White with `color`, whose sums hold the
+    /// colours.
+    pub tint: [f32; 3],
 }
 
 impl Default for BakeParams {
@@ -86,6 +91,7 @@ impl Default for BakeParams {
             repr: Repr::Dense,
             source: String::new(),
             color_legend: None,
+            tint: [1.0; 3],
         }
     }
 }
@@ -112,6 +118,17 @@ impl BakeParams {
                  applies to dense files only",
                 self.dtype.arg()
             )));
+        }
+        if !self.tint.iter().all(|c| c.is_finite() && *c >= 0.0) {
+            return Err(NdfError::Params(format!(
+                "tint {:?} is not three finite, non-negative numbers",
+                self.tint
+            )));
+        }
+        if self.color && self.tint != [1.0; 3] {
+            return Err(NdfError::Params(
+                "a coloured bake holds its colours per bin; its tint is white".into(),
+            ));
         }
         if self.file_data_bytes().is_none() {
             return Err(NdfError::Params("imposter size overflows 64 bits".into()));

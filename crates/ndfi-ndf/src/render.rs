@@ -114,8 +114,8 @@ pub fn levels_for(level_res: &[u32], out_res: u32, mip: MipChoice) -> Vec<(usize
 }
 
 /// Shades view `view` (file index) of level `level` at its own resolution,
-/// seen along `basis` (its baked basis), tint white (an NDF carries no
-/// particle colour). `None` if an index is out of range.
+/// seen along `basis` (its baked basis), coloured by the file's colour sums
+/// or tinted by its tint. `None` if an index is out of range.
 pub fn shade_view(
     imp: &Imposter,
     level: usize,
@@ -180,7 +180,8 @@ fn shade_view_into(
         shade_colored_blocks_into(&counts, &color, w, w, w.max(1), &rads, bg, out);
         return Some(());
     }
-    let rad = || bin_radiance(&info.normal_bins(), frame, brdf, lighting, [1.0; 3]);
+    // One colour for every particle tints every bin (docs/design.md §3.9).
+    let rad = || bin_radiance(&info.normal_bins(), frame, brdf, lighting, info.params.tint);
     if let Some(slice) = imp.decoded_slice(level, view) {
         // A sparse file's coarse level: summed from level 0 once, then
         // shaded as a dense slice.

@@ -615,3 +615,77 @@ fn coloured_bakes_equal_coloured_live_ndfs_at_baked_views() {
     assert!(plain.info().color_levels().is_empty() && plain.color_slice(0, 0).is_none());
     assert!(!plain.metadata().contains_key("color"));
 }
+
+/// One colour for every particle is a tint (docs/design.md §3.9): the live
+/// NDF carries no colour sums for it (the memory of an uncoloured one), yet
+/// shades as the per-particle sums of that colour do, and so does a bake,
+/// whose file holds the tint in its metadata instead of colour tensors.
+#[test]
+fn one_colour_is_a_tint_not_per_bin_sums() {
+    let (set, _) = grooved_plane();
+    let red = [0.9f32, 0.25, 0.1];
+    let mut uniform = set.clone();
+    uniform.color = Some(vec![[red[0], red[1], red[2], 1.0]; set.len()]);
+    let colors = ColorSource::of(&uniform, true);
+    assert!(matches!(colors, ColorSource::Uniform(c) if c == red));
+    let scene = Scene::new(&uniform);
+    let p = LiveParams {
+        bins: 4,
+        spp: 3,
+        ..LiveParams::default()
+    };
+    let cam = view_camera(scene.frame(), Vec3::new(0.3, -0.2, 1.0).normalize(), 29);
+    let live = LiveNdf::of_scene(&scene, &cam, &p, &colors).unwrap();
+    let plain = LiveNdf::sample(&scene, &cam, &p);
+    assert!(!live.is_colored() && live.tint() == red);
+    assert_eq!(live.memory_bytes(), plain.memory_bytes());
+    let mut sums = LiveNdf::new(&cam, &p).with_albedo(vec![red; set.len()].into());
+    sums.converge(&scene);
+    let phong = Phong::normalized([0.6; 3], [0.4; 3], 20.0);
+    let l = lighting();
+    let max_diff = |a: &Image, b: &Image| {
+        a.pixels
+            .iter()
+            .zip(&b.pixels)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f32, f32::max)
+    };
+    let tinted = live.shade_level(0, &phong, &l);
+    let d = max_diff(&tinted, &sums.shade_level(0, &phong, &l));
+    assert!(d <= 1e-5, "tint vs per-bin sums of one colour: {d}");
+    // Not white: the tint is applied.
+    assert!(max_diff(&tinted, &plain.shade_level(0, &phong, &l)) > 0.05);
+
+    // The bake: no colour tensors, the tint in the metadata, the same pixels.
+    let params = BakeParams {
+        res: 29,
+        views: 2,
+        bins: 4,
+        spp: 3,
+        tint: red,
+        ..BakeParams::default()
+    };
+    let imp = bake_open(&uniform, &params, "tint.ndf");
+    assert!(!imp.info().params.color && imp.info().color_levels().is_empty());
+    assert_eq!(imp.info().params.tint, red);
+    assert_eq!(imp.metadata()["tint"], "0.9 0.25 0.1");
+    let colored = bake_open(
+        &uniform,
+        &BakeParams {
+            color: true,
+            tint: [1.0; 3],
+            ..params.clone()
+        },
+        "tint_as_sums.ndf",
+    );
+    let basis = ViewBasis::from_direction(ViewGrid::new(2, false).direction(0, 0), Vec3::Z);
+    let a = ndfi_ndf::shade_view(&imp, 0, 0, &basis, &phong, &l).unwrap();
+    let b = ndfi_ndf::shade_view(&colored, 0, 0, &basis, &phong, &l).unwrap();
+    assert!(max_diff(&a, &b) <= 1e-5, "tinted file vs coloured file");
+    // A tint on a coloured bake is refused: its sums hold the colours.
+    let both = BakeParams {
+        color: true,
+        ..params
+    };
+    assert!(both.validate().is_err());
+}

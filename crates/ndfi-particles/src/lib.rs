@@ -26,6 +26,6 @@ pub use read::{
     DEFAULT_RADIUS,
 };
 pub use set::{
-    BoundingSphere, Checksum, Elements, ListInfo, ParticleSet, Scale, Share, SourceInfo,
-    ValueColumn,
+    uniform_rgb, BoundingSphere, Checksum, Elements, ListInfo, ParticleSet, Scale, Share,
+    SourceInfo, ValueColumn,
 };

@@ -264,23 +264,27 @@ impl ParticleSet {
         self.color.is_some() || self.lists.iter().any(|l| l.color.is_some())
     }
 
-    /// Whether particles differ in colour (per-particle colours, or lists of
-    /// different colours): what makes colour in a baked NDF worth its 4×.
-    pub fn has_varying_colors(&self) -> bool {
-        let (first, uniform) = self.list_colors();
-        self.color.is_some() || (first.is_some() && !uniform)
+    /// The one linear RGB colour every particle has ([`Self::color_of`],
+    /// opacity aside: particles are opaque), or `None` where colours vary.
+    /// The rule every renderer follows (docs/design.md §3.9): one colour for
+    /// all is a tint multiplied in at shading time; only colours that vary
+    /// are worth per-bin sums (4× an NDF's size and much of its time).
+    pub fn uniform_color(&self) -> Option<[f32; 3]> {
+        let rgb = |c: [f32; 4]| [c[0], c[1], c[2]];
+        match &self.color {
+            Some(c) => uniform_rgb(c.iter().map(|&c| rgb(c))),
+            None => uniform_rgb(
+                self.lists
+                    .iter()
+                    .filter(|l| !l.range.is_empty())
+                    .map(|l| rgb(l.color.unwrap_or([1.0; 4]))),
+            ),
+        }
     }
 
-    /// The colour of the first non-empty list, and whether every non-empty
-    /// list has that same colour (or none, as it has).
-    pub fn list_colors(&self) -> (Option<[f32; 4]>, bool) {
-        let mut lists = self
-            .lists
-            .iter()
-            .filter(|l| !l.range.is_empty())
-            .map(|l| l.color);
-        let first = lists.next().flatten();
-        (first, lists.all(|c| c == first))
+    /// Whether particles differ in colour: [`Self::uniform_color`] is none.
+    pub fn has_varying_colors(&self) -> bool {
+        self.uniform_color().is_none()
     }
 
     /// Every particle's linear RGB albedo, [`Self::color_of`] without its
@@ -612,6 +616,17 @@ impl ParticleSet {
             a < b
         });
     }
+}
+
+/// The colour all of `colors` share (white for none), or `None` if any
+/// differs: the one test of uniform colour, for a set's colours and for the
+/// viewer's colourings alike.
+pub fn uniform_rgb(colors: impl IntoIterator<Item = [f32; 3]>) -> Option<[f32; 3]> {
+    let mut colors = colors.into_iter();
+    let Some(first) = colors.next() else {
+        return Some([1.0; 3]);
+    };
+    colors.all(|c| c == first).then_some(first)
 }
 
 /// One process's part of a dataset split across `ranks` processes: the

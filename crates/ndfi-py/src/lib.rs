@@ -15,14 +15,14 @@ use ndfi::color::Legend;
 use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::math::{Image, NormalMapping};
 use ndfi::ndf::{
-    bake_interruptible, render_imposter, BakeParams, Dtype, Imposter as NdfImposter, LiveNdf,
-    LiveParams, MipChoice, NdfError, Repr,
+    bake_interruptible, render_imposter, Imposter as NdfImposter, LiveNdf, LiveParams, MipChoice,
+    NdfError,
 };
 use ndfi::particles::{ListInfo, ParticleSet, DEFAULT_RADIUS};
 use ndfi::raycast::{render as render_direct, ColorSource, Scene};
 use ndfi::spec::{
-    parse_interp, parse_mip, InputSpec, ShadeSpec, ViewSpec, VolumeSpec, NORMALIZED, VALUE_OPTIONS,
-    VIEW_OPTIONS,
+    parse_interp, parse_mip, BakeSpec, InputSpec, ShadeSpec, ViewSpec, VolumeSpec, NORMALIZED,
+    VALUE_OPTIONS, VIEW_OPTIONS,
 };
 use ndfi::volume::Volume;
 use numpy::{
@@ -799,9 +799,7 @@ fn render<'py>(
         let mut img = match &draw {
             Draw::Direct(spp) => render_direct(&scene, &cam, *spp, glyph.brdf(), &lighting, colors),
             Draw::Ndf(params) => {
-                let colored = matches!(colors, ColorSource::Particles(_));
-                let live =
-                    LiveNdf::of_scene(set, &scene, &cam, params, colored).map_err(ndf_error)?;
+                let live = LiveNdf::of_scene(&scene, &cam, params, &colors).map_err(ndf_error)?;
                 live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto)
             }
             Draw::Volume { blend } => {
@@ -961,25 +959,27 @@ fn open(py: Python<'_>, path: PathBuf) -> PyResult<Imposter> {
 }
 
 /// Bakes `particles` into the imposter file `path`, as `ndfi bake` does
-/// with the same options and defaults, and opens it. `progress`, if
+/// with the same options, and opens it. An option left `None` takes `ndfi
+/// bake`'s default (`ndfi::spec::BakeSpec`: res 256, views 8, bins 8, spp
+/// 4, mapping "equal-area", repr "sparse", dtype "f32"). `progress`, if
 /// given, is called as `progress(done, total)` after each view; an
 /// exception it raises stops the bake (as does Ctrl-C) and removes the
 /// unfinished file. The GIL is released while the bake runs.
 #[pyfunction]
-#[pyo3(signature = (particles, path, *, res = 256, views = 8, bins = 8, spp = 4, mapping = "equal-area", hemisphere = false, repr = "sparse", dtype = "f32", no_colors = false, progress = None))]
+#[pyo3(signature = (particles, path, *, res = None, views = None, bins = None, spp = None, mapping = None, hemisphere = false, repr = None, dtype = None, no_colors = false, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn bake(
     py: Python<'_>,
     particles: &Bound<'_, Particles>,
     path: PathBuf,
-    res: u32,
-    views: u32,
-    bins: u32,
-    spp: u32,
-    mapping: &str,
+    res: Option<u32>,
+    views: Option<u32>,
+    bins: Option<u32>,
+    spp: Option<u32>,
+    mapping: Option<&str>,
     hemisphere: bool,
-    repr: &str,
-    dtype: &str,
+    repr: Option<&str>,
+    dtype: Option<&str>,
     no_colors: bool,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Imposter> {
@@ -988,41 +988,28 @@ fn bake(
     if set.is_empty() {
         return Err(value_error("the particle set is empty"));
     }
-    let repr = Repr::from_name(repr).ok_or_else(|| {
-        value_error(format!(
-            "repr '{repr}' is not one of {}",
-            Repr::ALL.map(Repr::name).join(", ")
-        ))
-    })?;
-    let dtype = Dtype::ALL
-        .into_iter()
-        .find(|d| d.arg() == dtype)
-        .ok_or_else(|| {
-            value_error(format!(
-                "dtype '{dtype}' is not one of {}",
-                Dtype::ALL.map(Dtype::arg).join(", ")
-            ))
-        })?;
-    let color = !no_colors && set.has_varying_colors();
-    let params = BakeParams {
-        res,
-        views,
-        hemisphere,
-        bins,
-        spp,
-        mapping: normal_mapping(mapping)?,
-        dtype,
-        repr,
-        color,
-        // As `ndfi bake` records its input file's name.
-        source: p
-            .source
-            .as_ref()
-            .and_then(|s| s.file_name())
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        color_legend: p.legend.as_ref().filter(|_| color).map(|l| l.to_metadata()),
-    };
+    // The CLI's words, so names, defaults and messages are `ndfi bake`'s.
+    let mut spec = BakeSpec::default();
+    let n = |v: Option<u32>| v.map(|v| v.to_string());
+    let s = |v: Option<&str>| v.map(str::to_string);
+    for (name, value) in [
+        ("--res", n(res)),
+        ("--views", n(views)),
+        ("--bins", n(bins)),
+        ("--spp", n(spp)),
+        ("--mapping", s(mapping)),
+        ("--repr", s(repr)),
+        ("--dtype", s(dtype)),
+    ] {
+        if let Some(v) = value {
+            spec.set(name, &v).map_err(|e| option_error(name, &v, e))?;
+        }
+    }
+    spec.hemisphere = hemisphere;
+    spec.no_colors = no_colors;
+    // As `ndfi bake` records its input file's name.
+    let source = p.source.clone().unwrap_or_default();
+    let params = spec.params(&spec.colors(set), &source, p.legend.as_ref());
     params.validate().map_err(ndf_error)?;
     let stop = AtomicBool::new(false);
     let failure: Mutex<Option<PyErr>> = Mutex::new(None);

@@ -23,18 +23,38 @@ pub enum ColorSource<'a> {
 }
 
 impl<'a> ColorSource<'a> {
-    /// The particles' own colours, or white when `use_colors` is off or
-    /// the set has none (`--no-colors` of every drawing command).
+    /// How `set`'s colours reach every renderer (docs/design.md §3.9): per
+    /// particle where they vary, one tint where every particle shares a
+    /// colour, white when `use_colors` is off (`--no-colors` of every
+    /// drawing command) or that colour is white. The one decision the ground
+    /// truth, the live NDF, the bake, the viewer and Python all take.
     pub fn of(set: &'a ParticleSet, use_colors: bool) -> Self {
-        if use_colors && set.has_colors() {
-            ColorSource::Particles(set)
-        } else {
-            ColorSource::White
+        Self::from_uniform(set, set.uniform_color(), use_colors)
+    }
+
+    /// [`Self::of`] where `uniform` ([`ParticleSet::uniform_color`] of the
+    /// whole dataset) is already known, as when each process of a job holds
+    /// a share of it; `set` is what per-particle colours index.
+    pub fn from_uniform(set: &'a ParticleSet, uniform: Option<[f32; 3]>, use_colors: bool) -> Self {
+        match uniform {
+            _ if !use_colors => ColorSource::White,
+            Some(c) if c == [1.0; 3] => ColorSource::White,
+            Some(c) => ColorSource::Uniform(c),
+            None => ColorSource::Particles(set),
+        }
+    }
+
+    /// The tint a shading multiplies in for every particle: the uniform
+    /// colour, white otherwise (per-particle colours tint each bin).
+    pub fn tint(&self) -> [f32; 3] {
+        match self {
+            ColorSource::Uniform(c) => *c,
+            ColorSource::White | ColorSource::Particles(_) => [1.0; 3],
         }
     }
 
     #[inline]
-    fn tint(&self, particle: u32) -> [f32; 3] {
+    fn tint_of(&self, particle: u32) -> [f32; 3] {
         match self {
             ColorSource::White => [1.0; 3],
             ColorSource::Uniform(c) => *c,
@@ -95,7 +115,7 @@ fn shade_rows(
                     -Vec3::from_f32(d)
                 }
             };
-            let l = radiance(brdf, lighting, h.normal, v, colors.tint(h.particle));
+            let l = radiance(brdf, lighting, h.normal, v, colors.tint_of(h.particle));
             for c in 0..3 {
                 acc[c] += l[c] as f64;
             }

@@ -14,7 +14,7 @@ use ndfi::color::{legend, ColorBy, ColorError, ColorSpec, Colormap, Legend};
 use ndfi::math::Image;
 use ndfi::ndf::{view_camera, Imposter, LiveParams, MipChoice, ViewInterp};
 use ndfi::particles::ParticleSet;
-use ndfi::raycast::{Camera, Scene};
+use ndfi::raycast::{Camera, ColorSource, Scene};
 
 use crate::frame::{self, EnvCache, Inspected};
 use crate::live::{self, LiveView, Work};
@@ -138,19 +138,26 @@ impl Particles {
     }
 }
 
-/// The albedos `color` gives `set` (the file's own for `file`, none when
-/// it has none), and the colouring's legend.
+/// The colours `color` gives `set` (the file's own for `file`), as per-bin
+/// albedos where they vary or a tint where all share one, and the
+/// colouring's legend.
 fn colors_of(set: &ParticleSet, color: &ColorSpec) -> Result<ColorsOf, ColorError> {
     Ok(match color.colors(set)? {
         Some(c) => (
-            Some(c.colors.iter().map(|c| [c[0], c[1], c[2]]).collect()),
+            live::colors_from(c.colors.iter().map(|c| [c[0], c[1], c[2]]).collect()),
             Some(c.legend),
         ),
-        None => (set.has_colors().then(|| set.albedos().into()), None),
+        None => {
+            let colors = match ColorSource::of(set, true) {
+                ColorSource::Particles(set) => live::colors_from(set.albedos()),
+                other => (None, other.tint()),
+            };
+            (colors, None)
+        }
     })
 }
 
-type ColorsOf = (Option<Arc<[[f32; 3]]>>, Option<Legend>);
+type ColorsOf = (live::Colors, Option<Legend>);
 
 /// What was loaded: an imposter, its particles, or both.
 pub struct Loaded {

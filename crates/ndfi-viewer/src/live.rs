@@ -163,8 +163,24 @@ pub struct LiveView {
     version: u64,
     /// Milliseconds the last update spent sampling.
     pub sample_ms: f64,
-    /// Every particle's albedo, when the data has colours.
+    /// Every particle's albedo, when the colours vary.
     albedo: Option<std::sync::Arc<[[f32; 3]]>>,
+    /// The colour every particle has, when they share one (white otherwise).
+    tint: [f32; 3],
+}
+
+/// How the particles' colours reach the live NDF (docs/design.md §3.9):
+/// every particle's albedo where colours vary, else the one colour they
+/// share as a tint ([`colors_from`]).
+pub type Colors = (Option<std::sync::Arc<[[f32; 3]]>>, [f32; 3]);
+
+/// [`Colors`] of every particle's `albedo`: a tint where all are one
+/// colour (`ndfi::particles::uniform_rgb`, the rule of every renderer).
+pub fn colors_from(albedo: Vec<[f32; 3]>) -> Colors {
+    match ndfi::particles::uniform_rgb(albedo.iter().copied()) {
+        Some(tint) => (None, tint),
+        None => (Some(albedo.into()), [1.0; 3]),
+    }
 }
 
 impl LiveView {
@@ -178,13 +194,15 @@ impl LiveView {
             version: 0,
             sample_ms: 0.0,
             albedo: None,
+            tint: [1.0; 3],
         }
     }
 
     /// Colours the live NDF with the particles' albedos (as `ndfi render
     /// --method ndf` does for data with colours).
-    pub fn with_albedo(mut self, albedo: Option<std::sync::Arc<[[f32; 3]]>>) -> LiveView {
+    pub fn with_albedo(mut self, (albedo, tint): Colors) -> LiveView {
         self.albedo = albedo;
+        self.tint = tint;
         self.held = None;
         self.exact = None;
         self
@@ -193,8 +211,9 @@ impl LiveView {
     /// Re-colours the particles (another `--color-by`): the NDFs held are
     /// dropped, as their colour sums are the old albedos', and the next
     /// update samples the view anew.
-    pub fn set_albedo(&mut self, albedo: Option<std::sync::Arc<[[f32; 3]]>>) {
+    pub fn set_albedo(&mut self, (albedo, tint): Colors) {
         self.albedo = albedo;
+        self.tint = tint;
         self.held = None;
         self.exact = None;
         self.version += 1;
@@ -210,6 +229,7 @@ impl LiveView {
         let live = LiveNdf::new(cam, &self.params);
         match &self.albedo {
             Some(a) => live.with_albedo(a.clone()),
+            None if self.tint != [1.0; 3] => live.with_tint(self.tint),
             None => live,
         }
     }

@@ -13,12 +13,12 @@ use clap::Parser;
 use eframe::egui;
 use ndfi::color::{ColorBy, ColorSpec, Colormap};
 use ndfi::math::NormalMapping;
-use ndfi::ndf::{bake, BakeParams, LiveParams, MipChoice, ViewInterp};
+use ndfi::ndf::{bake, LiveParams, MipChoice, ViewInterp};
 use ndfi::particles::{ParticleSet, RadiusRule};
 use ndfi::raycast::Scene;
 use ndfi::spec::{
-    parse_az_el, parse_interp, parse_mip, parse_range, positive_f32, AzEl, InputSpec, ShadeSpec,
-    VALUE_OPTIONS,
+    parse_az_el, parse_interp, parse_mip, parse_range, positive_f32, AzEl, BakeSpec, InputSpec,
+    ShadeSpec, VALUE_OPTIONS,
 };
 use ndfi_viewer::app::{Loaded, Particles, RunOptions, ViewerApp};
 use ndfi_viewer::frame::open_imposter;
@@ -97,13 +97,13 @@ struct Args {
     #[arg(long, value_name = "W")]
     bake_res: Option<u32>,
     /// Bake view cells per side.
-    #[arg(long, default_value_t = 8, value_name = "V")]
+    #[arg(long, default_value_t = BakeSpec::default().views, value_name = "V")]
     bake_views: u32,
     /// Bake normal bins per side.
-    #[arg(long, default_value_t = 8, value_name = "B")]
+    #[arg(long, default_value_t = BakeSpec::default().bins, value_name = "B")]
     bake_bins: u32,
     /// Bake samples per pixel side.
-    #[arg(long, default_value_t = 4, value_name = "S")]
+    #[arg(long, default_value_t = BakeSpec::default().spp, value_name = "S")]
     bake_spp: u32,
     /// Keep the baked imposter here (default: a temporary file, removed at exit).
     #[arg(long, value_name = "PATH")]
@@ -324,18 +324,32 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
             p
         }
     };
-    let bake_params = BakeParams {
+    // The file `ndfi bake --res W --views V --bins B --spp S` and the same
+    // input options write: its defaults, sparse, and coloured as it colours.
+    let spec = BakeSpec {
         res,
         views: args.bake_views,
         bins: args.bake_bins,
         spp: args.bake_spp,
-        source: args
-            .input
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        ..BakeParams::default()
+        ..BakeSpec::default()
     };
+    let color = &source.input.color;
+    let colored = match color.by {
+        // The set stays as read: every re-colouring starts from it.
+        ColorBy::File => None,
+        _ => {
+            let mut c = set.clone();
+            let legend = color
+                .apply(&mut c)
+                .map_err(|e| format!("{}: {e}", args.input.display()))?;
+            Some((c, legend))
+        }
+    };
+    let (baked, legend) = match &colored {
+        Some((c, legend)) => (c, legend.as_ref()),
+        None => (&set, None),
+    };
+    let bake_params = spec.params(&spec.colors(baked), &args.input, legend);
     // A live counter on a terminal; in logs, a line per quarter.
     let tty = std::io::stderr().is_terminal();
     let progress = |done: usize, total: usize| {
@@ -348,7 +362,8 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
             eprintln!("baking {}: view {done}/{total}", args.input.display());
         }
     };
-    let summary = bake(&set, &bake_params, &out, &progress).map_err(|e| e.to_string())?;
+    let summary = bake(baked, &bake_params, &out, &progress).map_err(|e| e.to_string())?;
+    drop(colored);
     eprintln!(
         "baked {} views at {}² in {:.1} s → {}",
         summary.views,

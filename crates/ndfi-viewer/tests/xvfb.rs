@@ -23,8 +23,10 @@ use ndfi::math::{Image, NormalMapping, Vec3};
 use ndfi::ndf::{bake, render_imposter, BakeParams, LiveNdf, LiveParams, MipChoice, Repr};
 use ndfi::particles::synth::SynthKind;
 use ndfi::particles::{read_path, RadiusRule, ReadOptions};
-use ndfi::raycast::{Camera, Scene, ViewBasis};
-use ndfi::spec::{parse_az_el, parse_interp, parse_mip, parse_range, InputSpec, ShadeSpec};
+use ndfi::raycast::{Camera, ColorSource, Scene, ViewBasis};
+use ndfi::spec::{
+    parse_az_el, parse_interp, parse_mip, parse_range, BakeSpec, InputSpec, ShadeSpec,
+};
 
 /// Largest allowed difference per sRGB 8-bit channel. The screenshot is the
 /// viewer's own buffer, so it should be exact; 2 allows a last-bit rounding
@@ -402,11 +404,9 @@ fn render_ndf_line(line: &str) -> Image {
     if let Camera::Ortho(c) = &mut cam {
         c.zoom = zoom;
     }
-    // Coloured when the file has colours, as `run_ndf` does.
-    let mut live = LiveNdf::new(&cam, &params);
-    if set.has_colors() {
-        live = live.with_albedo(set.albedos().into());
-    }
+    // Coloured as `run_ndf` colours it: sums where colours vary, a tint
+    // where all share one.
+    let mut live = LiveNdf::new(&cam, &params).colored(&ColorSource::of(&set, true));
     live.converge(&scene);
     let lighting = shade.lighting(cam.basis(), read_image).unwrap();
     let glyph = shade.glyph();
@@ -722,4 +722,55 @@ fn baked_imposter_with_data_refines_live_at_rest_unless_turned_off() {
     let imp = ndfi::ndf::Imposter::open(&imp).unwrap();
     let d = max_diff(&png, &render_line(&imp, &line));
     assert!(d <= TOLERANCE, "imposter screenshot differs by {d}/255");
+}
+
+/// `ndfi view DATA --bake-res W` writes the file `ndfi bake` writes with the
+/// same numbers: `BakeSpec`'s defaults (the sparse form, colours kept), not
+/// the library's dense, colourless `BakeParams::default()`.
+#[test]
+fn bake_res_writes_the_file_ndfi_bake_writes() {
+    let Some((disp, _server)) = display("bake-res") else {
+        return;
+    };
+    let dir = work_dir("bake-res");
+    // Colours that vary, from the file itself.
+    let mut set = SynthKind::parse("sphere-checker", 4000)
+        .unwrap()
+        .generate(3);
+    set.color = Some(
+        (0..set.len())
+            .map(|i| [(i % 7) as f32 / 6.0, 0.4, 1.0 - (i % 5) as f32 / 4.0, 1.0])
+            .collect(),
+    );
+    let data = dir.join("colored.mmpld");
+    ndfi::particles::mmpld::write(&data, &set, &Default::default()).unwrap();
+    let kept = dir.join("viewer.ndf");
+    let args = [
+        data.to_str().unwrap(),
+        "--bake-res",
+        "32",
+        "--bake-views",
+        "2",
+        "--bake-out",
+        kept.to_str().unwrap(),
+    ];
+    let (line, _, _, _) = screenshot_run(&disp, &dir, "bake-res", &args, "ndfi shade ", None);
+    assert!(line.contains("viewer.ndf"), "{line}");
+    // What `ndfi bake DATA -o OUT --res 32 --views 2` bakes.
+    let spec = BakeSpec {
+        res: 32,
+        views: 2,
+        ..BakeSpec::default()
+    };
+    let (set, legend) = InputSpec::default().read(&data).unwrap();
+    let cli = dir.join("cli.ndf");
+    let params = spec.params(&spec.colors(&set), &data, legend.as_ref());
+    bake(&set, &params, &cli, &|_, _| {}).unwrap();
+    let viewer_file = std::fs::read(&kept).unwrap();
+    assert!(
+        viewer_file == std::fs::read(&cli).unwrap(),
+        "the viewer's bake differs from ndfi bake's"
+    );
+    let imp = ndfi::ndf::Imposter::open(&kept).unwrap();
+    assert!(imp.is_sparse() && imp.info().params.color);
 }

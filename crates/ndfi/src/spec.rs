@@ -12,6 +12,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+pub use crate::bake_spec::{parse_dtype, parse_mapping, parse_repr, BakeSpec};
 use crate::math::{Image, Vec3};
 use crate::ndf::{MipChoice, ViewInterp};
 use crate::particles::BoundingSphere;

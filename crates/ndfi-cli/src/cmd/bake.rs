@@ -2,9 +2,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
-use ndfi::color::Legend;
 use ndfi::math::NormalMapping;
 use ndfi::ndf::{bake_interruptible, BakeParams, BakeSummary, Dtype, Repr};
+use ndfi::spec::BakeSpec;
 use ndfi_mpi::Split;
 
 use clap::builder::TypedValueParser;
@@ -45,33 +45,33 @@ pub struct Args {
     #[arg(short, long, value_name = "OUT.ndf")]
     pub output: PathBuf,
     /// Imposter side W in pixels at mip level 0.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = BakeSpec::default().res)]
     pub res: u32,
     /// V: V×V octahedral view directions over the sphere.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = BakeSpec::default().views)]
     pub views: u32,
     /// B: B×B normal bins per pixel.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = BakeSpec::default().bins)]
     pub bins: u32,
     /// S: S×S stratified samples per pixel.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = BakeSpec::default().spp)]
     pub spp: u32,
     /// Normal-bin mapping (equal-area shades closer to the ground truth at B ≥ 8: docs/eval, E2).
-    #[arg(long, default_value = "equal-area", value_parser = mapping_parser())]
+    #[arg(long, default_value = BakeSpec::default().mapping.name(), value_parser = mapping_parser())]
     pub mapping: NormalMapping,
     /// Bake only the upper hemisphere of view directions (z ≥ 0).
     #[arg(long)]
     pub hemisphere: bool,
     /// How the file stores the histograms (docs/design.md §5).
-    #[arg(long, default_value = "sparse", value_parser = repr_parser())]
+    #[arg(long, default_value = BakeSpec::default().repr.name(), value_parser = repr_parser())]
     pub repr: Repr,
     /// Value type of a dense file's histograms, and of a sparse file's
     /// colour sums (sparse counts are exact integers).
-    #[arg(long, default_value = "f32", value_parser = dtype_parser())]
+    #[arg(long, default_value = BakeSpec::default().dtype.arg(), value_parser = dtype_parser())]
     pub dtype: Dtype,
     /// Bake no colour even if the particles differ in colour (by default such
     /// data gets per-bin albedo sums beside the counts, 4× the size; one
-    /// colour for every particle is not baked).
+    /// colour for every particle is recorded as a tint, not baked per bin).
     #[arg(long)]
     pub no_colors: bool,
     /// Under mpirun or srun: how the processes divide the bake (needs an
@@ -148,8 +148,8 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
-    let color = !args.no_colors && set.has_varying_colors();
-    let params = args.params(color, legend);
+    let spec = args.spec();
+    let params = spec.params(&spec.colors(&set), &args.data, legend.as_ref());
     announce(&params, set.len() as u64);
     let pb = progress::bar((params.views as u64).pow(2), "bake");
     pb.set_message("views");
@@ -167,27 +167,18 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 impl Args {
-    /// The bake's parameters; `color`: bake the particles' colours, whose
-    /// colour-map `legend` (if any) the file records.
-    pub(crate) fn params(&self, color: bool, legend: Option<Legend>) -> BakeParams {
-        let args = self;
-        BakeParams {
-            res: args.res,
-            views: args.views,
-            hemisphere: args.hemisphere,
-            bins: args.bins,
-            spp: args.spp,
-            mapping: args.mapping,
-            dtype: args.dtype,
-            repr: args.repr,
-            color,
-            source: args
-                .data
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            // For `ndfi shade --legend`; only what the baked colours mean.
-            color_legend: legend.filter(|_| color).map(|l| l.to_metadata()),
+    /// The options as the one definition every front end bakes with.
+    pub(crate) fn spec(&self) -> BakeSpec {
+        BakeSpec {
+            res: self.res,
+            views: self.views,
+            bins: self.bins,
+            spp: self.spp,
+            mapping: self.mapping,
+            hemisphere: self.hemisphere,
+            repr: self.repr,
+            dtype: self.dtype,
+            no_colors: self.no_colors,
         }
     }
 }
@@ -219,4 +210,49 @@ pub(crate) fn report(summary: &BakeSummary) {
         summary.samples as f64 / summary.seconds / 1e6,
         100.0 * summary.hits as f64 / summary.samples.max(1) as f64
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    #[derive(Parser)]
+    struct Bake {
+        #[command(flatten)]
+        bake: Args,
+    }
+
+    /// clap's bake defaults and parses are `BakeSpec`'s, the one definition
+    /// the viewer and the Python package bake with too.
+    #[test]
+    fn clap_bake_options_mean_what_the_spec_says() {
+        let parse = |w: &[&str]| {
+            let words = ["b", "data.mmpld", "-o", "x.ndf"];
+            Bake::try_parse_from(words.iter().chain(w)).map(|b| b.bake.spec())
+        };
+        assert_eq!(parse(&[]).unwrap(), BakeSpec::default());
+        let words = [
+            ("--res", "64"),
+            ("--views", "3"),
+            ("--bins", "6"),
+            ("--spp", "2"),
+            ("--mapping", "disc"),
+            ("--repr", "dense"),
+            ("--dtype", "f16"),
+        ];
+        let mut want = BakeSpec::default();
+        let mut argv = Vec::new();
+        for (name, value) in words {
+            assert_eq!(want.set(name, value), Ok(true));
+            argv.extend([name, value]);
+        }
+        for flag in BakeSpec::FLAGS {
+            assert!(want.set_flag(flag));
+            argv.push(flag);
+        }
+        assert_eq!(parse(&argv).unwrap(), want);
+        assert_ne!(want, BakeSpec::default());
+    }
 }

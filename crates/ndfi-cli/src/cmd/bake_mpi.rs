@@ -7,6 +7,7 @@ use anyhow::Result;
 use ndfi::color::ColorBy;
 use ndfi::ndf::NdfError;
 use ndfi::particles::Share;
+use ndfi::raycast::ColorSource;
 use ndfi_mpi::job::{Job, JobSummary};
 use ndfi_mpi::Split;
 
@@ -54,11 +55,14 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
         return Err(told_once(&job, first == rank, e));
     }
     let (set, legend) = read.expect("agreed ok");
-    let varying = match split {
-        Split::Views => set.has_varying_colors(),
-        Split::Data => job.colors_vary(&set),
+    // The colours of the whole, as one process would see them.
+    let uniform = match split {
+        Split::Views => set.uniform_color(),
+        Split::Data => job.uniform_color(&set),
     };
-    let params = args.params(!args.no_colors && varying, legend);
+    let spec = args.spec();
+    let colors = ColorSource::from_uniform(&set, uniform, !spec.no_colors);
+    let params = spec.params(&colors, &args.data, legend.as_ref());
     // Every rank validates the same parameters: rank 0 tells.
     if let Err(e) = params.validate() {
         return Err(told_once(&job, rank == 0, e.into()));

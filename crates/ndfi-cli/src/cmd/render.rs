@@ -194,7 +194,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
     // The volume and its blend are tinted by --tf-color, not the particles.
     let drawn = matches!(args.method, Method::Direct | Method::Ndf)
-        && matches!(args.shading.colors(&set), ColorSource::Particles(_));
+        && !matches!(args.shading.colors(&set), ColorSource::White);
     let legend = legend_to_draw(args.legend, legend, drawn);
     let legend = legend.as_ref();
     let t0 = Instant::now();
@@ -358,10 +358,10 @@ fn run_ndf(
         mapping: args.ndf.mapping,
     };
     // The particles' colours, as `--method direct` draws them, unless
-    // --no-colors: per bin the summed albedo beside the count.
-    let colored = matches!(args.shading.colors(set), ColorSource::Particles(_));
+    // --no-colors: per bin the summed albedo beside the count where they
+    // vary, a tint where every particle has one colour.
     let t0 = Instant::now();
-    let live = LiveNdf::of_scene(set, scene, cam, &params, colored)?;
+    let live = LiveNdf::of_scene(scene, cam, &params, &args.shading.colors(set))?;
     let t_sample = t0.elapsed();
     let t1 = Instant::now();
     let glyph = spec.glyph();

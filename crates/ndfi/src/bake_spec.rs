@@ -1,0 +1,245 @@
+//! [`BakeSpec`]: the bake's user-facing options and their defaults, one
+//! definition for every front end that bakes (`ndfi bake`, its MPI job,
+//! `ndfi view DATA --bake-res W`, Python's `ndfi.bake`), so that the same
+//! numbers write the same file wherever they are given.
+
+use crate::color::Legend;
+use crate::math::NormalMapping;
+use crate::ndf::{BakeParams, Dtype, Repr};
+use crate::raycast::ColorSource;
+
+/// What a user chooses of a bake. [`BakeParams`] adds what the data decides
+/// (its colours, its name, its legend): [`BakeSpec::params`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeSpec {
+    /// `--res`: imposter side `W` at level 0.
+    pub res: u32,
+    /// `--views`: `V×V` octahedral view cells.
+    pub views: u32,
+    /// `--bins`: `B×B` normal bins a pixel.
+    pub bins: u32,
+    /// `--spp`: `S×S` samples a pixel.
+    pub spp: u32,
+    pub mapping: NormalMapping,
+    /// `--hemisphere`: views over the upper hemisphere only.
+    pub hemisphere: bool,
+    pub repr: Repr,
+    pub dtype: Dtype,
+    /// `--no-colors`: bake white whatever the particles' colours.
+    pub no_colors: bool,
+}
+
+impl Default for BakeSpec {
+    /// The library's numbers ([`BakeParams::default`]: W 256, V 8, B 8, S 4,
+    /// equal-area bins), stored in the exact sparse form, the particles'
+    /// colours kept.
+    fn default() -> Self {
+        let p = BakeParams::default();
+        BakeSpec {
+            res: p.res,
+            views: p.views,
+            bins: p.bins,
+            spp: p.spp,
+            mapping: p.mapping,
+            hemisphere: p.hemisphere,
+            // Lossless and 20–60× smaller than dense f32 (docs/design.md §5.1.1).
+            repr: Repr::Sparse,
+            dtype: p.dtype,
+            no_colors: false,
+        }
+    }
+}
+
+impl BakeSpec {
+    /// The options [`BakeSpec::set`] takes.
+    pub const OPTIONS: [&'static str; 7] = [
+        "--res",
+        "--views",
+        "--bins",
+        "--spp",
+        "--mapping",
+        "--repr",
+        "--dtype",
+    ];
+    /// The flags [`BakeSpec::set_flag`] takes.
+    pub const FLAGS: [&'static str; 2] = ["--hemisphere", "--no-colors"];
+
+    /// Sets the option `name` (e.g. `--res`) from `value`, as the CLI
+    /// parses it; `Ok(false)` when `name` is not a bake option. Ranges are
+    /// [`BakeParams::validate`]'s.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
+        let err = |e: String| format!("{name} {value}: {e}");
+        let count = || -> Result<u32, String> {
+            value.parse().map_err(|_| err("not a whole number".into()))
+        };
+        match name {
+            "--res" => self.res = count()?,
+            "--views" => self.views = count()?,
+            "--bins" => self.bins = count()?,
+            "--spp" => self.spp = count()?,
+            "--mapping" => self.mapping = parse_mapping(value).map_err(err)?,
+            "--repr" => self.repr = parse_repr(value).map_err(err)?,
+            "--dtype" => self.dtype = parse_dtype(value).map_err(err)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// Sets the flag `name` (`--hemisphere`, `--no-colors`); `false` when
+    /// `name` is not a bake flag.
+    pub fn set_flag(&mut self, name: &str) -> bool {
+        match name {
+            "--hemisphere" => self.hemisphere = true,
+            "--no-colors" => self.no_colors = true,
+            _ => return false,
+        }
+        true
+    }
+
+    /// How `set`'s colours reach the bake: [`ColorSource::of`], off with
+    /// `--no-colors`.
+    pub fn colors<'a>(&self, set: &'a crate::particles::ParticleSet) -> ColorSource<'a> {
+        ColorSource::of(set, !self.no_colors)
+    }
+
+    /// The parameters of a bake of particles coloured as `colors` says
+    /// ([`Self::colors`]): per-bin colour sums where colours vary, a tint
+    /// where one colour is every particle's (docs/design.md §3.9). `source`
+    /// names the data file in the metadata; `legend` is its colouring's,
+    /// kept only where the colours are baked.
+    pub fn params(
+        &self,
+        colors: &ColorSource<'_>,
+        source: &std::path::Path,
+        legend: Option<&Legend>,
+    ) -> BakeParams {
+        let color = matches!(colors, ColorSource::Particles(_));
+        BakeParams {
+            res: self.res,
+            views: self.views,
+            hemisphere: self.hemisphere,
+            bins: self.bins,
+            spp: self.spp,
+            mapping: self.mapping,
+            dtype: self.dtype,
+            repr: self.repr,
+            color,
+            source: source
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            // For `ndfi shade --legend`; only what the baked colours mean.
+            color_legend: legend.filter(|_| color).map(Legend::to_metadata),
+            tint: colors.tint(),
+        }
+    }
+}
+
+/// `--mapping`'s value.
+pub fn parse_mapping(s: &str) -> Result<NormalMapping, String> {
+    NormalMapping::from_name(s).ok_or_else(|| {
+        format!(
+            "not one of {}",
+            NormalMapping::ALL.map(NormalMapping::name).join(", ")
+        )
+    })
+}
+
+/// `--repr`'s value.
+pub fn parse_repr(s: &str) -> Result<Repr, String> {
+    Repr::from_name(s).ok_or_else(|| format!("not one of {}", Repr::ALL.map(Repr::name).join(", ")))
+}
+
+/// `--dtype`'s value.
+pub fn parse_dtype(s: &str) -> Result<Dtype, String> {
+    Dtype::ALL
+        .into_iter()
+        .find(|d| d.arg() == s)
+        .ok_or_else(|| format!("not one of {}", Dtype::ALL.map(Dtype::arg).join(", ")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::{ListInfo, ParticleSet};
+
+    fn set_of(colors: &[[f32; 4]]) -> ParticleSet {
+        let mut s = ParticleSet::from_positions(&vec![[0.0; 3]; colors.len()], 1.0);
+        s.color = Some(colors.to_vec());
+        s
+    }
+
+    #[test]
+    fn every_option_parses_as_the_cli_reads_it_and_bad_values_say_why() {
+        let mut s = BakeSpec::default();
+        for (name, value) in [
+            ("--res", "64"),
+            ("--views", "3"),
+            ("--bins", "6"),
+            ("--spp", "2"),
+            ("--mapping", "disc"),
+            ("--repr", "dense"),
+            ("--dtype", "f16"),
+        ] {
+            assert_eq!(s.set(name, value), Ok(true), "{name}");
+        }
+        assert!(s.set_flag("--hemisphere") && s.set_flag("--no-colors"));
+        let want = BakeSpec {
+            res: 64,
+            views: 3,
+            bins: 6,
+            spp: 2,
+            mapping: NormalMapping::Disc,
+            hemisphere: true,
+            repr: Repr::Dense,
+            dtype: Dtype::F16,
+            no_colors: true,
+        };
+        assert_eq!(s, want);
+        assert_eq!(s.set("--albedo", "1"), Ok(false));
+        assert!(!s.set_flag("--res"));
+        let e = s.set("--repr", "csr").unwrap_err();
+        assert!(
+            e.contains("--repr csr") && e.contains("dense, sparse"),
+            "{e}"
+        );
+        assert!(s.set("--res", "-1").unwrap_err().contains("whole number"));
+    }
+
+    /// One colour is a tint, colours that vary are per-bin sums, and
+    /// `--no-colors` is white: the rule of docs/design.md §3.9.
+    #[test]
+    fn colours_become_sums_only_where_they_vary() {
+        let spec = BakeSpec::default();
+        let src = std::path::Path::new("/data/run.mmpld");
+        let red = [0.8, 0.1, 0.1, 1.0];
+        let params = |set: &ParticleSet, spec: &BakeSpec| spec.params(&spec.colors(set), src, None);
+        let uniform = params(&set_of(&[red, red]), &spec);
+        assert!(!uniform.color && uniform.tint == [0.8, 0.1, 0.1]);
+        assert_eq!(uniform.source, "run.mmpld");
+        let varying = params(&set_of(&[red, [0.1, 0.1, 0.8, 1.0]]), &spec);
+        assert!(varying.color && varying.tint == [1.0; 3]);
+        // Two lists of one colour are uniform; a white file is plain.
+        let mut lists = set_of(&[red, red]);
+        lists.color = None;
+        lists.lists = (0..2)
+            .map(|i| ListInfo {
+                range: i..i + 1,
+                radius: 1.0,
+                color: Some(red),
+                description: String::new(),
+                stated_bbox: None,
+            })
+            .collect();
+        assert!(!params(&lists, &spec).color && params(&lists, &spec).tint[0] == 0.8);
+        let white = params(&set_of(&[[1.0; 4]; 3]), &spec);
+        assert!(!white.color && white.tint == [1.0; 3]);
+        let off = BakeSpec {
+            no_colors: true,
+            ..BakeSpec::default()
+        };
+        let plain = params(&set_of(&[red, [0.0, 0.0, 1.0, 1.0]]), &off);
+        assert!(!plain.color && plain.tint == [1.0; 3]);
+        assert!(uniform.validate().is_ok() && varying.validate().is_ok());
+    }
+}
