@@ -76,7 +76,7 @@ pub fn level_sizes(w: u32, h: u32) -> Vec<(u32, u32)> {
 
 /// A linear per-bin sum carried beside the counts (docs/design.md §3.9):
 /// every sample adds its `width` values to its bin, and the sums are
-/// divided, mipped, stored and shaded as the counts are (see `crate::film`).
+/// divided, mipped, stored and shaded as the counts are (the film module).
 /// A file holds the channels its bake asked for, in this order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Channel {

@@ -2,7 +2,7 @@
 //! direction, up, zoom, pan, size, orthographic or perspective, held in
 //! memory with its own mip chain and shaded like a baked view.
 //!
-//! It is sampled by the bake's own loop ([`crate::bake`]'s `bake_sampled`:
+//! It is sampled by the bake's own loop (the film's `bake_sampled`:
 //! the same sample positions, winner rule, bins and mip means), so at a
 //! baked view's camera it equals that view's slices of the file bit for bit.
 //!
