@@ -463,6 +463,31 @@ fn render_method_ndf_carries_the_files_colours() {
     );
 }
 
+/// A file whose particles share one colour records it as a tint: `info`
+/// says so, and effective-BRDF tables (which cannot tint their diffuse part
+/// alone) refuse it as they refuse per-bin colour.
+#[test]
+fn a_tinted_imposter_is_described_and_refused_by_effective_brdf() {
+    let tinted = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/tinted.ndf");
+    let o = ndfi(&["info", tinted.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.starts_with("colour:")).unwrap();
+    assert!(
+        line.contains("a tint of linear RGB (0.9019608, 0.3019608, 0.2)"),
+        "{line}"
+    );
+    let out = scratch("tinted-eff.ndf");
+    let o = ndfi(&[
+        "effective-brdf",
+        tinted.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&o, &tinted, "a tint");
+    assert!(!out.exists());
+}
+
 /// `--color-by type` colours a LAMMPS dump by its types for every command
 /// that draws: the ground truth and the live NDF agree, the bake stores the
 /// colours; a colour source the file lacks is a clear error.

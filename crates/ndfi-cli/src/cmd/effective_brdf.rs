@@ -25,10 +25,19 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let imp = Imposter::open(&args.imposter)?;
-    if imp.info().params.color {
+    // A tint multiplies the diffuse part alone, which a table has mixed
+    // with the highlights: it cannot be applied afterwards either.
+    let p = &imp.info().params;
+    if p.color || p.tint != [1.0; 3] {
         anyhow::bail!(
-            "{}: effective-BRDF tables hold no colour yet; bake with --no-colors for one",
-            args.imposter.display()
+            "{}: effective-BRDF tables hold no colour yet (this file has {}); bake with \
+             --no-colors for one",
+            args.imposter.display(),
+            if p.color {
+                "per-bin colour sums"
+            } else {
+                "a tint"
+            }
         );
     }
     let glyph = args.shading.spec().glyph();

@@ -246,10 +246,13 @@ pub fn describe_imposter(imp: &Imposter) -> String {
             }
         ),
     };
+    let [r, g, b] = i.params.tint;
+    let tint = format!("one colour for every particle, a tint of linear RGB ({r}, {g}, {b})");
     let _ = writeln!(
         o,
         "colour:      {}",
         match (i.params.color, i.params.repr) {
+            (false, _) if i.params.tint != [1.0; 3] => tint.as_str(),
             (false, _) => "none",
             (true, Repr::Dense) =>
                 "per-bin albedo sums (RGB), tensors color0…: [V, V, W, W, 3, B, B]",
