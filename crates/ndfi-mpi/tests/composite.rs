@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 use ndfi_math::{SplitMix64, ViewGrid};
 use ndfi_mpi::{
     checksum_phase, color_facts, colors_vary, frame_center, frame_of, share_box, share_hits,
-    tile_ranges, tile_rows, Share, TileMerge, CHECKSUM_PHASES,
+    tile_ranges, tile_rows, uniform_color, Share, TileMerge, CHECKSUM_PHASES,
 };
 use ndfi_ndf::{
     bake, bake_to_file, view_camera, BakeParams, DatasetInfo, Repr, ViewHits, ViewSource,
@@ -334,6 +334,7 @@ fn shares_tile_the_whole_file() {
             );
             let facts: Vec<_> = shares.iter().map(color_facts).collect();
             assert_eq!(colors_vary(&facts), whole.has_varying_colors());
+            assert_eq!(uniform_color(&facts), whole.uniform_color());
             let mut i = 0;
             for s in &shares {
                 for j in 0..s.len() {
@@ -387,6 +388,7 @@ fn colour_facts_reduce_to_the_whole_answer() {
                 })
                 .collect();
             assert_eq!(colors_vary(&facts), whole.has_varying_colors());
+            assert_eq!(uniform_color(&facts), whole.uniform_color());
         }
     }
 }

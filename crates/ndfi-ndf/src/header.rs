@@ -395,17 +395,29 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
     // Files without the key are white (and read as before).
     let tint = match c.metadata.get(keys::TINT) {
         None => [1.0; 3],
-        Some(_) => {
-            let v = vec3(keys::TINT)?;
-            let t = [v.x as f32, v.y as f32, v.z as f32];
-            if !t.iter().all(|c| c.is_finite() && *c >= 0.0) {
-                return Err(meta_err(format!(
-                    "metadata `{}` = `{}` is not three non-negative numbers",
-                    keys::TINT,
-                    get(keys::TINT)?
-                )));
+        Some(v) => {
+            // As f32, token by token: the bits the bake wrote.
+            let t: Vec<f32> = v
+                .split_whitespace()
+                .map(|t| t.parse::<f32>().ok().filter(|c| c.is_finite()))
+                .collect::<Option<_>>()
+                .unwrap_or_default();
+            match t[..] {
+                [r, g, b] if !color => [r, g, b],
+                [_, _, _] => {
+                    return Err(meta_err(format!(
+                        "metadata `{}` with `{}`: a coloured file holds its colours per bin",
+                        keys::TINT,
+                        keys::COLOR
+                    )))
+                }
+                _ => {
+                    return Err(meta_err(format!(
+                        "metadata `{}` = `{v}` is not three finite numbers",
+                        keys::TINT
+                    )))
+                }
             }
-            t
         }
     };
     let up = vec3(keys::UP)?;

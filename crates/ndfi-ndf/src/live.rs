@@ -207,8 +207,14 @@ impl LiveNdf {
     /// This NDF tinted by `tint`, the one colour every particle has: it
     /// multiplies each bin's diffuse part at shading, as the ground truth
     /// tints every hit, at no cost to the sampling (docs/design.md §3.9).
-    /// Samples taken stay valid.
+    /// Samples taken stay valid, unless the NDF carried per-particle
+    /// colours: their sums are dropped (unsampled), as one colour replaces
+    /// them.
     pub fn with_tint(mut self, tint: [f32; 3]) -> LiveNdf {
+        if self.albedo.take().is_some() {
+            self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &[]);
+            self.done = 0;
+        }
         self.tint = tint;
         self
     }

@@ -119,9 +119,11 @@ impl BakeParams {
                 self.dtype.arg()
             )));
         }
-        if !self.tint.iter().all(|c| c.is_finite() && *c >= 0.0) {
+        // Any finite colour the ground truth would tint with (float colours
+        // are not clamped there either).
+        if !self.tint.iter().all(|c| c.is_finite()) {
             return Err(NdfError::Params(format!(
-                "tint {:?} is not three finite, non-negative numbers",
+                "tint {:?} is not three finite numbers",
                 self.tint
             )));
         }

@@ -252,3 +252,71 @@ fn an_unfinished_bake_leaves_only_a_partial_file_that_is_refused() {
     let bytes = std::fs::read(&snapshot).unwrap();
     assert!(safetensors::SafeTensors::deserialize(&bytes).is_ok());
 }
+
+/// The `tint` key reads back as the f32 bits the bake wrote, and a tint that
+/// is no three finite numbers, or one beside colour sums, is refused at the
+/// header's offset.
+#[test]
+fn tints_read_back_exactly_and_bad_ones_are_refused() {
+    let tint = [0.1f32 + f32::EPSILON, 0.7, 0.3 + f32::EPSILON];
+    let params = BakeParams {
+        tint,
+        ..small(Dtype::F32)
+    };
+    let imp = bake_open(&unit_sphere(), &params, "tinted.ndf");
+    assert_eq!(
+        imp.info().params.tint.map(f32::to_bits),
+        tint.map(f32::to_bits)
+    );
+    let bytes = std::fs::read(imp.path()).unwrap();
+    let edit = |from: &str, to: &str| {
+        assert_eq!(from.len(), to.len());
+        let at = bytes
+            .windows(from.len())
+            .position(|w| w == from.as_bytes())
+            .unwrap_or_else(|| panic!("{from} not in header"));
+        let mut b = bytes.clone();
+        b[at..at + to.len()].copy_from_slice(to.as_bytes());
+        b
+    };
+    let written = format!("\"tint\":\"{} {} {}\"", tint[0], tint[1], tint[2]);
+    let junk = written.replacen("0.7", "x.7", 1);
+    let two = written.replacen(" 0.7", ",0.7", 1);
+    let nan = written.replacen("0.7", "NaN", 1);
+    for (name, b) in [
+        ("tint-junk.ndf", edit(&written, &junk)),
+        ("tint-two.ndf", edit(&written, &two)),
+        ("tint-nan.ndf", edit(&written, &nan)),
+    ] {
+        let (e, msg) = open_err(name, &b);
+        assert!(msg.contains("not three finite numbers"), "{name}: {msg}");
+        assert!(offset_of(&e).is_some(), "{name}: {msg}");
+    }
+    // A tint beside colour sums: the source key of a coloured file, renamed.
+    let colored = BakeParams {
+        color: true,
+        source: "abcdefghi".into(),
+        ..small(Dtype::F32)
+    };
+    let set = unit_sphere();
+    let albedo_set = {
+        let mut s = set.clone();
+        s.color = Some(vec![[0.5, 0.2, 0.1, 1.0]; s.len()]);
+        s
+    };
+    let imp = bake_open(&albedo_set, &colored, "colored-source.ndf");
+    let bytes = std::fs::read(imp.path()).unwrap();
+    let from = "\"source\":\"abcdefghi\"";
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .unwrap();
+    let mut b = bytes.clone();
+    b[at..at + from.len()].copy_from_slice(b"\"tint\":\"0.5 0.5 0.5\"");
+    let (e, msg) = open_err("tint-and-color.ndf", &b);
+    assert!(
+        msg.contains("a coloured file holds its colours per bin"),
+        "{msg}"
+    );
+    assert!(offset_of(&e).is_some(), "{msg}");
+}

@@ -114,6 +114,8 @@ impl BakeSpec {
         legend: Option<&Legend>,
     ) -> BakeParams {
         let color = matches!(colors, ColorSource::Particles(_));
+        // What the baked colours mean: the sums' colouring, or the tint's.
+        let colored = !matches!(colors, ColorSource::White);
         BakeParams {
             res: self.res,
             views: self.views,
@@ -129,7 +131,7 @@ impl BakeSpec {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
             // For `ndfi shade --legend`; only what the baked colours mean.
-            color_legend: legend.filter(|_| color).map(Legend::to_metadata),
+            color_legend: legend.filter(|_| colored).map(Legend::to_metadata),
             tint: colors.tint(),
         }
     }

@@ -73,7 +73,7 @@ pub fn run(args: Args) -> Result<()> {
         );
         let params = &imp.info().params;
         let legend = match &params.color_legend {
-            Some(m) if params.color && args.legend => {
+            Some(m) if (params.color || params.tint != [1.0; 3]) && args.legend => {
                 Some(Legend::from_metadata(m).map_err(|e| {
                     anyhow::anyhow!("{}: color_legend metadata: {e}", args.imposter.display())
                 })?)
