@@ -107,6 +107,18 @@ fn safetensors_reads_what_we_write() {
 }
 
 /// Writes `bytes` to a scratch file and returns the error opening it gives.
+/// `bytes` with the header text `from` replaced by `to` (of its length).
+fn edited(bytes: &[u8], from: &str, to: &str) -> Vec<u8> {
+    assert_eq!(from.len(), to.len());
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .unwrap_or_else(|| panic!("{from} not in header"));
+    let mut b = bytes.to_vec();
+    b[at..at + to.len()].copy_from_slice(to.as_bytes());
+    b
+}
+
 fn open_err(name: &str, bytes: &[u8]) -> (NdfError, String) {
     let p = scratch(name);
     std::fs::write(&p, bytes).unwrap();
@@ -160,16 +172,7 @@ fn truncated_files_are_rejected_at_the_right_offset() {
 fn corrupt_headers_give_clear_errors() {
     let imp = bake_open(&unit_sphere(), &small(Dtype::F32), "intact.ndf");
     let bytes = std::fs::read(imp.path()).unwrap();
-    let edit = |from: &str, to: &str| {
-        assert_eq!(from.len(), to.len());
-        let at = bytes
-            .windows(from.len())
-            .position(|w| w == from.as_bytes())
-            .unwrap_or_else(|| panic!("{from} not in header"));
-        let mut b = bytes.clone();
-        b[at..at + to.len()].copy_from_slice(to.as_bytes());
-        b
-    };
+    let edit = |from: &str, to: &str| edited(&bytes, from, to);
     let mut huge = bytes.clone();
     huge[..8].copy_from_slice(&u64::MAX.to_le_bytes());
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
@@ -269,16 +272,7 @@ fn tints_read_back_exactly_and_bad_ones_are_refused() {
         tint.map(f32::to_bits)
     );
     let bytes = std::fs::read(imp.path()).unwrap();
-    let edit = |from: &str, to: &str| {
-        assert_eq!(from.len(), to.len());
-        let at = bytes
-            .windows(from.len())
-            .position(|w| w == from.as_bytes())
-            .unwrap_or_else(|| panic!("{from} not in header"));
-        let mut b = bytes.clone();
-        b[at..at + to.len()].copy_from_slice(to.as_bytes());
-        b
-    };
+    let edit = |from: &str, to: &str| edited(&bytes, from, to);
     let written = format!("\"tint\":\"{} {} {}\"", tint[0], tint[1], tint[2]);
     let junk = written.replacen("0.7", "x.7", 1);
     let two = written.replacen(" 0.7", ",0.7", 1);
@@ -306,13 +300,11 @@ fn tints_read_back_exactly_and_bad_ones_are_refused() {
     };
     let imp = bake_open(&albedo_set, &colored, "colored-source.ndf");
     let bytes = std::fs::read(imp.path()).unwrap();
-    let from = "\"source\":\"abcdefghi\"";
-    let at = bytes
-        .windows(from.len())
-        .position(|w| w == from.as_bytes())
-        .unwrap();
-    let mut b = bytes.clone();
-    b[at..at + from.len()].copy_from_slice(b"\"tint\":\"0.5 0.5 0.5\"");
+    let b = edited(
+        &bytes,
+        "\"source\":\"abcdefghi\"",
+        "\"tint\":\"0.5 0.5 0.5\"",
+    );
     let (e, msg) = open_err("tint-and-color.ndf", &b);
     assert!(
         msg.contains("a coloured file holds its colours per bin"),
