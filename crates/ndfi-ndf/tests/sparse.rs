@@ -393,12 +393,15 @@ fn an_unfinished_sparse_bake_leaves_nothing_that_reads_as_complete() {
         matches!(&e, NdfError::Incomplete { state, .. } if state == "partial"),
         "{e}"
     );
-    // The scratch streams were anonymous: nothing of them is left.
+    // The scratch streams were anonymous: nothing of them is left. Only
+    // this bake's names count: tests running beside it in the same folder
+    // hold a scratch name for the instant between creating and unlinking it.
     let dir = out.parent().unwrap();
+    let mine = format!(".{}.scratch.", out.file_name().unwrap().to_string_lossy());
     let left: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().contains(".scratch."))
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&mine))
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
