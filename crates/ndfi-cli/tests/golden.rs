@@ -191,28 +191,43 @@ fn generators_write_the_golden_particle_files() {
 /// few hundred KiB.
 const SMALL: [&str; 8] = ["--res", "32", "--views", "2", "--bins", "4", "--spp", "2"];
 
+/// `ndfi CMD golden:DATA -o OUT EXTRA…`: a command on a committed input.
+fn on_golden(cmd: &str, data: &str, extra: &[&str]) -> Vec<String> {
+    let data = format!("golden:{data}");
+    [cmd, &data, "-o", "OUT"]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .map(String::from)
+        .collect()
+}
+
 #[test]
 fn bakes_write_the_golden_imposters() {
-    let bake = |data: &str, extra: &[&str]| -> Vec<String> {
-        let data = format!("golden:{data}");
-        // Dense colour is four tensors a level: one view of W 16 keeps it small.
-        let size: &[&str] = match extra.contains(&"dense") && extra.contains(&"type") {
-            true => &["--res", "16", "--views", "1", "--bins", "4", "--spp", "2"],
-            false => &SMALL,
-        };
-        ["bake", &data, "-o", "OUT"]
-            .into_iter()
-            .chain(size.iter().copied())
-            .chain(extra.iter().copied())
-            .map(String::from)
-            .collect()
-    };
+    let bake = |data: &str, extra: &[&str]| on_golden("bake", data, &[&SMALL[..], extra].concat());
     let sparse = bake("shell.mmpld", &[]);
     let dense = bake("shell.mmpld", &["--repr", "dense"]);
     let f16 = bake("shell.mmpld", &["--repr", "dense", "--dtype", "f16"]);
     let colored = bake("lattice.dump", &["--color-by", "type"]);
     let tinted = bake("red.mmpld", &[]);
-    let colored_dense = bake("lattice.dump", &["--color-by", "type", "--repr", "dense"]);
+    // Dense colour is four tensors a level: one view of W 16 keeps it small.
+    let colored_dense = on_golden(
+        "bake",
+        "lattice.dump",
+        &[
+            "--res",
+            "16",
+            "--views",
+            "1",
+            "--bins",
+            "4",
+            "--spp",
+            "2",
+            "--color-by",
+            "type",
+            "--repr",
+            "dense",
+        ],
+    );
     check_all(&[
         ("sparse.ndf", sparse),
         ("dense.ndf", dense),
@@ -225,15 +240,8 @@ fn bakes_write_the_golden_imposters() {
 
 #[test]
 fn every_render_method_draws_the_golden_pixels() {
-    const R: [&str; 4] = ["-o", "OUT", "--res", "64"];
-    let render = |data: &str, extra: &[&str]| -> Vec<String> {
-        let data = format!("golden:{data}");
-        ["render", &data]
-            .into_iter()
-            .chain(R)
-            .chain(extra.iter().copied())
-            .map(String::from)
-            .collect()
+    let render = |data: &str, extra: &[&str]| {
+        on_golden("render", data, &[&["--res", "64"][..], extra].concat())
     };
     let direct = render("shell.mmpld", &["--spp", "1"]);
     let truth = render("shell.mmpld", &["--spp", "4", "--view", "30,20"]);
@@ -277,48 +285,20 @@ fn every_render_method_draws_the_golden_pixels() {
 /// written so far keep shading to the same pixels.
 #[test]
 fn golden_imposters_shade_to_the_golden_pixels() {
+    let shade = |data: &str, extra: &[&str]| on_golden("shade", data, extra);
+    let at_64 = ["--res", "64"];
     check_all(&[
-        (
-            "shade-sparse.png",
-            vec!["shade", "golden:sparse.ndf", "-o", "OUT", "--res", "64"],
-        ),
-        (
-            "shade-dense.png",
-            vec!["shade", "golden:dense.ndf", "-o", "OUT", "--res", "64"],
-        ),
+        ("shade-sparse.png", shade("sparse.ndf", &at_64)),
+        ("shade-dense.png", shade("dense.ndf", &at_64)),
         (
             "shade-dense-f16.png",
-            vec![
-                "shade",
-                "golden:dense-f16.ndf",
-                "-o",
-                "OUT",
-                "--res",
-                "48",
-                "--view",
-                "30,20",
-            ],
+            shade("dense-f16.ndf", &["--res", "48", "--view", "30,20"]),
         ),
-        (
-            "shade-tinted.png",
-            vec!["shade", "golden:tinted.ndf", "-o", "OUT", "--res", "64"],
-        ),
-        (
-            "shade-colored.png",
-            vec!["shade", "golden:colored.ndf", "-o", "OUT", "--res", "64"],
-        ),
+        ("shade-tinted.png", shade("tinted.ndf", &at_64)),
+        ("shade-colored.png", shade("colored.ndf", &at_64)),
         (
             "shade-colored-dense.png",
-            vec![
-                "shade",
-                "golden:colored-dense.ndf",
-                "-o",
-                "OUT",
-                "--res",
-                "16",
-                "--mip",
-                "1",
-            ],
+            shade("colored-dense.ndf", &["--res", "16", "--mip", "1"]),
         ),
     ]);
 }
