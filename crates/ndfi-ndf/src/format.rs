@@ -338,7 +338,7 @@ impl Imposter {
             self.has(channel).then_some(())?;
             return Some(Cow::Owned(s.dense_channel(channel, level)));
         }
-        let l = self.info.channel_levels(channel).get(level)?;
+        let l = self.info.levels_of(channel).get(level)?;
         let t = self.tensor_index(channel)? + level;
         let bytes = self.tensor_view_bytes(t, l, view)?;
         Some(decode(bytes, self.info.params.dtype))
@@ -353,7 +353,7 @@ impl Imposter {
 
     /// Whether the file carries `channel`'s sums.
     pub fn has(&self, channel: Channel) -> bool {
-        !self.info.channel_levels(channel).is_empty()
+        !self.info.levels_of(channel).is_empty()
     }
 
     /// The index of `channel`'s first tensor (its level 0) in a dense file.

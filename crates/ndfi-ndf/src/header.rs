@@ -152,7 +152,7 @@ impl ImposterInfo {
         NormalBins::new(self.params.mapping, self.params.bins)
     }
     /// The levels of `channel`'s sums (empty if the file has none).
-    pub fn channel_levels(&self, channel: Channel) -> &[LevelInfo] {
+    pub fn levels_of(&self, channel: Channel) -> &[LevelInfo] {
         self.channel_levels
             .iter()
             .find(|(c, _)| *c == channel)
@@ -161,7 +161,7 @@ impl ImposterInfo {
     /// The colour sums of each level (`[V, V, W_l, W_l, 3, B, B]`); empty
     /// without colour.
     pub fn color_levels(&self) -> &[LevelInfo] {
-        self.channel_levels(Channel::Albedo)
+        self.levels_of(Channel::Albedo)
     }
 }
 

@@ -21,6 +21,15 @@ fn image_bits(img: &Image) -> Vec<u32> {
     img.pixels.iter().flatten().map(|x| x.to_bits()).collect()
 }
 
+/// The largest difference of any channel of any pixel.
+fn max_abs_diff(a: &Image, b: &Image) -> f32 {
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+        .fold(0.0f32, f32::max)
+}
+
 fn lighting() -> Lighting {
     Lighting::new(
         vec![
@@ -534,12 +543,7 @@ fn coloured_live_ndfs_mip_exactly_reduce_to_white_and_ignore_threads() {
     for level in 1..live.level_sizes().len() {
         boxed = boxed.downsample2x2();
         let shaded = live.shade_level(level, &phong, &l);
-        let d = shaded
-            .pixels
-            .iter()
-            .zip(&boxed.pixels)
-            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
-            .fold(0.0f32, f32::max);
+        let d = max_abs_diff(&shaded, &boxed);
         assert!(d <= 1e-5, "level {level}: {d}");
     }
     let mut white = LiveNdf::new(&cam, &p).with_albedo(vec![[1.0; 3]; set.len()].into());
@@ -549,12 +553,7 @@ fn coloured_live_ndfs_mip_exactly_reduce_to_white_and_ignore_threads() {
         white.shade_level(0, &phong, &l),
         plain.shade_level(0, &phong, &l),
     );
-    let d = a
-        .pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
-        .fold(0.0f32, f32::max);
+    let d = max_abs_diff(&a, &b);
     assert!(d <= 1e-5, "white albedo vs no colour: {d}");
 }
 
@@ -643,18 +642,11 @@ fn one_colour_is_a_tint_not_per_bin_sums() {
     sums.converge(&scene);
     let phong = Phong::normalized([0.6; 3], [0.4; 3], 20.0);
     let l = lighting();
-    let max_diff = |a: &Image, b: &Image| {
-        a.pixels
-            .iter()
-            .zip(&b.pixels)
-            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
-            .fold(0.0f32, f32::max)
-    };
     let tinted = live.shade_level(0, &phong, &l);
-    let d = max_diff(&tinted, &sums.shade_level(0, &phong, &l));
+    let d = max_abs_diff(&tinted, &sums.shade_level(0, &phong, &l));
     assert!(d <= 1e-5, "tint vs per-bin sums of one colour: {d}");
     // Not white: the tint is applied.
-    assert!(max_diff(&tinted, &plain.shade_level(0, &phong, &l)) > 0.05);
+    assert!(max_abs_diff(&tinted, &plain.shade_level(0, &phong, &l)) > 0.05);
 
     // The bake: no colour tensors, the tint in the metadata, the same pixels.
     let params = BakeParams {
@@ -681,7 +673,7 @@ fn one_colour_is_a_tint_not_per_bin_sums() {
     let basis = ViewBasis::from_direction(ViewGrid::new(2, false).direction(0, 0), Vec3::Z);
     let a = ndfi_ndf::shade_view(&imp, 0, 0, &basis, &phong, &l).unwrap();
     let b = ndfi_ndf::shade_view(&colored, 0, 0, &basis, &phong, &l).unwrap();
-    assert!(max_diff(&a, &b) <= 1e-5, "tinted file vs coloured file");
+    assert!(max_abs_diff(&a, &b) <= 1e-5, "tinted file vs coloured file");
     // A tint on a coloured bake is refused: its sums hold the colours.
     let both = BakeParams {
         color: true,

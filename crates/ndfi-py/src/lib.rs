@@ -21,8 +21,8 @@ use ndfi::ndf::{
 use ndfi::particles::{ListInfo, ParticleSet, DEFAULT_RADIUS};
 use ndfi::raycast::{render as render_direct, ColorSource, Scene};
 use ndfi::spec::{
-    parse_interp, parse_mip, BakeSpec, InputSpec, ShadeSpec, ViewSpec, VolumeSpec, NORMALIZED,
-    VALUE_OPTIONS, VIEW_OPTIONS,
+    parse_interp, parse_mapping, parse_mip, BakeSpec, InputSpec, ShadeSpec, ViewSpec, VolumeSpec,
+    NORMALIZED, VALUE_OPTIONS, VIEW_OPTIONS,
 };
 use ndfi::volume::Volume;
 use numpy::{
@@ -706,12 +706,8 @@ fn array_image(img: &Bound<'_, PyAny>) -> PyResult<Image> {
 }
 
 fn normal_mapping(s: &str) -> PyResult<NormalMapping> {
-    NormalMapping::from_name(s).ok_or_else(|| {
-        value_error(format!(
-            "mapping '{s}' is not one of {}",
-            NormalMapping::ALL.map(NormalMapping::name).join(", ")
-        ))
-    })
+    // The CLI's parser ("not one of …"), in a keyword's words.
+    parse_mapping(s).map_err(|e| value_error(format!("mapping '{s}' is {e}")))
 }
 
 fn in_range(name: &str, v: u32, hi: u32) -> PyResult<u32> {

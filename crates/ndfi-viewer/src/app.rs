@@ -149,7 +149,8 @@ fn colors_of(set: &ParticleSet, color: &ColorSpec) -> Result<ColorsOf, ColorErro
         ),
         None => {
             let colors = match ColorSource::of(set, true) {
-                ColorSource::Particles(set) => live::colors_from(set.albedos()),
+                // Already known to vary: no second scan.
+                ColorSource::Particles(set) => (Some(set.albedos().into()), [1.0; 3]),
                 other => (None, other.tint()),
             };
             (colors, None)
