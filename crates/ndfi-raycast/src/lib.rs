@@ -15,7 +15,9 @@
 
 mod bvh;
 mod camera;
+mod fast_ao;
 mod geom;
+mod occlusion;
 mod ortho;
 mod render;
 mod sample;
@@ -24,6 +26,8 @@ mod scene;
 mod splat;
 
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
+pub use fast_ao::{FastAo, FastAoParams};
+pub use occlusion::{AoMethod, AoParams, Occlusion, DEFAULT_AO_RAYS, MAX_AO_RAYS};
 pub use render::{render, render_pyramid, render_rows, ColorSource};
 pub use sample::{sample_offset, sample_offsets, Strata};
 pub use sampler::Sampler;

@@ -67,6 +67,19 @@ impl Depth {
     }
 }
 
+/// Entry distance of the ray `o + t·d` (`inv = 1/d`) into a node's box, if
+/// it enters at some `0 ≤ t ≤ tmax`.
+#[inline]
+fn box_entry(n: &Node, o: [f32; 3], inv: [f32; 3], tmax: f32) -> Option<f32> {
+    let (mut t0, mut t1) = (0.0f32, tmax);
+    for k in 0..3 {
+        let (a, b) = ((n.lo[k] - o[k]) * inv[k], (n.hi[k] - o[k]) * inv[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t0 <= t1).then_some(t0)
+}
+
 /// Most spheres in one [`Cluster`]: small enough that hidden ones cost
 /// little, large enough that culling them per band is cheap.
 pub(crate) const CLUSTER: usize = 64;
@@ -80,6 +93,11 @@ pub struct Scene {
     pub(crate) nodes: Vec<Node>,
     /// Small subtrees tiling `prims`: the orthographic splatter's units of culling.
     pub(crate) clusters: Vec<Cluster>,
+    /// The id of the set's first particle (a share's offset in the whole).
+    pub(crate) first_id: u32,
+    /// `prims` slot of each particle, by `id − first_id`: what a query that
+    /// starts on a known particle (an occlusion ray) looks its sphere up by.
+    pub(crate) slots: Vec<u32>,
 }
 
 impl Scene {
@@ -122,11 +140,17 @@ impl Scene {
             .collect();
         let nodes = bvh::build(&mut prims);
         let clusters = bvh::clusters(&nodes, prims.len(), CLUSTER);
+        let mut slots = vec![0u32; prims.len()];
+        for (slot, p) in prims.iter().enumerate() {
+            slots[(p.id - first_id) as usize] = slot as u32;
+        }
         Scene {
             frame,
             prims,
             nodes,
             clusters,
+            first_id,
+            slots,
         }
     }
 
@@ -147,6 +171,47 @@ impl Scene {
         self.prims.capacity() * std::mem::size_of::<Prim>()
             + self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.clusters.capacity() * std::mem::size_of::<Cluster>()
+            + self.slots.capacity() * 4
+    }
+
+    /// Centre (relative to the frame centre) and radius of particle `id`
+    /// (an id hits carry), if the scene holds it.
+    pub(crate) fn sphere_of(&self, id: u32) -> Option<&Prim> {
+        let i = id.checked_sub(self.first_id)? as usize;
+        Some(&self.prims[*self.slots.get(i)? as usize])
+    }
+
+    /// Whether the ray `o + t·d` (`d` unit) meets a sphere other than
+    /// particle `skip` at some `0 < t ≤ tmax`: an any-hit query, which
+    /// stops at the first sphere found (occlusion needs no nearest hit).
+    pub(crate) fn occluded(&self, o: [f32; 3], d: [f32; 3], tmax: f32, skip: u32) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let inv = d.map(|v| 1.0 / v);
+        let mut stack = [0u32; 64];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
+            if box_entry(node, o, inv, tmax).is_none() {
+                continue;
+            }
+            if let Some((first, count)) = node.leaf() {
+                let hit = self.prims[first..first + count]
+                    .iter()
+                    .any(|p| p.id != skip && ray_sphere(o, d, p).is_some_and(|t| t <= tmax));
+                if hit {
+                    return true;
+                }
+            } else {
+                let ni = stack[sp];
+                stack[sp] = ni + 1;
+                stack[sp + 1] = ni + node.a;
+                sp += 2;
+            }
+        }
+        false
     }
 
     /// Nearest entering intersection with `t > 0` as `(t, prim slot)`; equal
@@ -158,16 +223,7 @@ impl Scene {
         }
         let (o, d) = (ray.origin, ray.dir);
         let inv = d.map(|v| 1.0 / v);
-        // Entry distance of the ray into a node's box, if it enters before `tmax`.
-        let enter = |n: &Node, tmax: f32| -> Option<f32> {
-            let (mut t0, mut t1) = (0.0f32, tmax);
-            for k in 0..3 {
-                let (a, b) = ((n.lo[k] - o[k]) * inv[k], (n.hi[k] - o[k]) * inv[k]);
-                t0 = t0.max(a.min(b));
-                t1 = t1.min(a.max(b));
-            }
-            (t0 <= t1).then_some(t0)
-        };
+        let enter = |n: &Node, tmax: f32| box_entry(n, o, inv, tmax);
         let mut best: Option<(f32, usize)> = None;
         let mut best_t = f32::INFINITY;
         // Deferred far children with their entry distances.
