@@ -196,6 +196,42 @@ impl ViewArgs {
     }
 }
 
+/// Ambient occlusion (docs/design.md §4.10), for the commands that sample
+/// particles (`render`, `bake`).
+#[derive(Args, Clone, Debug)]
+pub struct AoArgs {
+    /// Ambient occlusion: off; rays (the reference: --ao-rays stratified
+    /// cosine rays per sample, deterministic); or fast (each particle's
+    /// visibility precomputed once from orthographic splats, then looked up
+    /// per sample). It darkens the ambient and environment light of what is
+    /// hidden, never the direct lights. Off by default: it changes what those
+    /// terms mean, and rays cost N rays a sample.
+    #[arg(long, value_name = "off|rays|fast", default_value = "off", value_parser = ndfi::spec::parse_ao)]
+    pub ao: Option<ndfi::raycast::AoMethod>,
+    /// Rays per sample of --ao rays.
+    #[arg(long, value_name = "N", default_value_t = ndfi::raycast::DEFAULT_AO_RAYS, value_parser = ndfi::spec::parse_ao_rays)]
+    pub ao_rays: u32,
+    /// Spheres farther than D (data units) along a ray do not occlude (default: unbounded).
+    #[arg(long, value_name = "D", default_value = "inf", value_parser = ndfi::spec::parse_ao_distance)]
+    pub ao_distance: f32,
+}
+
+impl AoArgs {
+    /// The options as the library's one definition.
+    pub fn spec(&self) -> ndfi::spec::AoSpec {
+        ndfi::spec::AoSpec {
+            method: self.ao,
+            rays: self.ao_rays,
+            distance: self.ao_distance,
+        }
+    }
+
+    /// The checked parameters, `None` when off.
+    pub fn params(&self) -> anyhow::Result<Option<ndfi::raycast::AoParams>> {
+        self.spec().params().map_err(anyhow::Error::msg)
+    }
+}
+
 /// BRDF, lights, environment, background and exposure.
 #[derive(Args, Clone, Debug)]
 pub struct ShadingArgs {

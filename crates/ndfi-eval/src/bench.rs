@@ -67,6 +67,7 @@ impl Bench {
             brdf,
             lighting,
             ColorSource::White,
+            None,
             level as u32,
         )
         .pop()

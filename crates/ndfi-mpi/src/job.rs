@@ -200,6 +200,8 @@ impl Job {
                 params,
                 out,
                 albedo.as_deref(),
+                // Occlusion needs every sphere in one scene (refused before).
+                None,
                 &prepare,
                 progress,
                 stop,

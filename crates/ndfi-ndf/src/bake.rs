@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use ndfi_math::{NormalBins, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
-use ndfi_raycast::{Camera, Sampler, Scene, ViewBasis};
+use ndfi_raycast::{Camera, Occlusion, Sampler, Scene, SceneAo, ViewBasis};
 
 use crate::error::{NdfError, Result};
 use crate::film::{bake_sampled, ChannelValues, NormalSink, SampleSink, ViewSamples, ViewSlices};
@@ -100,7 +100,7 @@ pub fn bake_view(
         zero: [vec![false; w * h], vec![false; (w / 2) * (h / 2)]],
         channels: Vec::new(),
     };
-    let hits = bake_sampled(&scene.sampler(cam, spp), bins, &mut film, &[]);
+    let hits = bake_sampled(&scene.sampler(cam, spp), bins, &mut film, &[], None);
     for (dst, src) in levels.iter_mut().zip(film.levels) {
         *dst = src;
     }
@@ -182,9 +182,12 @@ pub fn bake_views(
             "colour needs one albedo per particle of the scene, and only with `color`".into(),
         ));
     }
+    let ao = params.ao.map(|p| SceneAo::new(scene, p));
+    let ao = ao.as_ref().map(|a| a.occlusion(scene));
     bake_views_from(
         params,
         albedo,
+        ao.as_ref(),
         &scene_views(scene, params),
         consume,
         progress,
@@ -212,11 +215,17 @@ pub fn scene_views<'s>(
 pub fn bake_views_from(
     params: &BakeParams,
     albedo: Option<&[[f32; 3]]>,
+    ao: Option<&Occlusion<'_>>,
     prepare: &ViewPreparer<'_, '_>,
     consume: &mut ViewConsumer<'_>,
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
     params.validate()?;
+    if params.ao.is_some() != ao.is_some() {
+        return Err(NdfError::Params(
+            "occlusion sums need the occlusion of the scene's samples, and only with `ao`".into(),
+        ));
+    }
     let bins = NormalBins::new(params.mapping, params.bins);
     let total = (params.views as usize).pow(2);
     let b2 = bins.len();
@@ -272,12 +281,19 @@ pub fn bake_views_from(
                 }
                 let mut set = free.pop().expect("a free set");
                 let source = next.take().expect("prepared")?;
-                let values: Vec<ChannelValues> = view_albedo(params.color, albedo, &source)?
-                    .map(ChannelValues::albedo)
-                    .into_iter()
-                    .collect();
+                let values = ChannelValues::of_channels(
+                    &params.channels(),
+                    view_albedo(params.color, albedo, &source)?,
+                );
+                if ao.is_some() && matches!(source, ViewSource::Hits(_)) {
+                    return Err(NdfError::Params(
+                        "ambient occlusion needs every particle in one process (a \
+                         distributed bake has none)"
+                            .into(),
+                    ));
+                }
                 let (h, prepared) = rayon::join(
-                    || bake_sampled(&source, &bins, &mut set, &values),
+                    || bake_sampled(&source, &bins, &mut set, &values, ao),
                     || (k + 1 < total).then(|| prepare(k + 1)),
                 );
                 (hits, next) = (hits + h, prepared);
@@ -342,6 +358,7 @@ pub fn bake_to_file(
     params: &BakeParams,
     out: &Path,
     albedo: Option<&[[f32; 3]]>,
+    ao: Option<&Occlusion<'_>>,
     prepare: &ViewPreparer<'_, '_>,
     progress: &dyn Fn(usize, usize),
     stop: &AtomicBool,
@@ -356,7 +373,7 @@ pub fn bake_to_file(
         }
         writer.write_view(k, tensors)
     };
-    let hits = match bake_views_from(params, albedo, prepare, &mut write, progress) {
+    let hits = match bake_views_from(params, albedo, ao, prepare, &mut write, progress) {
         Ok(hits) => hits,
         Err(e) => {
             writer.abandon();
@@ -402,11 +419,14 @@ pub fn bake_interruptible(
     let dataset = DatasetInfo::of(set);
     let scene = Scene::with_frame(set, dataset.frame);
     let albedo = params.color.then(|| set.albedos());
+    let ao = params.ao.map(|p| SceneAo::new(&scene, p));
+    let ao = ao.as_ref().map(|a| a.occlusion(&scene));
     let file = bake_to_file(
         &dataset,
         params,
         out,
         albedo.as_deref(),
+        ao.as_ref(),
         &scene_views(&scene, params),
         progress,
         stop,

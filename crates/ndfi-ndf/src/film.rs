@@ -12,8 +12,8 @@
 //! shading weighs each bin's radiance by them. Adding a channel is declaring
 //! it in [`Channel`] and giving the samples its values.
 
-use ndfi_math::NormalBins;
-use ndfi_raycast::{Camera, Sampler};
+use ndfi_math::{NormalBins, Vec3};
+use ndfi_raycast::{Camera, Occlusion, Sampler, ViewBasis};
 use rayon::prelude::*;
 
 use crate::layout::{level_sizes, Channel};
@@ -36,6 +36,10 @@ pub(crate) trait ViewSamples: Sync {
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>);
     /// [`Self::view_normals`] with each hit's particle index.
     fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>);
+    /// The basis pixel `(x, y)`'s view normals are expressed in.
+    fn basis_at(&self, _x: u32, _y: u32) -> &ViewBasis {
+        self.camera().basis()
+    }
 }
 
 impl ViewSamples for Sampler<'_> {
@@ -59,27 +63,53 @@ impl ViewSamples for Sampler<'_> {
 /// What the samples of a view add to one channel: `width` values per
 /// sample key, the key being what [`ViewSamples::view_samples`] hands with
 /// each hit (a particle index for a scene's samples, a hit index for hits
-/// from elsewhere).
+/// from elsewhere), times the sample's occlusion for an occluded channel.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ChannelValues<'a> {
     pub channel: Channel,
+    /// By key: `width` values (the albedo of a coloured channel); empty for
+    /// [`Channel::Occlusion`], whose value is the occlusion alone.
     pub values: &'a [f32],
 }
 
 impl<'a> ChannelValues<'a> {
-    /// Colour: each key's linear albedo.
-    pub fn albedo(albedo: &'a [[f32; 3]]) -> Self {
-        ChannelValues {
-            channel: Channel::Albedo,
-            values: albedo.as_flattened(),
-        }
+    /// The values of each of `channels` (file order): `albedo` by key for
+    /// the coloured ones.
+    pub fn of_channels(channels: &[Channel], albedo: Option<&'a [[f32; 3]]>) -> Vec<Self> {
+        let albedo = albedo.map_or(&[][..], |a| a.as_flattened());
+        channels
+            .iter()
+            .map(|&channel| ChannelValues {
+                channel,
+                values: if channel.colored() { albedo } else { &[] },
+            })
+            .collect()
     }
 
+    /// Adds one sample's values, of key `key` and occlusion `a`, to bin `b`
+    /// of a pixel's sums (`width·B²`, value-major).
     #[inline]
-    fn of(&self, key: u32) -> &'a [f32] {
-        let w = self.channel.width();
-        &self.values[key as usize * w..][..w]
+    fn add(&self, sums: &mut [f32], b2: usize, b: usize, key: u32, a: f32) {
+        match self.channel {
+            Channel::Occlusion => sums[b] += a,
+            c => {
+                let w = c.width();
+                for (k, &v) in self.values[key as usize * w..][..w].iter().enumerate() {
+                    sums[k * b2 + b] += if c.occluded() { a * v } else { v };
+                }
+            }
+        }
     }
+}
+
+/// The world normal of a sample's view normal `(n_x, n_y)` in `basis`, the
+/// visible hemisphere's `n_z = sqrt(1 − n_x² − n_y²)`: what a sample's
+/// occlusion is evaluated at (docs/design.md §4.10).
+#[inline]
+fn world_normal(basis: &ViewBasis, n: [f32; 2]) -> Vec3 {
+    let (x, y) = (n[0] as f64, n[1] as f64);
+    let z = (1.0 - x * x - y * y).max(0.0).sqrt();
+    basis.to_world(Vec3::new(x, y, z)).normalize()
 }
 
 /// One view's slice of every level, reused view after view, and which
@@ -184,6 +214,7 @@ pub(crate) fn bake_sampled(
     bins: &NormalBins,
     slices: &mut ViewSlices,
     values: &[ChannelValues<'_>],
+    ao: Option<&Occlusion<'_>>,
 ) -> u64 {
     let cam = sampler.camera();
     let (w, h, spp) = (cam.width() as usize, cam.height() as usize, sampler.spp());
@@ -214,6 +245,10 @@ pub(crate) fn bake_sampled(
                 .zip(channels.iter())
                 .all(|(v, (c, l))| { v.channel == *c && sized(l, c.width() * b2) }),
         "one set of values for each channel of the film, and its slice lengths"
+    );
+    assert!(
+        ao.is_some() || !values.iter().any(|v| v.channel.occluded()),
+        "occluded channels need an occlusion"
     );
     // Whole pairs of rows, so that every band makes its own level-1 rows.
     let band = (sampler.band_pixels() as usize).next_multiple_of(2);
@@ -270,6 +305,7 @@ pub(crate) fn bake_sampled(
                 let y1 = y0 + (pixels / w) as u32;
                 let mut counts = vec![0u32; b2];
                 let mut sample_bins = vec![0u32; (spp * spp) as usize];
+                let mut occlusion = vec![1.0f32; (spp * spp) as usize];
                 let (mut hits, mut seen) = (0u64, 0usize);
                 let mut pixel = |x: u32, y: u32, samples: &[[f32; 2]], keys: &[u32]| {
                     let p = (y - y0) as usize * w + x as usize;
@@ -298,13 +334,17 @@ pub(crate) fn bake_sampled(
                     for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
                         *dst = c as f32 / s2;
                     }
+                    if let Some(ao) = ao {
+                        let basis = sampler.basis_at(x, y);
+                        for ((a, &n), &key) in occlusion.iter_mut().zip(samples).zip(keys) {
+                            *a = ao.at(key, world_normal(basis, n));
+                        }
+                    }
                     for s in sums.iter_mut() {
                         // Premultiplied: each sample's values in its bin, over S².
                         s.scratch.fill(0.0);
-                        for (&b, &key) in sample_bins.iter().zip(keys) {
-                            for (c, v) in s.values.of(key).iter().enumerate() {
-                                s.scratch[c * b2 + b as usize] += v;
-                            }
+                        for ((&b, &key), &a) in sample_bins.iter().zip(keys).zip(&occlusion) {
+                            s.values.add(&mut s.scratch, b2, b as usize, key, a);
                         }
                         let dst = &mut s.level0[p * s.len..(p + 1) * s.len];
                         for (dst, &v) in dst.iter_mut().zip(&s.scratch) {

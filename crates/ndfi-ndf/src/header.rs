@@ -7,6 +7,7 @@ use std::path::Path;
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3, ViewGrid};
 use ndfi_particles::{BoundingSphere, ParticleSet};
+use ndfi_raycast::{AoMethod, AoParams};
 use serde_json::Value;
 
 use crate::container::{check_table, Container};
@@ -77,6 +78,18 @@ pub mod keys {
     /// The colour every particle shares (`r g b`, linear), where it is not
     /// white; absent: white.
     pub const TINT: &str = "tint";
+    /// Present (as `occlusion-sums`) when the file holds occlusion sums.
+    pub const AO: &str = "ao";
+    pub const AO_DEFINITION: &str = "ao_definition";
+    /// Present (as `occlusion-albedo-sums`) with occlusion and colour.
+    pub const AO_COLOR: &str = "ao_color";
+    pub const AO_COLOR_DEFINITION: &str = "ao_color_definition";
+    /// How the occlusion was estimated: `rays` or `fast`.
+    pub const AO_METHOD: &str = "ao_method";
+    /// Rays a sample (`rays`).
+    pub const AO_RAYS: &str = "ao_rays";
+    /// `D`, or `inf`.
+    pub const AO_DISTANCE: &str = "ao_distance";
     /// `sparse` in a sparse file (docs/design.md §5.1.1); absent in a dense one.
     pub const REPR: &str = "repr";
     pub const REPR_DEFINITION: &str = "repr_definition";
@@ -105,6 +118,23 @@ fn channel_meta(c: Channel) -> ChannelMeta {
             definition: "colorL[k][row][col][c][bin_j][bin_i] = sum over the pixel's samples in \
                  the bin of the hit particle's linear albedo (channel c of RGB) / S^2; mips as the \
                  counts; shading: RGB_c = sum_b color_c[b]*diffuse_c(n_b) + NDF[b]*specular_c(n_b)",
+        },
+        Channel::Occlusion => ChannelMeta {
+            key: keys::AO,
+            value: "occlusion-sums",
+            definition_key: keys::AO_DEFINITION,
+            definition: "aoL[k][row][col][bin_j][bin_i] = sum over the pixel's samples in the bin \
+                 of the sample's ambient occlusion A = (1/pi) int V(x,w)(n.w) dw / S^2 (ao_method); \
+                 mips as the counts; shading: the ambient and environment terms of a bin are \
+                 weighted by ao (by ao_color with colour), its direct lights by the counts",
+        },
+        Channel::OcclusionAlbedo => ChannelMeta {
+            key: keys::AO_COLOR,
+            value: "occlusion-albedo-sums",
+            definition_key: keys::AO_COLOR_DEFINITION,
+            definition: "ao_colorL[k][row][col][c][bin_j][bin_i] = sum over the pixel's samples in \
+                 the bin of A times the hit particle's linear albedo (channel c) / S^2; mips as \
+                 the counts; it weighs the tinted ambient and environment term of a coloured file",
         },
     }
 }
@@ -288,6 +318,11 @@ pub(crate) fn encode(
         let [r, g, b] = p.tint;
         put(keys::TINT, format!("{r} {g} {b}"));
     }
+    if let Some(ao) = &p.ao {
+        put(keys::AO_METHOD, ao.method.name().into());
+        put(keys::AO_RAYS, ao.rays.to_string());
+        put(keys::AO_DISTANCE, ao.distance.to_string());
+    }
     for c in p.channels() {
         let m = channel_meta(c);
         put(m.key, m.value.into());
@@ -420,6 +455,29 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
             }
         }
     };
+    let ao = match channels.contains(&Channel::Occlusion) {
+        false => None,
+        true => {
+            let method = get(keys::AO_METHOD)?;
+            let method = AoMethod::from_name(method)
+                .ok_or_else(|| meta_err(format!("unknown `{}` `{method}`", keys::AO_METHOD)))?;
+            let rays = get(keys::AO_RAYS)?;
+            let rays = rays
+                .parse()
+                .map_err(|_| meta_err(format!("metadata `{}` = `{rays}`", keys::AO_RAYS)))?;
+            let d = get(keys::AO_DISTANCE)?;
+            let distance = d
+                .parse()
+                .map_err(|_| meta_err(format!("metadata `{}` = `{d}`", keys::AO_DISTANCE)))?;
+            let ao = AoParams {
+                method,
+                rays,
+                distance,
+            };
+            ao.validate().map_err(|e| meta_err(format!("occlusion: {e}")))?;
+            Some(ao)
+        }
+    };
     let up = vec3(keys::UP)?;
     let radius: f64 = get(keys::RADIUS)?
         .parse()
@@ -449,7 +507,14 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
         source: c.metadata.get(keys::SOURCE).cloned().unwrap_or_default(),
         color_legend: c.metadata.get(keys::COLOR_LEGEND).cloned(),
         tint,
+        ao,
     };
+    if params.channels() != channels {
+        return Err(meta_err(format!(
+            "channels {channels:?} do not fit each other (occlusion with colour needs `{}`)",
+            keys::AO_COLOR
+        )));
+    }
     let res_of = level_resolutions(res);
     let (root, data_start) = (&c.root, c.data_start);
     let (levels, sparse, channel_levels, storage) = match repr {

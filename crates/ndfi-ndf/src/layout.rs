@@ -83,16 +83,38 @@ pub enum Channel {
     /// The hit particle's linear albedo (RGB): what colour tints the
     /// diffuse part of each bin's radiance by.
     Albedo,
+    /// The sample's ambient occlusion `A` (docs/design.md §4.10): what
+    /// scales the ambient and environment part of its bin's radiance.
+    Occlusion,
+    /// `A` times the albedo (RGB): the occluded, tinted part, summed per
+    /// sample because a product of per-bin means is biased wherever colour
+    /// and occlusion vary together inside a bin.
+    OcclusionAlbedo,
 }
 
 impl Channel {
-    pub const ALL: [Channel; 1] = [Channel::Albedo];
+    pub const ALL: [Channel; 3] = [
+        Channel::Albedo,
+        Channel::Occlusion,
+        Channel::OcclusionAlbedo,
+    ];
 
     /// Values a sample adds.
     pub fn width(self) -> usize {
         match self {
-            Channel::Albedo => 3,
+            Channel::Albedo | Channel::OcclusionAlbedo => 3,
+            Channel::Occlusion => 1,
         }
+    }
+
+    /// Whether each sample's values are multiplied by its occlusion.
+    pub fn occluded(self) -> bool {
+        matches!(self, Channel::Occlusion | Channel::OcclusionAlbedo)
+    }
+
+    /// Whether its values are (or include) the hit particle's albedo.
+    pub fn colored(self) -> bool {
+        matches!(self, Channel::Albedo | Channel::OcclusionAlbedo)
     }
 
     /// The stem of its tensors' names: `{stem}{l}` in a dense file,
@@ -100,6 +122,8 @@ impl Channel {
     pub fn stem(self) -> &'static str {
         match self {
             Channel::Albedo => "color",
+            Channel::Occlusion => "ao",
+            Channel::OcclusionAlbedo => "ao_color",
         }
     }
 }

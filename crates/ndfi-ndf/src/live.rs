@@ -19,7 +19,7 @@
 //! the last it is the one-shot NDF at `S`, bit for bit.
 
 use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
-use ndfi_raycast::{Camera, ColorSource, Hit, Sampler, Scene, Strata, ViewBasis};
+use ndfi_raycast::{Camera, ColorSource, Hit, Sampler, Scene, SceneAo, Strata, ViewBasis};
 use ndfi_shade::{
     bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, BinRadiance,
     Brdf, Lighting,
@@ -31,7 +31,7 @@ use std::sync::Arc;
 use crate::film::{bake_sampled, ChannelValues, NormalSink, SampleSink, ViewSamples, ViewSlices};
 use crate::layout::{level_sizes, Channel};
 use crate::mip::canonical_mips;
-use crate::render::{accumulate_resampled, levels_for, MipChoice};
+use crate::render::{accumulate_resampled, levels_for, MipChoice, OccludedRadiance, OccludedSums};
 
 /// Pixels per side of a perspective block: its normals share one binning
 /// basis and one viewing direction. 8 keeps a block's angular size a few
@@ -82,6 +82,9 @@ pub struct LiveNdf {
     /// The colour every particle shares, multiplied in at shading (white
     /// with per-particle colours, whose sums hold them).
     tint: [f32; 3],
+    /// Ambient occlusion (docs/design.md §4.10): each sample's `A`, summed
+    /// per bin as the film's occlusion channels.
+    ao: Option<SceneAo>,
 }
 
 /// The per-block bases of a perspective live NDF.
@@ -142,6 +145,9 @@ impl ViewSamples for BlockNormals<'_, '_> {
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
         self.view_samples(rows, &mut |x, y, n, _| sink(x, y, n))
     }
+    fn basis_at(&self, x: u32, y: u32) -> &ViewBasis {
+        self.blocks.of(x, y)
+    }
     fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
         let n = (self.spp() * self.spp()) as usize;
         let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
@@ -188,7 +194,43 @@ impl LiveNdf {
             blocks: matches!(cam, Camera::Perspective(_)).then(|| Blocks::new(cam)),
             albedo: None,
             tint: [1.0; 3],
+            ao: None,
         }
+    }
+
+    /// The film's channels for this NDF's colour and occlusion, in file
+    /// order (the bake's rule, [`crate::BakeParams::channels`]).
+    fn channels(&self) -> Vec<Channel> {
+        let (color, ao) = (self.albedo.is_some(), self.ao.is_some());
+        Channel::ALL
+            .into_iter()
+            .filter(|c| match c {
+                Channel::Albedo => color,
+                Channel::Occlusion => ao,
+                Channel::OcclusionAlbedo => color && ao,
+            })
+            .collect()
+    }
+
+    /// New, unsampled slices for the channels asked for.
+    fn reset_channels(&mut self) {
+        self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &self.channels());
+        self.done = 0;
+    }
+
+    /// This NDF with ambient occlusion `ao` of the scene it samples (or
+    /// without, `None`): per bin the sum of its samples' occlusion beside
+    /// the count, and occlusion × albedo with colour; shading weighs the
+    /// ambient and environment light by them. Unsampled.
+    pub fn with_occlusion(mut self, ao: Option<SceneAo>) -> LiveNdf {
+        self.ao = ao;
+        self.reset_channels();
+        self
+    }
+
+    /// The occlusion this NDF carries.
+    pub fn occlusion(&self) -> Option<&SceneAo> {
+        self.ao.as_ref()
     }
 
     /// This NDF with colour (docs/design.md §3.9): per bin, the sum of the
@@ -197,10 +239,9 @@ impl LiveNdf {
     /// Shading then tints each bin's diffuse part by its colour and keeps
     /// highlights white. Unsampled (call [`Self::refine`]).
     pub fn with_albedo(mut self, albedo: Arc<[[f32; 3]]>) -> LiveNdf {
-        self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &[Channel::Albedo]);
         self.albedo = Some(albedo);
         self.tint = [1.0; 3];
-        self.done = 0;
+        self.reset_channels();
         self
     }
 
@@ -212,8 +253,7 @@ impl LiveNdf {
     /// them.
     pub fn with_tint(mut self, tint: [f32; 3]) -> LiveNdf {
         if self.albedo.take().is_some() {
-            self.slices = ViewSlices::new(&self.sizes, self.bins.len(), &[]);
-            self.done = 0;
+            self.reset_channels();
         }
         self.tint = tint;
         self
@@ -243,10 +283,12 @@ impl LiveNdf {
     /// Level `l`'s colour sums, `[H_l, W_l, 3, B²]` row-major (channel-major
     /// within a pixel); `None` without colour.
     pub fn level_color(&self, l: usize) -> Option<&[f32]> {
-        self.slices
-            .channel(Channel::Albedo)?
-            .get(l)
-            .map(Vec::as_slice)
+        self.level_channel(Channel::Albedo, l)
+    }
+
+    /// Level `l`'s sums of `channel` (`[H_l, W_l, width, B²]`), if carried.
+    pub fn level_channel(&self, channel: Channel, l: usize) -> Option<&[f32]> {
+        self.slices.channel(channel)?.get(l).map(Vec::as_slice)
     }
 
     /// `(width, height)` of the levels a live NDF of `cam` keeps.
@@ -265,9 +307,10 @@ impl LiveNdf {
     /// Bytes [`LiveNdf::new`] would allocate for `cam` (levels and
     /// known-zero maps), saturating: callers refuse sizes above their limit
     /// before allocating ([`crate::MAX_SLICE_BYTES`] for the CLI).
-    pub fn bytes_for(cam: &Camera, params: &LiveParams, colored: bool) -> u64 {
-        // Colour adds three sums to each count.
-        let per_bin = if colored { 16 } else { 4 };
+    pub fn bytes_for(cam: &Camera, params: &LiveParams, colored: bool, occluded: bool) -> u64 {
+        // Colour adds three sums to each count, occlusion one (and three
+        // more with colour).
+        let per_bin = 4 * (1 + 3 * colored as u64 + occluded as u64 * (1 + 3 * colored as u64));
         let b2 = (params.bins as u64).saturating_mul(params.bins as u64);
         let sizes = Self::sizes_for(cam);
         let (w, h) = (sizes[0].0 as u64, sizes[0].1 as u64);
@@ -290,9 +333,10 @@ impl LiveNdf {
         cam: &Camera,
         params: &LiveParams,
         colors: &ColorSource<'_>,
+        ao: Option<&SceneAo>,
     ) -> crate::Result<LiveNdf> {
         let colored = matches!(colors, ColorSource::Particles(_));
-        let bytes = Self::bytes_for(cam, params, colored);
+        let bytes = Self::bytes_for(cam, params, colored, ao.is_some());
         if bytes > crate::MAX_SLICE_BYTES {
             return Err(crate::NdfError::Params(format!(
                 "a {}×{} live NDF with {}×{} bins needs {:.1} GiB, above the limit of {} GiB: \
@@ -305,7 +349,9 @@ impl LiveNdf {
                 crate::MAX_SLICE_BYTES >> 30
             )));
         }
-        let mut live = LiveNdf::new(cam, params).colored(colors);
+        let mut live = LiveNdf::new(cam, params)
+            .colored(colors)
+            .with_occlusion(ao.cloned());
         live.converge(scene);
         Ok(live)
     }
@@ -317,13 +363,14 @@ impl LiveNdf {
     pub fn retarget(&mut self, cam: &Camera) {
         let sizes = Self::sizes_for(cam);
         if sizes != self.sizes {
-            // New buffers; the bins, the albedos and the tint stay.
-            let albedo = self.albedo.take();
-            let fresh = LiveNdf::with_bins(cam, &self.params, self.bins.clone());
-            *self = match albedo {
-                Some(a) => fresh.with_albedo(a),
-                None => fresh.with_tint(self.tint),
-            };
+            // New buffers; the bins, the albedos, the tint and the
+            // occlusion stay.
+            let mut fresh = LiveNdf::with_bins(cam, &self.params, self.bins.clone());
+            fresh.albedo = self.albedo.take();
+            fresh.tint = self.tint;
+            fresh.ao = self.ao.take();
+            fresh.reset_channels();
+            *self = fresh;
             return;
         }
         self.cam = *cam;
@@ -369,15 +416,12 @@ impl LiveNdf {
 
     fn sample_round(&mut self, scene: &Scene, round: usize) {
         let sampler = scene.sampler_of(&self.cam, self.rounds[round]);
-        let values: Vec<ChannelValues> = self
-            .albedo
-            .as_deref()
-            .map(ChannelValues::albedo)
-            .into_iter()
-            .collect();
+        let values = ChannelValues::of_channels(&self.channels(), self.albedo.as_deref());
+        let ao = self.ao.as_ref().map(|a| a.occlusion(scene));
+        let ao = ao.as_ref();
         let film = &mut self.slices;
         self.hits = match &self.blocks {
-            None => bake_sampled(&sampler, &self.bins, film, &values),
+            None => bake_sampled(&sampler, &self.bins, film, &values, ao),
             Some(blocks) => bake_sampled(
                 &BlockNormals {
                     sampler: &sampler,
@@ -386,6 +430,7 @@ impl LiveNdf {
                 &self.bins,
                 film,
                 &values,
+                ao,
             ),
         };
         // The same values a bake of these samples holds (see `bake_views`).
@@ -480,6 +525,21 @@ impl LiveNdf {
             }
         };
         let frame = |b: &ViewBasis| [b.right, b.up, b.omega];
+        if self.ao.is_some() {
+            let frames: Vec<[Vec3; 3]> = bases.iter().map(|b| frame(b)).collect();
+            let rads = OccludedRadiance::new(&self.bins, &frames, brdf, lighting);
+            let get = |c| self.level_channel(c, level).expect("the film's channels");
+            let sums = OccludedSums {
+                counts: &self.slices.levels[level],
+                ao: get(Channel::Occlusion),
+                albedo: self.albedo.as_ref().map(|_| {
+                    (get(Channel::Albedo), get(Channel::OcclusionAlbedo))
+                }),
+            };
+            let (w, h, block) = (w as usize, h as usize, block as usize);
+            rads.shade_into(&sums, self.tint, w, h, block, lighting.background, out);
+            return;
+        }
         // Thousands of perspective blocks: their radiances are most of a relight.
         match self.albedo {
             None => {

@@ -2,6 +2,7 @@
 //! their limits and the memory a bake of them needs.
 
 use ndfi_math::{NormalBins, NormalMapping, Vec3};
+pub use ndfi_raycast::AoParams;
 
 use crate::error::{NdfError, Result};
 use crate::layout::{
@@ -73,6 +74,10 @@ pub struct BakeParams {
     /// a tint, not per-bin sums. White with `color`, whose sums hold the
     /// colours.
     pub tint: [f32; 3],
+    /// Ambient occlusion sums beside the counts (docs/design.md §4.10):
+    /// per bin the summed occlusion of its samples (and occlusion × albedo
+    /// with `color`), estimated as these parameters say.
+    pub ao: Option<AoParams>,
 }
 
 impl Default for BakeParams {
@@ -92,6 +97,7 @@ impl Default for BakeParams {
             source: String::new(),
             color_legend: None,
             tint: [1.0; 3],
+            ao: None,
         }
     }
 }
@@ -127,6 +133,9 @@ impl BakeParams {
                 self.tint
             )));
         }
+        if let Some(ao) = &self.ao {
+            ao.validate().map_err(NdfError::Params)?;
+        }
         if self.color && self.tint != [1.0; 3] {
             return Err(NdfError::Params(
                 "a coloured bake holds its colours per bin; its tint is white".into(),
@@ -160,6 +169,8 @@ impl BakeParams {
             .into_iter()
             .filter(|c| match c {
                 Channel::Albedo => self.color,
+                Channel::Occlusion => self.ao.is_some(),
+                Channel::OcclusionAlbedo => self.color && self.ao.is_some(),
             })
             .collect()
     }

@@ -8,12 +8,14 @@
 //! latter: each slice is read once at its own resolution (the GEMV), and the
 //! resampling touches only 4-channel pixels instead of `B²` bins.
 
-use ndfi_math::{Image, Vec3};
+use ndfi_math::{Image, NormalBins, Vec3};
 use ndfi_raycast::ViewBasis;
 use ndfi_shade::{
-    bin_radiance, bin_radiance_parts, shade_colored_blocks_into, shade_pixels_from,
-    shade_slice_f16_into, shade_slice_into, Brdf, Lighting,
+    bin_occlusion_parts, bin_radiance, bin_radiance_parts, shade_colored_blocks_into,
+    shade_pixels_from, shade_slice_f16_into, shade_slice_into, shade_terms_blocks_into,
+    BinRadiance, Brdf, Lighting, ShadeTerm,
 };
+use rayon::prelude::*;
 
 use crate::format::Imposter;
 use crate::layout::{Channel, Dtype};
@@ -147,6 +149,22 @@ fn shade_view_into(
     let w = info.levels.get(level)?.res as usize;
     let frame = [basis.right, basis.up, basis.omega];
     let bg = lighting.background;
+    if imp.has(Channel::Occlusion) {
+        // Dense slices of either form: the sparse decode gives the dense
+        // file's bits, so both forms shade alike.
+        let get = |c: Channel| imp.channel_slice(c, level, view);
+        let counts = imp.view_slice(level, view)?;
+        let ao = get(Channel::Occlusion)?;
+        let (albedo, ao_albedo) = (get(Channel::Albedo), get(Channel::OcclusionAlbedo));
+        let sums = OccludedSums {
+            counts: &counts,
+            ao: &ao,
+            albedo: albedo.as_deref().zip(ao_albedo.as_deref()),
+        };
+        let rads = OccludedRadiance::new(&info.normal_bins(), &[frame], brdf, lighting);
+        rads.shade_into(&sums, info.params.tint, w, w, w.max(1), bg, out);
+        return Some(());
+    }
     if imp.has(Channel::Albedo) {
         // Colour sums tint each bin's diffuse part (docs/design.md §3.9).
         let rads = [bin_radiance_parts(
@@ -205,6 +223,95 @@ fn shade_view_into(
         Dtype::F32 => shade_slice_into(&imp.view_slice(level, view)?, w, &rad(), bg, out),
     }
     Some(())
+}
+
+/// A slice's sums for an occluded shading (docs/design.md §4.10): the
+/// counts and occlusion sums, and with colour the albedo and occlusion ×
+/// albedo sums (all `[h, w, width, B²]`).
+pub(crate) struct OccludedSums<'a> {
+    pub counts: &'a [f32],
+    pub ao: &'a [f32],
+    pub albedo: Option<(&'a [f32], &'a [f32])>,
+}
+
+/// The four per-bin radiance parts of [`bin_occlusion_parts`] of every
+/// block's basis: what an occluded slice is shaded with.
+pub(crate) struct OccludedRadiance {
+    /// By block: `[direct diffuse, direct specular, ambient diffuse,
+    /// ambient specular]`.
+    blocks: Vec<[BinRadiance; 4]>,
+}
+
+impl OccludedRadiance {
+    /// The parts of every block basis `frames` (`[right, up', ω]`).
+    pub fn new(
+        bins: &NormalBins,
+        frames: &[[Vec3; 3]],
+        brdf: &dyn Brdf,
+        lighting: &Lighting,
+    ) -> Self {
+        OccludedRadiance {
+            blocks: frames
+                .par_iter()
+                .map(|f| bin_occlusion_parts(bins, *f, brdf, lighting))
+                .collect(),
+        }
+    }
+
+    /// Shades `sums` in `block × block` blocks: the direct lights weighed
+    /// by the counts (the albedo sums, with colour), the ambient and
+    /// environment by the occlusion sums (occlusion × albedo), so
+    /// `RGB = Σ_b C⊙D_dir + N·S_dir + OC⊙D_amb + O·S_amb`; without colour
+    /// `tint` multiplies the diffuse parts, as in [`ndfi_shade::radiance`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn shade_into(
+        &self,
+        sums: &OccludedSums,
+        tint: [f32; 3],
+        w: usize,
+        h: usize,
+        block: usize,
+        background: [f32; 4],
+        out: &mut [[f32; 4]],
+    ) {
+        let part = |k: usize| -> Vec<BinRadiance> {
+            self.blocks.iter().map(|b| b[k].clone()).collect()
+        };
+        match sums.albedo {
+            Some((albedo, ao_albedo)) => {
+                let p: Vec<Vec<BinRadiance>> = (0..4).map(part).collect();
+                let terms = [
+                    ShadeTerm { sums: albedo, width: 3, rads: &p[0] },
+                    ShadeTerm { sums: sums.counts, width: 1, rads: &p[1] },
+                    ShadeTerm { sums: ao_albedo, width: 3, rads: &p[2] },
+                    ShadeTerm { sums: sums.ao, width: 1, rads: &p[3] },
+                ];
+                shade_terms_blocks_into(sums.counts, &terms, w, h, block, background, out);
+            }
+            None => {
+                // One colour: `tint ⊙ diffuse + specular` per part.
+                let tinted = |d: usize| -> Vec<BinRadiance> {
+                    let mix = |t: f32, d: &[f32], s: &[f32]| -> Vec<f32> {
+                        d.iter().zip(s).map(|(d, s)| t * d + s).collect()
+                    };
+                    self.blocks
+                        .iter()
+                        .map(|b| BinRadiance {
+                            r: mix(tint[0], &b[d].r, &b[d + 1].r),
+                            g: mix(tint[1], &b[d].g, &b[d + 1].g),
+                            b: mix(tint[2], &b[d].b, &b[d + 1].b),
+                        })
+                        .collect()
+                };
+                let (direct, ambient) = (tinted(0), tinted(2));
+                let terms = [
+                    ShadeTerm { sums: sums.counts, width: 1, rads: &direct },
+                    ShadeTerm { sums: sums.ao, width: 1, rads: &ambient },
+                ];
+                shade_terms_blocks_into(sums.counts, &terms, w, h, block, background, out);
+            }
+        }
+    }
 }
 
 /// Renders the imposter seen from `omega` (unit, scene → camera) at

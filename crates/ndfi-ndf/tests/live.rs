@@ -375,10 +375,10 @@ fn a_live_ndf_serves_smaller_sizes_of_its_view_only() {
     assert!(!live.serves(&cam, &LiveParams { bins: 4, ..p }));
     // The estimate is what is allocated.
     let n = LiveNdf::new(&cam, &p);
-    assert_eq!(LiveNdf::bytes_for(&cam, &p, false), n.memory_bytes() as u64);
+    assert_eq!(LiveNdf::bytes_for(&cam, &p, false, false), n.memory_bytes() as u64);
     let albedo: std::sync::Arc<[[f32; 3]]> = vec![[0.5; 3]; set.len()].into();
     let c = LiveNdf::new(&cam, &p).with_albedo(albedo);
-    assert_eq!(LiveNdf::bytes_for(&cam, &p, true), c.memory_bytes() as u64);
+    assert_eq!(LiveNdf::bytes_for(&cam, &p, true, false), c.memory_bytes() as u64);
 }
 
 /// A live NDF pointed at another camera keeps its buffers, yet after each
@@ -634,7 +634,7 @@ fn one_colour_is_a_tint_not_per_bin_sums() {
         ..LiveParams::default()
     };
     let cam = view_camera(scene.frame(), Vec3::new(0.3, -0.2, 1.0).normalize(), 29);
-    let live = LiveNdf::of_scene(&scene, &cam, &p, &colors).unwrap();
+    let live = LiveNdf::of_scene(&scene, &cam, &p, &colors, None).unwrap();
     let plain = LiveNdf::sample(&scene, &cam, &p);
     assert!(!live.is_colored() && live.tint() == red);
     assert_eq!(live.memory_bytes(), plain.memory_bytes());

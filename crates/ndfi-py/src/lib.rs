@@ -19,7 +19,7 @@ use ndfi::ndf::{
     NdfError,
 };
 use ndfi::particles::{ListInfo, ParticleSet, DEFAULT_RADIUS};
-use ndfi::raycast::{render as render_direct, ColorSource, Scene};
+use ndfi::raycast::{render_occluded, ColorSource, Scene, SceneAo};
 use ndfi::spec::{
     parse_interp, parse_mapping, parse_mip, BakeSpec, InputSpec, ShadeSpec, ViewSpec, VolumeSpec,
     NORMALIZED, VALUE_OPTIONS, VIEW_OPTIONS,
@@ -731,7 +731,7 @@ fn in_range(name: &str, v: u32, hi: u32) -> PyResult<u32> {
 /// `zoom`, `pan`, `perspective`, `distance`, `volume_grid`, `tf_color`,
 /// `blend_px`, …) with its defaults.
 #[pyfunction]
-#[pyo3(signature = (particles, *, res = 512, height = None, spp = None, method = "direct", bins = 8, mapping = "equal-area", no_colors = false, **kwargs))]
+#[pyo3(signature = (particles, *, res = 512, height = None, spp = None, method = "direct", bins = 8, mapping = "equal-area", no_colors = false, ao = None, ao_rays = None, ao_distance = None, **kwargs))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -743,9 +743,23 @@ fn render<'py>(
     bins: u32,
     mapping: &str,
     no_colors: bool,
+    ao: Option<&str>,
+    ao_rays: Option<u32>,
+    ao_distance: Option<f32>,
     kwargs: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let o = options(kwargs, true, "render")?;
+    // The CLI's words and checks (`--ao`, `--ao-rays`, `--ao-distance`).
+    let mut words = BakeSpec::default();
+    for (name, value) in ao_words(ao, ao_rays, ao_distance) {
+        if let Some(v) = value {
+            words.set(name, &v).map_err(|e| option_error(name, &v, e))?;
+        }
+    }
+    let ao = words.ao.params().map_err(value_error)?;
+    if ao.is_some() && matches!(method, "volume" | "blend") {
+        return Err(value_error("ao applies to method direct and ndf only"));
+    }
     let width = in_range("res", res, 65536)?;
     let height = in_range("height", height.unwrap_or(res), 65536)?;
     if let Some(s) = spp {
@@ -786,6 +800,8 @@ fn render<'py>(
     let colors = ColorSource::of(set, !no_colors);
     let img = py.detach(|| -> PyResult<Image> {
         let scene = Scene::with_frame(set, set.bounding_sphere());
+        let ao = ao.map(|p| SceneAo::new(&scene, p));
+        let occlusion = ao.as_ref().map(|a| a.occlusion(&scene));
         let cam = o.view.camera(scene.frame(), width, height);
         let glyph = o.shade.glyph();
         let lighting = o
@@ -793,9 +809,18 @@ fn render<'py>(
             .lighting(cam.basis(), read_image)
             .map_err(ndfi_error)?;
         let mut img = match &draw {
-            Draw::Direct(spp) => render_direct(&scene, &cam, *spp, glyph.brdf(), &lighting, colors),
+            Draw::Direct(spp) => render_occluded(
+                &scene,
+                &cam,
+                *spp,
+                glyph.brdf(),
+                &lighting,
+                colors,
+                occlusion.as_ref(),
+            ),
             Draw::Ndf(params) => {
-                let live = LiveNdf::of_scene(&scene, &cam, params, &colors).map_err(ndf_error)?;
+                let live = LiveNdf::of_scene(&scene, &cam, params, &colors, ao.as_ref())
+                    .map_err(ndf_error)?;
                 live.shade(width, height, glyph.brdf(), &lighting, MipChoice::Auto)
             }
             Draw::Volume { blend } => {
@@ -962,7 +987,7 @@ fn open(py: Python<'_>, path: PathBuf) -> PyResult<Imposter> {
 /// exception it raises stops the bake (as does Ctrl-C) and removes the
 /// unfinished file. The GIL is released while the bake runs.
 #[pyfunction]
-#[pyo3(signature = (particles, path, *, res = None, views = None, bins = None, spp = None, mapping = None, hemisphere = false, repr = None, dtype = None, no_colors = false, progress = None))]
+#[pyo3(signature = (particles, path, *, res = None, views = None, bins = None, spp = None, mapping = None, hemisphere = false, repr = None, dtype = None, no_colors = false, ao = None, ao_rays = None, ao_distance = None, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn bake(
     py: Python<'_>,
@@ -977,6 +1002,9 @@ fn bake(
     repr: Option<&str>,
     dtype: Option<&str>,
     no_colors: bool,
+    ao: Option<&str>,
+    ao_rays: Option<u32>,
+    ao_distance: Option<f32>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Imposter> {
     let p = particles.get();
@@ -996,7 +1024,10 @@ fn bake(
         ("--mapping", s(mapping)),
         ("--repr", s(repr)),
         ("--dtype", s(dtype)),
-    ] {
+    ]
+    .into_iter()
+    .chain(ao_words(ao, ao_rays, ao_distance))
+    {
         if let Some(v) = value {
             spec.set(name, &v).map_err(|e| option_error(name, &v, e))?;
         }
@@ -1005,7 +1036,9 @@ fn bake(
     spec.no_colors = no_colors;
     // As `ndfi bake` records its input file's name.
     let source = p.source.clone().unwrap_or_default();
-    let params = spec.params(&spec.colors(set), &source, p.legend.as_ref());
+    let params = spec
+        .params(&spec.colors(set), &source, p.legend.as_ref())
+        .map_err(value_error)?;
     params.validate().map_err(ndf_error)?;
     let stop = AtomicBool::new(false);
     let failure: Mutex<Option<PyErr>> = Mutex::new(None);
@@ -1027,6 +1060,19 @@ fn bake(
     }
     result.map_err(ndf_error)?;
     open(py, path)
+}
+
+/// The `ao`, `ao_rays` and `ao_distance` keywords as the CLI's words.
+fn ao_words(
+    ao: Option<&str>,
+    rays: Option<u32>,
+    distance: Option<f32>,
+) -> [(&'static str, Option<String>); 3] {
+    [
+        ("--ao", ao.map(str::to_string)),
+        ("--ao-rays", rays.map(|r| r.to_string())),
+        ("--ao-distance", distance.map(|d| d.to_string())),
+    ]
 }
 
 #[pymodule]

@@ -49,4 +49,8 @@ impl FastAo {
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
+
+    pub fn memory_bytes(&self) -> usize {
+        0
+    }
 }

@@ -27,8 +27,8 @@ mod splat;
 
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
 pub use fast_ao::{FastAo, FastAoParams};
-pub use occlusion::{AoMethod, AoParams, Occlusion, DEFAULT_AO_RAYS, MAX_AO_RAYS};
-pub use render::{render, render_pyramid, render_rows, ColorSource};
+pub use occlusion::{AoMethod, AoParams, Occlusion, SceneAo, DEFAULT_AO_RAYS, MAX_AO_RAYS};
+pub use render::{render, render_occluded, render_pyramid, render_rows, ColorSource};
 pub use sample::{sample_offset, sample_offsets, Strata};
 pub use sampler::Sampler;
 pub use scene::{Depth, Hit, Scene};

@@ -14,10 +14,11 @@
 //! visibility ([`crate::FastAo`]) at the normal.
 
 use std::f64::consts::TAU;
+use std::sync::Arc;
 
 use ndfi_math::{hash_u64, Vec3};
 
-use crate::fast_ao::FastAo;
+use crate::fast_ao::{FastAo, FastAoParams};
 use crate::geom::f32v;
 use crate::scene::Scene;
 
@@ -100,6 +101,48 @@ impl AoParams {
         match self.method {
             AoMethod::Rays => format!("rays, {} a sample{d}", self.rays),
             AoMethod::Fast => format!("fast{d}"),
+        }
+    }
+}
+
+/// The occlusion `params` ask for over one scene, with what it
+/// precomputes (the fast method's visibility, once per dataset): cheap to
+/// clone, and what every renderer keeps beside its scene.
+#[derive(Clone, Debug)]
+pub struct SceneAo {
+    params: AoParams,
+    fast: Option<Arc<FastAo>>,
+}
+
+impl SceneAo {
+    /// Prepares `params` over `scene` (the fast method's precompute runs
+    /// here).
+    pub fn new(scene: &Scene, params: AoParams) -> SceneAo {
+        let fast = (params.method == AoMethod::Fast).then(|| {
+            let p = FastAoParams {
+                distance: params.distance,
+                ..FastAoParams::default()
+            };
+            Arc::new(FastAo::build(scene, &p))
+        });
+        SceneAo { params, fast }
+    }
+
+    pub fn params(&self) -> &AoParams {
+        &self.params
+    }
+
+    /// The precomputed visibility of the fast method.
+    pub fn fast(&self) -> Option<&FastAo> {
+        self.fast.as_deref()
+    }
+
+    /// The occlusion to evaluate for `scene`'s samples (the scene this was
+    /// prepared over).
+    pub fn occlusion<'a>(&'a self, scene: &'a Scene) -> Occlusion<'a> {
+        match &self.fast {
+            Some(f) => Occlusion::fast(scene, f),
+            None => Occlusion::rays(scene, self.params.rays, self.params.distance),
         }
     }
 }

@@ -2,10 +2,11 @@ use std::ops::Range;
 
 use ndfi_math::{Image, Vec3};
 use ndfi_particles::ParticleSet;
-use ndfi_shade::{radiance, Brdf, Lighting};
+use ndfi_shade::{radiance_occluded, Brdf, Lighting};
 use rayon::prelude::*;
 
 use crate::camera::Camera;
+use crate::occlusion::Occlusion;
 use crate::sample::sample_offset;
 use crate::sampler::Sampler;
 use crate::scene::Scene;
@@ -83,7 +84,16 @@ pub fn render_rows(
     out: &mut [[f32; 4]],
 ) {
     let sampler = scene.sampler_for_rows(cam, s, rows.clone());
-    shade_rows(&sampler, cam, s, brdf, lighting, colors, rows, out);
+    let look = Look { colors, ao: None };
+    shade_rows(&sampler, cam, s, brdf, lighting, look, rows, out);
+}
+
+/// What a hit's radiance takes besides its normal: its tint and, with
+/// ambient occlusion, its `A` (docs/design.md §4.10).
+#[derive(Clone, Copy)]
+struct Look<'a> {
+    colors: ColorSource<'a>,
+    ao: Option<&'a Occlusion<'a>>,
 }
 
 /// [`render_rows`] from a prepared view.
@@ -94,7 +104,7 @@ fn shade_rows(
     s: u32,
     brdf: &dyn Brdf,
     lighting: &Lighting,
-    colors: ColorSource,
+    look: Look,
     rows: Range<u32>,
     out: &mut [[f32; 4]],
 ) {
@@ -115,7 +125,9 @@ fn shade_rows(
                     -Vec3::from_f32(d)
                 }
             };
-            let l = radiance(brdf, lighting, h.normal, v, colors.tint_of(h.particle));
+            let a = look.ao.map_or(1.0, |ao| ao.at(h.particle, h.normal));
+            let tint = look.colors.tint_of(h.particle);
+            let l = radiance_occluded(brdf, lighting, h.normal, v, tint, a);
             for c in 0..3 {
                 acc[c] += l[c] as f64;
             }
@@ -148,9 +160,25 @@ pub fn render(
     lighting: &Lighting,
     colors: ColorSource,
 ) -> Image {
+    render_occluded(scene, cam, s, brdf, lighting, colors, None)
+}
+
+/// [`render`] with each hit's ambient and environment light scaled by its
+/// occlusion `ao` (docs/design.md §4.10): the ground truth with AO. `None`,
+/// or an occlusion of 1 at every hit, gives [`render`]'s bits.
+pub fn render_occluded(
+    scene: &Scene,
+    cam: &Camera,
+    s: u32,
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    colors: ColorSource,
+    ao: Option<&Occlusion>,
+) -> Image {
     let mut img = Image::new(cam.width(), cam.height(), [0.0; 4]);
     let sampler = scene.sampler(cam, s);
-    render_into(&sampler, cam, s, brdf, lighting, colors, 0, &mut img.pixels);
+    let look = Look { colors, ao };
+    render_into(&sampler, cam, s, brdf, lighting, look, 0, &mut img.pixels);
     img
 }
 
@@ -162,7 +190,7 @@ fn render_into(
     s: u32,
     brdf: &dyn Brdf,
     lighting: &Lighting,
-    colors: ColorSource,
+    look: Look,
     y0: u32,
     out: &mut [[f32; 4]],
 ) {
@@ -176,7 +204,7 @@ fn render_into(
         .for_each(|(b, chunk)| {
             let start = y0 + (b * block) as u32;
             let rows = start..start + (chunk.len() / w) as u32;
-            shade_rows(sampler, cam, s, brdf, lighting, colors, rows, chunk);
+            shade_rows(sampler, cam, s, brdf, lighting, look, rows, chunk);
         });
 }
 
@@ -194,11 +222,13 @@ pub fn render_pyramid(
     brdf: &dyn Brdf,
     lighting: &Lighting,
     colors: ColorSource,
+    ao: Option<&Occlusion>,
     levels: u32,
 ) -> Vec<Image> {
     if levels == 0 {
-        return vec![render(scene, cam, s, brdf, lighting, colors)];
+        return vec![render_occluded(scene, cam, s, brdf, lighting, colors, ao)];
     }
+    let look = Look { colors, ao };
     let scale = 1u32 << levels;
     let fine = cam.with_resolution(cam.width() * scale, cam.height() * scale);
     let (fw, fh) = (fine.width(), fine.height());
@@ -220,7 +250,7 @@ pub fn render_pyramid(
             s,
             brdf,
             lighting,
-            colors,
+            look,
             y,
             &mut strip.pixels,
         );

@@ -26,9 +26,10 @@ pub use env::{EnvError, EnvLight, EnvMap, Environment, CUBE_FACES};
 pub use ggx::Ggx;
 pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
+pub use slice::{shade_terms_blocks_into, ShadeTerm};
 pub use phong::Phong;
 pub use slice::{
-    bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, shade_pixel,
+    bin_occlusion_parts, bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, shade_pixel,
     shade_pixels_from, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance,
     SparseColorDot, SparseDot,
 };
@@ -110,7 +111,21 @@ pub fn radiance(
     v: Vec3,
     albedo_tint: [f32; 3],
 ) -> [f32; 3] {
-    let p = radiance_parts(brdf, lighting, n, v);
+    radiance_occluded(brdf, lighting, n, v, albedo_tint, 1.0)
+}
+
+/// [`radiance`] of a point whose ambient occlusion is `a` (docs/design.md
+/// §4.10): `a` multiplies the ambient term and the environment (diffuse and
+/// mirror), never the direct lights. `a = 1` gives [`radiance`]'s bits.
+pub fn radiance_occluded(
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    n: Vec3,
+    v: Vec3,
+    albedo_tint: [f32; 3],
+    a: f32,
+) -> [f32; 3] {
+    let p = weighted_parts(brdf, lighting, n, v, a, 1.0);
     [0, 1, 2].map(|c| albedo_tint[c] * p.diffuse[c] + p.specular[c])
 }
 
@@ -128,21 +143,55 @@ pub struct RadianceParts {
 
 /// The parts of [`radiance`] for normal `n` seen from `v`.
 pub fn radiance_parts(brdf: &dyn Brdf, lighting: &Lighting, n: Vec3, v: Vec3) -> RadianceParts {
-    let mut d = lighting.ambient;
+    weighted_parts(brdf, lighting, n, v, 1.0, 1.0)
+}
+
+/// [`radiance_parts`] apart by what occlusion multiplies
+/// (docs/design.md §4.10): `(direct, ambient)`, the direct lights, and the
+/// ambient term with the environment. Occlusion through an NDF weighs the
+/// first by each bin's count (or albedo sums) and the second by its
+/// occlusion sums.
+pub fn occlusion_parts(
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    n: Vec3,
+    v: Vec3,
+) -> (RadianceParts, RadianceParts) {
+    (
+        weighted_parts(brdf, lighting, n, v, 0.0, 1.0),
+        weighted_parts(brdf, lighting, n, v, 1.0, 0.0),
+    )
+}
+
+/// The parts with the ambient and environment terms scaled by `open` and
+/// the direct lights by `direct`, summed in one fixed order (ambient,
+/// lights in order, environment) so that weights of 1 give the unweighted
+/// bits: every caller of [`radiance`] shades through here.
+fn weighted_parts(
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+    n: Vec3,
+    v: Vec3,
+    open: f32,
+    direct: f32,
+) -> RadianceParts {
+    let mut d = lighting.ambient.map(|a| a * open);
     let mut s = [0.0f32; 3];
-    for light in &lighting.lights {
-        let cos = n.dot(light.dir);
-        if cos <= 0.0 {
-            continue;
-        }
-        let b = brdf.lobes(n, light.dir, v);
-        for c in 0..3 {
-            let e = light.intensity[c] * cos as f32;
-            d[c] += b.diffuse[c] * e;
-            s[c] += b.specular[c] * e;
+    if direct != 0.0 {
+        for light in &lighting.lights {
+            let cos = n.dot(light.dir);
+            if cos <= 0.0 {
+                continue;
+            }
+            let b = brdf.lobes(n, light.dir, v);
+            for c in 0..3 {
+                let e = light.intensity[c] * cos as f32 * direct;
+                d[c] += b.diffuse[c] * e;
+                s[c] += b.specular[c] * e;
+            }
         }
     }
-    if let Some(env) = &lighting.env {
+    if let Some(env) = lighting.env.as_ref().filter(|_| open != 0.0) {
         let w = brdf.env_weights(n, v);
         let e = env.irradiance(n);
         let mirror = if w.specular == [0.0; 3] {
@@ -151,8 +200,8 @@ pub fn radiance_parts(brdf: &dyn Brdf, lighting: &Lighting, n: Vec3, v: Vec3) ->
             env.radiance(reflect(v, n))
         };
         for c in 0..3 {
-            d[c] += w.diffuse[c] * e[c];
-            s[c] += w.specular[c] * mirror[c];
+            d[c] += w.diffuse[c] * e[c] * open;
+            s[c] += w.specular[c] * mirror[c] * open;
         }
     }
     RadianceParts {

@@ -40,20 +40,7 @@ pub fn bin_radiance(
     lighting: &Lighting,
     tint: [f32; 3],
 ) -> BinRadiance {
-    let [right, up, omega] = frame;
-    let n = bins.len();
-    let mut out = BinRadiance {
-        r: Vec::with_capacity(n),
-        g: Vec::with_capacity(n),
-        b: Vec::with_capacity(n),
-    };
-    for nb in bins.representatives() {
-        let world = (right * nb.x + up * nb.y + omega * nb.z).normalize();
-        let l = radiance(brdf, lighting, world, omega, tint);
-        out.r.push(l[0]);
-        out.g.push(l[1]);
-        out.b.push(l[2]);
-    }
+    let [out] = bin_tables(bins, frame, |n, v| [radiance(brdf, lighting, n, v, tint)]);
     out
 }
 
@@ -66,24 +53,120 @@ pub fn bin_radiance_parts(
     brdf: &dyn Brdf,
     lighting: &Lighting,
 ) -> (BinRadiance, BinRadiance) {
+    let [d, s] = bin_tables(bins, frame, |n, v| {
+        let p = crate::radiance_parts(brdf, lighting, n, v);
+        [p.diffuse, p.specular]
+    });
+    (d, s)
+}
+
+/// The four parts of every bin's radiance by what a tint and occlusion
+/// multiply ([`crate::occlusion_parts`], docs/design.md §4.10), lifted as
+/// [`bin_radiance`] does: `[direct diffuse, direct specular, ambient
+/// diffuse, ambient specular]`, the diffuse ones per unit albedo.
+pub fn bin_occlusion_parts(
+    bins: &NormalBins,
+    frame: [Vec3; 3],
+    brdf: &dyn Brdf,
+    lighting: &Lighting,
+) -> [BinRadiance; 4] {
+    bin_tables(bins, frame, |n, v| {
+        let (d, a) = crate::occlusion_parts(brdf, lighting, n, v);
+        [d.diffuse, d.specular, a.diffuse, a.specular]
+    })
+}
+
+/// `K` per-bin tables of `f(n_b, ω)` over every bin's representative
+/// normal lifted to world by `frame = [right, up', ω]`.
+fn bin_tables<const K: usize>(
+    bins: &NormalBins,
+    frame: [Vec3; 3],
+    mut f: impl FnMut(Vec3, Vec3) -> [[f32; 3]; K],
+) -> [BinRadiance; K] {
     let [right, up, omega] = frame;
     let n = bins.len();
-    let empty = || BinRadiance {
+    let mut out: [BinRadiance; K] = std::array::from_fn(|_| BinRadiance {
         r: Vec::with_capacity(n),
         g: Vec::with_capacity(n),
         b: Vec::with_capacity(n),
-    };
-    let (mut d, mut s) = (empty(), empty());
+    });
     for nb in bins.representatives() {
         let world = (right * nb.x + up * nb.y + omega * nb.z).normalize();
-        let p = crate::radiance_parts(brdf, lighting, world, omega);
-        for (out, v) in [(&mut d, p.diffuse), (&mut s, p.specular)] {
-            out.r.push(v[0]);
-            out.g.push(v[1]);
-            out.b.push(v[2]);
+        for (t, v) in out.iter_mut().zip(f(world, omega)) {
+            t.r.push(v[0]);
+            t.g.push(v[1]);
+            t.b.push(v[2]);
         }
     }
-    (d, s)
+    out
+}
+
+/// One linear channel of a pixel's shading: its sums (`width` values a
+/// bin, value-major: `[h, w, width, B²]`, or the counts with `width` 1)
+/// and the per-bin radiance they weigh, one table per block
+/// ([`shade_terms_blocks_into`]). A `width` 1 term weighs all three
+/// colours by its one sum, a `width` 3 term colour `c` by sum `c`.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadeTerm<'a> {
+    pub sums: &'a [f32],
+    pub width: usize,
+    pub rads: &'a [BinRadiance],
+}
+
+/// Shades a slice as the sum of its channels' terms (docs/design.md §3.9,
+/// §4.10), in `block × block` pixel blocks with their own radiances:
+/// `RGB_c(p) = Σ_t Σ_b S_t[p][c or 0][b]·R_t,c[b] + (1 − cov)·bg_c`, with
+/// `cov` the sum of the `[h, w, B²]` `counts`; alpha as every kernel. Each
+/// bin's terms are added in term order into the partial sum [`dot2`] gives
+/// the bin, so the image is the same bits for any thread count, and
+/// identical inputs give identical pixels.
+///
+/// # Panics
+/// If a length does not match, a width is not 1 or 3, or `block` is 0.
+pub fn shade_terms_blocks_into(
+    counts: &[f32],
+    terms: &[ShadeTerm],
+    w: usize,
+    h: usize,
+    block: usize,
+    background: [f32; 4],
+    out: &mut [[f32; 4]],
+) {
+    assert!(!terms.is_empty(), "at least one term");
+    let across = blocks_across(w, h, block, terms[0].rads.len());
+    let b2 = terms[0].rads[0].len();
+    assert_eq!(counts.len(), w * h * b2, "counts are not [h, w, B²]");
+    for t in terms {
+        assert!(t.width == 1 || t.width == 3, "a term is 1 or 3 wide");
+        assert_eq!(t.sums.len(), t.width * counts.len(), "term sums size");
+        assert_eq!(t.rads.len(), terms[0].rads.len(), "one radiance a block");
+    }
+    assert_eq!(out.len(), w * h, "output is not w·h");
+    if w == 0 || h == 0 {
+        return;
+    }
+    let whole = b2 / LANES * LANES;
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, px) in row.iter_mut().enumerate() {
+            let p = y * w + x;
+            let blk = y / block * across + x / block;
+            let n = &counts[p * b2..(p + 1) * b2];
+            let mut acc = [[0.0f32; LANES]; 3];
+            for b in 0..b2 {
+                let k = if b < whole { b % LANES } else { 0 };
+                for t in terms {
+                    let r = &t.rads[blk];
+                    let s = &t.sums[p * t.width * b2..];
+                    let at = |c: usize| s[if t.width == 3 { c * b2 + b } else { b }];
+                    acc[0][k] += at(0) * r.r[b];
+                    acc[1][k] += at(1) * r.g[b];
+                    acc[2][k] += at(2) * r.b[b];
+                }
+            }
+            let cov: f32 = n.iter().sum();
+            *px = composite([tree(acc[0]), tree(acc[1]), tree(acc[2]), cov], background);
+        }
+    });
 }
 
 /// Blocks per row of a `w × h` image cut into `block × block` blocks,

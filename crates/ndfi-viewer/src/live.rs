@@ -96,7 +96,7 @@ pub fn max_side(max_res: u32, params: &LiveParams, colored: bool) -> u32 {
             AzEl { az: 0.0, el: 0.0 },
             &window(side as f64, [side as f64; 2], side),
         );
-        LiveNdf::bytes_for(&cam, params, colored)
+        LiveNdf::bytes_for(&cam, params, colored, false)
     };
     let mut side = max_res.max(1);
     while side > 1 && bytes(side) > MAX_NDF_BYTES {

@@ -6,7 +6,7 @@
 use crate::color::Legend;
 use crate::math::NormalMapping;
 use crate::ndf::{BakeParams, Dtype, Repr};
-use crate::raycast::ColorSource;
+use crate::raycast::{AoMethod, AoParams, ColorSource, DEFAULT_AO_RAYS};
 
 /// What a user chooses of a bake. [`BakeParams`] adds what the data decides
 /// (its colours, its name, its legend): [`BakeSpec::params`].
@@ -27,6 +27,80 @@ pub struct BakeSpec {
     pub dtype: Dtype,
     /// `--no-colors`: bake white whatever the particles' colours.
     pub no_colors: bool,
+    /// `--ao`: ambient occlusion sums and how they are estimated (`None`:
+    /// off), with `--ao-rays` and `--ao-distance`.
+    pub ao: AoSpec,
+}
+
+/// The ambient occlusion a user asks for (`--ao off|rays|fast`,
+/// `--ao-rays N`, `--ao-distance D`), one definition for every command
+/// that draws or bakes (docs/design.md §4.10).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AoSpec {
+    pub method: Option<AoMethod>,
+    pub rays: u32,
+    /// `D`, unbounded by default.
+    pub distance: f32,
+}
+
+impl Default for AoSpec {
+    /// Off: occlusion changes what the ambient and environment terms of an
+    /// image mean, and the reference costs `N` rays a sample, so a user asks
+    /// for it (docs/design.md §4.10).
+    fn default() -> Self {
+        AoSpec {
+            method: None,
+            rays: DEFAULT_AO_RAYS,
+            distance: f32::INFINITY,
+        }
+    }
+}
+
+impl AoSpec {
+    /// The checked parameters, `None` when off.
+    pub fn params(&self) -> Result<Option<AoParams>, String> {
+        let Some(method) = self.method else {
+            return Ok(None);
+        };
+        let p = AoParams {
+            method,
+            rays: self.rays,
+            distance: self.distance,
+        };
+        p.validate()?;
+        Ok(Some(p))
+    }
+}
+
+/// `--ao`'s value: `off`, `rays` or `fast`.
+pub fn parse_ao(s: &str) -> Result<Option<AoMethod>, String> {
+    if s == "off" {
+        return Ok(None);
+    }
+    AoMethod::from_name(s).map(Some).ok_or_else(|| {
+        let names: Vec<&str> = AoMethod::ALL.iter().map(|m| m.name()).collect();
+        format!("not one of off, {}", names.join(", "))
+    })
+}
+
+/// `--ao-rays`'s value: a whole number of rays, at least 1.
+pub fn parse_ao_rays(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(n) if n >= 1 && n <= crate::raycast::MAX_AO_RAYS => Ok(n),
+        _ => Err(format!(
+            "not a whole number of rays in 1..={}",
+            crate::raycast::MAX_AO_RAYS
+        )),
+    }
+}
+
+/// `--ao-distance`'s value: a positive distance in the data's units, or
+/// `inf`.
+pub fn parse_ao_distance(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(d) if d > 0.0 => Ok(d),
+        _ => Err("not a positive distance (or inf)".into()),
+    }
 }
 
 impl Default for BakeSpec {
@@ -46,13 +120,14 @@ impl Default for BakeSpec {
             repr: Repr::Sparse,
             dtype: p.dtype,
             no_colors: false,
+            ao: AoSpec::default(),
         }
     }
 }
 
 impl BakeSpec {
     /// The options [`BakeSpec::set`] takes.
-    pub const OPTIONS: [&'static str; 7] = [
+    pub const OPTIONS: [&'static str; 10] = [
         "--res",
         "--views",
         "--bins",
@@ -60,6 +135,9 @@ impl BakeSpec {
         "--mapping",
         "--repr",
         "--dtype",
+        "--ao",
+        "--ao-rays",
+        "--ao-distance",
     ];
     /// The flags [`BakeSpec::set_flag`] takes.
     pub const FLAGS: [&'static str; 2] = ["--hemisphere", "--no-colors"];
@@ -80,6 +158,9 @@ impl BakeSpec {
             "--mapping" => self.mapping = parse_mapping(value).map_err(err)?,
             "--repr" => self.repr = parse_repr(value).map_err(err)?,
             "--dtype" => self.dtype = parse_dtype(value).map_err(err)?,
+            "--ao" => self.ao.method = parse_ao(value).map_err(err)?,
+            "--ao-rays" => self.ao.rays = parse_ao_rays(value).map_err(err)?,
+            "--ao-distance" => self.ao.distance = parse_ao_distance(value).map_err(err)?,
             _ => return Ok(false),
         }
         Ok(true)
@@ -112,11 +193,11 @@ impl BakeSpec {
         colors: &ColorSource<'_>,
         source: &std::path::Path,
         legend: Option<&Legend>,
-    ) -> BakeParams {
+    ) -> Result<BakeParams, String> {
         let color = matches!(colors, ColorSource::Particles(_));
         // What the baked colours mean: the sums' colouring, or the tint's.
         let colored = !matches!(colors, ColorSource::White);
-        BakeParams {
+        Ok(BakeParams {
             res: self.res,
             views: self.views,
             hemisphere: self.hemisphere,
@@ -133,7 +214,8 @@ impl BakeSpec {
             // For `ndfi shade --legend`; only what the baked colours mean.
             color_legend: legend.filter(|_| colored).map(Legend::to_metadata),
             tint: colors.tint(),
-        }
+            ao: self.ao.params()?,
+        })
     }
 }
 
@@ -196,6 +278,7 @@ mod tests {
             repr: Repr::Dense,
             dtype: Dtype::F16,
             no_colors: true,
+            ao: AoSpec::default(),
         };
         assert_eq!(s, want);
         assert_eq!(s.set("--albedo", "1"), Ok(false));
@@ -215,7 +298,8 @@ mod tests {
         let spec = BakeSpec::default();
         let src = std::path::Path::new("/data/run.mmpld");
         let red = [0.8, 0.1, 0.1, 1.0];
-        let params = |set: &ParticleSet, spec: &BakeSpec| spec.params(&spec.colors(set), src, None);
+        let params =
+            |set: &ParticleSet, spec: &BakeSpec| spec.params(&spec.colors(set), src, None).unwrap();
         let uniform = params(&set_of(&[red, red]), &spec);
         assert!(!uniform.color && uniform.tint == [0.8, 0.1, 0.1]);
         assert_eq!(uniform.source, "run.mmpld");

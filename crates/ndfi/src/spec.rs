@@ -12,7 +12,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-pub use crate::bake_spec::{parse_dtype, parse_mapping, parse_repr, BakeSpec};
+pub use crate::bake_spec::{
+    parse_ao, parse_ao_distance, parse_ao_rays, parse_dtype, parse_mapping, parse_repr, AoSpec,
+    BakeSpec,
+};
 use crate::math::{Image, Vec3};
 use crate::ndf::{MipChoice, ViewInterp};
 use crate::particles::BoundingSphere;

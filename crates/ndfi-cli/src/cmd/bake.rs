@@ -9,7 +9,7 @@ use ndfi_mpi::Split;
 
 use clap::builder::TypedValueParser;
 
-use crate::common::{choice_parser, InputArgs};
+use crate::common::{choice_parser, AoArgs, InputArgs};
 use crate::progress;
 
 /// `--mapping`'s names and help, from [`NormalMapping`].
@@ -80,6 +80,8 @@ pub struct Args {
     #[arg(long, value_parser = split_parser())]
     pub split: Option<Split>,
     #[command(flatten)]
+    pub ao: AoArgs,
+    #[command(flatten)]
     pub input: InputArgs,
 }
 
@@ -149,7 +151,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
     let spec = args.spec();
-    let params = spec.params(&spec.colors(&set), &args.data, legend.as_ref());
+    let params = spec
+        .params(&spec.colors(&set), &args.data, legend.as_ref())
+        .map_err(anyhow::Error::msg)?;
     announce(&params, set.len() as u64);
     let pb = progress::bar((params.views as u64).pow(2), "bake");
     pb.set_message("views");
@@ -179,6 +183,7 @@ impl Args {
             repr: self.repr,
             dtype: self.dtype,
             no_colors: self.no_colors,
+            ao: self.ao.spec(),
         }
     }
 }
@@ -196,6 +201,9 @@ pub(crate) fn announce(params: &BakeParams, particles: u64) {
         params.file_data_bytes().unwrap_or(0) as f64 / 1048576.0,
         params.peak_slice_bytes() as f64 / 1048576.0,
     );
+    if let Some(ao) = &params.ao {
+        eprintln!("ambient occlusion: {}", ao.describe());
+    }
 }
 
 /// The line a finished bake ends with.

@@ -62,11 +62,19 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
     };
     let spec = args.spec();
     let colors = ColorSource::from_uniform(&set, uniform, !spec.no_colors);
-    let params = spec.params(&colors, &args.data, legend.as_ref());
     // Every rank validates the same parameters: rank 0 tells.
-    if let Err(e) = params.validate() {
-        return Err(told_once(&job, rank == 0, e.into()));
-    }
+    let params = match spec.params(&colors, &args.data, legend.as_ref()) {
+        Ok(p) if p.ao.is_some() => Err(anyhow::anyhow!(
+            "--ao needs every particle in one process: a distributed bake cannot trace \
+             occlusion across ranks yet (bake without --split or mpirun)"
+        )),
+        Ok(p) => p.validate().map(|()| p).map_err(anyhow::Error::from),
+        Err(e) => Err(anyhow::Error::msg(e)),
+    };
+    let params = match params {
+        Ok(p) => p,
+        Err(e) => return Err(told_once(&job, rank == 0, e)),
+    };
     let particles = match split {
         Split::Views => set.len() as u64,
         Split::Data => job.particles(&set),

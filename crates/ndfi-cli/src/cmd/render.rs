@@ -6,11 +6,13 @@ use ndfi::color::{legend, Legend};
 use ndfi::image::{read_image, write_image, BitDepth};
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice};
 use ndfi::particles::BoundingSphere;
-use ndfi::raycast::{render, render_pyramid, ColorSource, Scene};
+use ndfi::raycast::{render_occluded, render_pyramid, ColorSource, Scene, SceneAo};
 use ndfi::spec::{parse_blend, VolumeSpec};
 use ndfi::volume::{BlendParams, TransferFunction, Volume};
 
-use crate::common::{legend_to_draw, parse_rgb, positive_f32, InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{
+    legend_to_draw, parse_rgb, positive_f32, AoArgs, InputArgs, ShadingArgs, ViewArgs,
+};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -122,6 +124,8 @@ pub struct Args {
     #[command(flatten)]
     pub ndf: NdfArgs,
     #[command(flatten)]
+    pub ao: AoArgs,
+    #[command(flatten)]
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
@@ -206,6 +210,27 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     let brdf = glyph.brdf();
     let lighting = spec.lighting(cam.basis(), read_image)?;
     let colors = args.shading.colors(&set);
+    let ao_params = args.ao.params()?;
+    if ao_params.is_some() && matches!(args.method, Method::Volume | Method::Blend) {
+        bail!("--ao applies to --method direct and ndf (sphere glyphs)");
+    }
+    let t_ao = Instant::now();
+    let ao = ao_params.map(|p| SceneAo::new(&scene, p));
+    if let Some(a) = &ao {
+        eprintln!(
+            "ambient occlusion: {}{}",
+            a.params().describe(),
+            match a.fast() {
+                Some(f) => format!(
+                    "; precomputed for {} particles in {:.2} s ({:.1} MiB)",
+                    f.len(),
+                    t_ao.elapsed().as_secs_f64(),
+                    f.memory_bytes() as f64 / 1048576.0
+                ),
+                None => String::new(),
+            }
+        );
+    }
     let out = Output {
         depth: if args.png16 {
             BitDepth::Sixteen
@@ -217,7 +242,8 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     match args.method {
         Method::Direct => {}
         Method::Ndf => {
-            return run_ndf(args, &set, &scene, &cam, &spec, &lighting, out).map(|()| scene.frame())
+            return run_ndf(args, &set, &scene, &cam, &spec, &lighting, ao.as_ref(), out)
+                .map(|()| scene.frame())
         }
         Method::Volume | Method::Blend => {
             return run_volume(args, &set, &scene, &cam, brdf, &lighting, out)
@@ -226,10 +252,12 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     }
     let spp = args.spp.unwrap_or(1);
     let t1 = Instant::now();
+    let occlusion = ao.as_ref().map(|a| a.occlusion(&scene));
+    let occlusion = occlusion.as_ref();
     let mut images = if args.pyramid == 0 {
-        vec![render(&scene, &cam, spp, brdf, &lighting, colors)]
+        vec![render_occluded(&scene, &cam, spp, brdf, &lighting, colors, occlusion)]
     } else {
-        render_pyramid(&scene, &cam, spp, brdf, &lighting, colors, args.pyramid)
+        render_pyramid(&scene, &cam, spp, brdf, &lighting, colors, occlusion, args.pyramid)
     };
     let t_render = t1.elapsed();
     for img in &mut images {
@@ -340,6 +368,7 @@ fn run_volume(
 /// `--method ndf`: the live NDF of exactly `cam`, sampled once (every
 /// stratum), then shaded at its own size. Sampling and shading are timed
 /// apart: a relight would cost the shading alone.
+#[allow(clippy::too_many_arguments)]
 fn run_ndf(
     args: &Args,
     set: &ndfi::particles::ParticleSet,
@@ -347,6 +376,7 @@ fn run_ndf(
     cam: &ndfi::raycast::Camera,
     spec: &ndfi::spec::ShadeSpec,
     lighting: &ndfi::shade::Lighting,
+    ao: Option<&SceneAo>,
     out: Output,
 ) -> Result<()> {
     if args.pyramid > 0 {
@@ -361,7 +391,7 @@ fn run_ndf(
     // --no-colors: per bin the summed albedo beside the count where they
     // vary, a tint where every particle has one colour.
     let t0 = Instant::now();
-    let live = LiveNdf::of_scene(scene, cam, &params, &args.shading.colors(set))?;
+    let live = LiveNdf::of_scene(scene, cam, &params, &args.shading.colors(set), ao)?;
     let t_sample = t0.elapsed();
     let t1 = Instant::now();
     let glyph = spec.glyph();
