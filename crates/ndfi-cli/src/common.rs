@@ -196,6 +196,10 @@ impl ViewArgs {
     }
 }
 
+/// `--ao`'s value, `None` for off (an alias, so that clap takes the
+/// parser's `Option` as the value rather than as an optional argument).
+pub type AoChoice = Option<ndfi::raycast::AoMethod>;
+
 /// Ambient occlusion (docs/design.md §4.10), for the commands that sample
 /// particles (`render`, `bake`).
 #[derive(Args, Clone, Debug)]
@@ -207,7 +211,7 @@ pub struct AoArgs {
     /// hidden, never the direct lights. Off by default: it changes what those
     /// terms mean, and rays cost N rays a sample.
     #[arg(long, value_name = "off|rays|fast", default_value = "off", value_parser = ndfi::spec::parse_ao)]
-    pub ao: Option<ndfi::raycast::AoMethod>,
+    pub ao: AoChoice,
     /// Rays per sample of --ao rays.
     #[arg(long, value_name = "N", default_value_t = ndfi::raycast::DEFAULT_AO_RAYS, value_parser = ndfi::spec::parse_ao_rays)]
     pub ao_rays: u32,

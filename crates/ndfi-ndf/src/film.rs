@@ -12,8 +12,8 @@
 //! shading weighs each bin's radiance by them. Adding a channel is declaring
 //! it in [`Channel`] and giving the samples its values.
 
-use ndfi_math::{NormalBins, Vec3};
-use ndfi_raycast::{Camera, Occlusion, Sampler, ViewBasis};
+use ndfi_math::NormalBins;
+use ndfi_raycast::{view_plane_normal, Camera, Occlusion, Sampler};
 use rayon::prelude::*;
 
 use crate::layout::{level_sizes, Channel};
@@ -27,6 +27,9 @@ pub(crate) type NormalSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]]) + 'a;
 /// Where [`ViewSamples::view_samples`] hands each pixel's normals and
 /// particle indices.
 pub(crate) type SampleSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]], &[u32]) + 'a;
+/// Where [`ViewSamples::view_samples_occluded`] hands each pixel's normals,
+/// particle indices and occlusions.
+pub(crate) type OccludedSink<'a> = dyn FnMut(u32, u32, &[[f32; 2]], &[u32], &[f32]) + 'a;
 
 pub(crate) trait ViewSamples: Sync {
     fn camera(&self) -> &Camera;
@@ -36,9 +39,28 @@ pub(crate) trait ViewSamples: Sync {
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>);
     /// [`Self::view_normals`] with each hit's particle index.
     fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>);
-    /// The basis pixel `(x, y)`'s view normals are expressed in.
-    fn basis_at(&self, _x: u32, _y: u32) -> &ViewBasis {
-        self.camera().basis()
+    /// [`Self::view_samples`] with each sample's occlusion `ao`, evaluated
+    /// at the world normal of its view normal in the camera basis
+    /// ([`view_plane_normal`]: what the orthographic ground truth evaluates
+    /// it at too, so both see the same `A`).
+    fn view_samples_occluded(
+        &self,
+        rows: std::ops::Range<u32>,
+        ao: &Occlusion<'_>,
+        sink: &mut OccludedSink<'_>,
+    ) {
+        let basis = *self.camera().basis();
+        let mut a = Vec::new();
+        self.view_samples(rows, &mut |x, y, normals, keys| {
+            a.clear();
+            a.extend(
+                normals
+                    .iter()
+                    .zip(keys)
+                    .map(|(&n, &k)| ao.at(k, view_plane_normal(&basis, n))),
+            );
+            sink(x, y, normals, keys, &a)
+        })
     }
 }
 
@@ -100,16 +122,6 @@ impl<'a> ChannelValues<'a> {
             }
         }
     }
-}
-
-/// The world normal of a sample's view normal `(n_x, n_y)` in `basis`, the
-/// visible hemisphere's `n_z = sqrt(1 − n_x² − n_y²)`: what a sample's
-/// occlusion is evaluated at (docs/design.md §4.10).
-#[inline]
-fn world_normal(basis: &ViewBasis, n: [f32; 2]) -> Vec3 {
-    let (x, y) = (n[0] as f64, n[1] as f64);
-    let z = (1.0 - x * x - y * y).max(0.0).sqrt();
-    basis.to_world(Vec3::new(x, y, z)).normalize()
 }
 
 /// One view's slice of every level, reused view after view, and which
@@ -305,9 +317,11 @@ pub(crate) fn bake_sampled(
                 let y1 = y0 + (pixels / w) as u32;
                 let mut counts = vec![0u32; b2];
                 let mut sample_bins = vec![0u32; (spp * spp) as usize];
-                let mut occlusion = vec![1.0f32; (spp * spp) as usize];
+                let ones = vec![1.0f32; (spp * spp) as usize];
                 let (mut hits, mut seen) = (0u64, 0usize);
-                let mut pixel = |x: u32, y: u32, samples: &[[f32; 2]], keys: &[u32]| {
+                let mut pixel = |x: u32, y: u32, samples: &[[f32; 2]], keys: &[u32], a: &[f32]| {
+                    // Unoccluded channels' samples weigh 1.
+                    let occlusion = if a.is_empty() { &ones[..] } else { a };
                     let p = (y - y0) as usize * w + x as usize;
                     let at = p * b2;
                     seen += 1;
@@ -334,16 +348,10 @@ pub(crate) fn bake_sampled(
                     for (dst, &c) in chunk[at..at + b2].iter_mut().zip(&counts) {
                         *dst = c as f32 / s2;
                     }
-                    if let Some(ao) = ao {
-                        let basis = sampler.basis_at(x, y);
-                        for ((a, &n), &key) in occlusion.iter_mut().zip(samples).zip(keys) {
-                            *a = ao.at(key, world_normal(basis, n));
-                        }
-                    }
                     for s in sums.iter_mut() {
                         // Premultiplied: each sample's values in its bin, over S².
                         s.scratch.fill(0.0);
-                        for ((&b, &key), &a) in sample_bins.iter().zip(keys).zip(&occlusion) {
+                        for ((&b, &key), &a) in sample_bins.iter().zip(keys).zip(occlusion) {
                             s.values.add(&mut s.scratch, b2, b as usize, key, a);
                         }
                         let dst = &mut s.level0[p * s.len..(p + 1) * s.len];
@@ -352,10 +360,12 @@ pub(crate) fn bake_sampled(
                         }
                     }
                 };
-                if carried {
-                    sampler.view_samples(y0..y1, &mut pixel);
-                } else {
-                    sampler.view_normals(y0..y1, &mut |x, y, s| pixel(x, y, s, &[]));
+                match ao {
+                    Some(ao) => sampler.view_samples_occluded(y0..y1, ao, &mut pixel),
+                    None if carried => {
+                        sampler.view_samples(y0..y1, &mut |x, y, s, k| pixel(x, y, s, k, &[]))
+                    }
+                    None => sampler.view_normals(y0..y1, &mut |x, y, s| pixel(x, y, s, &[], &[])),
                 }
                 // A skipped pixel would keep an earlier view's values.
                 assert_eq!(seen, pixels, "the sampler hands every pixel once");

@@ -474,7 +474,8 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed> {
                 rays,
                 distance,
             };
-            ao.validate().map_err(|e| meta_err(format!("occlusion: {e}")))?;
+            ao.validate()
+                .map_err(|e| meta_err(format!("occlusion: {e}")))?;
             Some(ao)
         }
     };

@@ -19,7 +19,9 @@
 //! the last it is the one-shot NDF at `S`, bit for bit.
 
 use ndfi_math::{Image, NormalBins, NormalMapping, Vec3};
-use ndfi_raycast::{Camera, ColorSource, Hit, Sampler, Scene, SceneAo, Strata, ViewBasis};
+use ndfi_raycast::{
+    Camera, ColorSource, Hit, Occlusion, Sampler, Scene, SceneAo, Strata, ViewBasis,
+};
 use ndfi_shade::{
     bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, BinRadiance,
     Brdf, Lighting,
@@ -28,7 +30,9 @@ use rayon::prelude::*;
 
 use std::sync::Arc;
 
-use crate::film::{bake_sampled, ChannelValues, NormalSink, SampleSink, ViewSamples, ViewSlices};
+use crate::film::{
+    bake_sampled, ChannelValues, NormalSink, OccludedSink, SampleSink, ViewSamples, ViewSlices,
+};
 use crate::layout::{level_sizes, Channel};
 use crate::mip::canonical_mips;
 use crate::render::{accumulate_resampled, levels_for, MipChoice, OccludedRadiance, OccludedSums};
@@ -145,8 +149,32 @@ impl ViewSamples for BlockNormals<'_, '_> {
     fn view_normals(&self, rows: std::ops::Range<u32>, sink: &mut NormalSink<'_>) {
         self.view_samples(rows, &mut |x, y, n, _| sink(x, y, n))
     }
-    fn basis_at(&self, x: u32, y: u32) -> &ViewBasis {
-        self.blocks.of(x, y)
+    /// Each sample's occlusion at its hit's exact world normal, as the
+    /// perspective ground truth evaluates it (the view normal in the
+    /// block's basis can lie just behind its horizon).
+    fn view_samples_occluded(
+        &self,
+        rows: std::ops::Range<u32>,
+        ao: &Occlusion<'_>,
+        sink: &mut OccludedSink<'_>,
+    ) {
+        let n = (self.spp() * self.spp()) as usize;
+        let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut a = Vec::with_capacity(n);
+        self.sampler
+            .trace_rows(rows, &mut |x, y, hits: &[Option<Hit>]| {
+                let basis = self.blocks.of(x, y);
+                normals.clear();
+                ids.clear();
+                a.clear();
+                for h in hits.iter().flatten() {
+                    let n = basis.to_view(h.normal);
+                    normals.push([n.x as f32, n.y as f32]);
+                    ids.push(h.particle);
+                    a.push(ao.at(h.particle, h.normal));
+                }
+                sink(x, y, &normals, &ids, &a);
+            })
     }
     fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
         let n = (self.spp() * self.spp()) as usize;
@@ -532,9 +560,10 @@ impl LiveNdf {
             let sums = OccludedSums {
                 counts: &self.slices.levels[level],
                 ao: get(Channel::Occlusion),
-                albedo: self.albedo.as_ref().map(|_| {
-                    (get(Channel::Albedo), get(Channel::OcclusionAlbedo))
-                }),
+                albedo: self
+                    .albedo
+                    .as_ref()
+                    .map(|_| (get(Channel::Albedo), get(Channel::OcclusionAlbedo))),
             };
             let (w, h, block) = (w as usize, h as usize, block as usize);
             rads.shade_into(&sums, self.tint, w, h, block, lighting.background, out);

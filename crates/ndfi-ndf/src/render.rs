@@ -274,17 +274,32 @@ impl OccludedRadiance {
         background: [f32; 4],
         out: &mut [[f32; 4]],
     ) {
-        let part = |k: usize| -> Vec<BinRadiance> {
-            self.blocks.iter().map(|b| b[k].clone()).collect()
-        };
+        let part =
+            |k: usize| -> Vec<BinRadiance> { self.blocks.iter().map(|b| b[k].clone()).collect() };
         match sums.albedo {
             Some((albedo, ao_albedo)) => {
                 let p: Vec<Vec<BinRadiance>> = (0..4).map(part).collect();
                 let terms = [
-                    ShadeTerm { sums: albedo, width: 3, rads: &p[0] },
-                    ShadeTerm { sums: sums.counts, width: 1, rads: &p[1] },
-                    ShadeTerm { sums: ao_albedo, width: 3, rads: &p[2] },
-                    ShadeTerm { sums: sums.ao, width: 1, rads: &p[3] },
+                    ShadeTerm {
+                        sums: albedo,
+                        width: 3,
+                        rads: &p[0],
+                    },
+                    ShadeTerm {
+                        sums: sums.counts,
+                        width: 1,
+                        rads: &p[1],
+                    },
+                    ShadeTerm {
+                        sums: ao_albedo,
+                        width: 3,
+                        rads: &p[2],
+                    },
+                    ShadeTerm {
+                        sums: sums.ao,
+                        width: 1,
+                        rads: &p[3],
+                    },
                 ];
                 shade_terms_blocks_into(sums.counts, &terms, w, h, block, background, out);
             }
@@ -305,8 +320,16 @@ impl OccludedRadiance {
                 };
                 let (direct, ambient) = (tinted(0), tinted(2));
                 let terms = [
-                    ShadeTerm { sums: sums.counts, width: 1, rads: &direct },
-                    ShadeTerm { sums: sums.ao, width: 1, rads: &ambient },
+                    ShadeTerm {
+                        sums: sums.counts,
+                        width: 1,
+                        rads: &direct,
+                    },
+                    ShadeTerm {
+                        sums: sums.ao,
+                        width: 1,
+                        rads: &ambient,
+                    },
                 ];
                 shade_terms_blocks_into(sums.counts, &terms, w, h, block, background, out);
             }

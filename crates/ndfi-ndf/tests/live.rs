@@ -375,10 +375,16 @@ fn a_live_ndf_serves_smaller_sizes_of_its_view_only() {
     assert!(!live.serves(&cam, &LiveParams { bins: 4, ..p }));
     // The estimate is what is allocated.
     let n = LiveNdf::new(&cam, &p);
-    assert_eq!(LiveNdf::bytes_for(&cam, &p, false, false), n.memory_bytes() as u64);
+    assert_eq!(
+        LiveNdf::bytes_for(&cam, &p, false, false),
+        n.memory_bytes() as u64
+    );
     let albedo: std::sync::Arc<[[f32; 3]]> = vec![[0.5; 3]; set.len()].into();
     let c = LiveNdf::new(&cam, &p).with_albedo(albedo);
-    assert_eq!(LiveNdf::bytes_for(&cam, &p, true, false), c.memory_bytes() as u64);
+    assert_eq!(
+        LiveNdf::bytes_for(&cam, &p, true, false),
+        c.memory_bytes() as u64
+    );
 }
 
 /// A live NDF pointed at another camera keeps its buffers, yet after each

@@ -27,7 +27,9 @@ mod splat;
 
 pub use camera::{Camera, OrthoCamera, PerspectiveCamera, Ray, ViewBasis};
 pub use fast_ao::{FastAo, FastAoParams};
-pub use occlusion::{AoMethod, AoParams, Occlusion, SceneAo, DEFAULT_AO_RAYS, MAX_AO_RAYS};
+pub use occlusion::{
+    view_plane_normal, AoMethod, AoParams, Occlusion, SceneAo, DEFAULT_AO_RAYS, MAX_AO_RAYS,
+};
 pub use render::{render, render_occluded, render_pyramid, render_rows, ColorSource};
 pub use sample::{sample_offset, sample_offsets, Strata};
 pub use sampler::Sampler;

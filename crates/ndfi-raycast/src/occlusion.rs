@@ -18,6 +18,7 @@ use std::sync::Arc;
 
 use ndfi_math::{hash_u64, Vec3};
 
+use crate::camera::ViewBasis;
 use crate::fast_ao::{FastAo, FastAoParams};
 use crate::geom::f32v;
 use crate::scene::Scene;
@@ -112,6 +113,8 @@ impl AoParams {
 pub struct SceneAo {
     params: AoParams,
     fast: Option<Arc<FastAo>>,
+    /// The rays' directions around `+z` before each particle's rotation.
+    pattern: Arc<[[f64; 3]]>,
 }
 
 impl SceneAo {
@@ -125,7 +128,11 @@ impl SceneAo {
             };
             Arc::new(FastAo::build(scene, &p))
         });
-        SceneAo { params, fast }
+        SceneAo {
+            params,
+            fast,
+            pattern: ray_pattern(params.rays).into(),
+        }
     }
 
     pub fn params(&self) -> &AoParams {
@@ -142,9 +149,29 @@ impl SceneAo {
     pub fn occlusion<'a>(&'a self, scene: &'a Scene) -> Occlusion<'a> {
         match &self.fast {
             Some(f) => Occlusion::fast(scene, f),
-            None => Occlusion::rays(scene, self.params.rays, self.params.distance),
+            None => Occlusion {
+                scene,
+                kind: Kind::Rays {
+                    pattern: &self.pattern,
+                    distance: self.params.distance,
+                },
+            },
         }
     }
+}
+
+/// `rays` cosine-weighted directions around `+z`: direction `k` has
+/// `u = (k + ½)/N` (so `n·ω = sqrt(1 − u)` is stratified) and azimuth
+/// `2π·φ₂(k)`, `φ₂` the base-2 radical inverse.
+fn ray_pattern(rays: u32) -> Vec<[f64; 3]> {
+    (0..rays)
+        .map(|k| {
+            let u = (k as f64 + 0.5) / rays as f64;
+            let phi = TAU * radical_inverse2(k);
+            let r = u.sqrt();
+            [r * phi.cos(), r * phi.sin(), (1.0 - u).sqrt()]
+        })
+        .collect()
 }
 
 /// An occlusion ready to evaluate for the samples of one scene.
@@ -156,23 +183,14 @@ pub struct Occlusion<'a> {
 
 #[derive(Clone, Copy)]
 enum Kind<'a> {
-    Rays { rays: u32, distance: f32 },
+    Rays {
+        pattern: &'a [[f64; 3]],
+        distance: f32,
+    },
     Fast(&'a FastAo),
 }
 
 impl<'a> Occlusion<'a> {
-    /// The reference: `rays` rays a sample, blocked within `distance`.
-    ///
-    /// # Panics
-    /// If `rays` is 0 (callers validate [`AoParams`] first).
-    pub fn rays(scene: &'a Scene, rays: u32, distance: f32) -> Self {
-        assert!(rays > 0, "at least one occlusion ray");
-        Occlusion {
-            scene,
-            kind: Kind::Rays { rays, distance },
-        }
-    }
-
     /// The precomputed visibility `fast` of `scene`'s particles.
     pub fn fast(scene: &'a Scene, fast: &'a FastAo) -> Self {
         Occlusion {
@@ -186,40 +204,46 @@ impl<'a> Occlusion<'a> {
     /// occludes it.
     pub fn at(&self, particle: u32, n: Vec3) -> f32 {
         match self.kind {
-            Kind::Rays { rays, distance } => self.by_rays(particle, n, rays, distance),
+            Kind::Rays { pattern, distance } => self.by_rays(particle, n, pattern, distance),
             Kind::Fast(f) => f.at(particle - self.scene.first_id, n),
         }
     }
 
-    /// The fraction of `rays` cosine-weighted directions around `n` that
-    /// escape: an unbiased estimate of `A`, since the cosine density is
-    /// `(n·ω)/π`. Direction `k` has `u = (k + ½)/N` (stratified in `n·ω`)
-    /// and azimuth `2π(φ₂(k) + ρ)`, `φ₂` the base-2 radical inverse and `ρ`
-    /// a rotation hashed from the particle id, so neighbouring particles do
-    /// not share a pattern.
-    fn by_rays(&self, particle: u32, n: Vec3, rays: u32, distance: f32) -> f32 {
+    /// The fraction of the pattern's cosine-weighted directions around `n`
+    /// that escape: an unbiased estimate of `A`, since the cosine density
+    /// is `(n·ω)/π`. The pattern is turned about `n` by an angle hashed from
+    /// the particle id, so neighbouring particles do not share it.
+    fn by_rays(&self, particle: u32, n: Vec3, pattern: &[[f64; 3]], distance: f32) -> f32 {
         let Some(p) = self.scene.sphere_of(particle) else {
             return 1.0;
         };
         let o = [0, 1, 2].map(|k| p.c[k] + p.r * [n.x, n.y, n.z][k] as f32);
         let (t, b) = tangent_frame(n);
-        let rho = (hash_u64(particle as u64) >> 11) as f64 / (1u64 << 53) as f64;
-        let mut open = 0u32;
-        for k in 0..rays {
-            let u = (k as f64 + 0.5) / rays as f64;
-            let phi = TAU * (radical_inverse2(k) + rho);
-            let r = u.sqrt();
-            let d = t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u).sqrt();
-            if !self.scene.occluded(o, f32v(d), distance, particle) {
-                open += 1;
-            }
-        }
-        if open == rays {
+        let rho = TAU * (hash_u64(particle as u64) >> 11) as f64 / (1u64 << 53) as f64;
+        let (t, b) = (t * rho.cos() + b * rho.sin(), b * rho.cos() - t * rho.sin());
+        let open = pattern
+            .iter()
+            .filter(|[x, y, z]| {
+                let d = t * *x + b * *y + n * *z;
+                !self.scene.occluded(o, f32v(d), distance, particle)
+            })
+            .count();
+        if open == pattern.len() {
             1.0
         } else {
-            open as f32 / rays as f32
+            open as f32 / pattern.len() as f32
         }
     }
+}
+
+/// The unit world normal of a view-plane normal `(n_x, n_y)` in `basis`,
+/// on the visible hemisphere (`n_z = sqrt(1 − n_x² − n_y²)`): where the
+/// orthographic ground truth and the NDF both evaluate a sample's
+/// occlusion, since the NDF's samples carry only these two numbers.
+pub fn view_plane_normal(basis: &ViewBasis, n: [f32; 2]) -> Vec3 {
+    let (x, y) = (n[0] as f64, n[1] as f64);
+    let z = (1.0 - x * x - y * y).max(0.0).sqrt();
+    basis.to_world(Vec3::new(x, y, z)).normalize()
 }
 
 /// Base-2 radical inverse (van der Corput) of `k`, in `[0, 1)`.

@@ -6,7 +6,7 @@ use ndfi_shade::{radiance_occluded, Brdf, Lighting};
 use rayon::prelude::*;
 
 use crate::camera::Camera;
-use crate::occlusion::Occlusion;
+use crate::occlusion::{view_plane_normal, Occlusion};
 use crate::sample::sample_offset;
 use crate::sampler::Sampler;
 use crate::scene::Scene;
@@ -125,7 +125,19 @@ fn shade_rows(
                     -Vec3::from_f32(d)
                 }
             };
-            let a = look.ao.map_or(1.0, |ao| ao.at(h.particle, h.normal));
+            // The normal the NDF evaluates the sample's occlusion at: its
+            // f32 view normal for orthographic views (all an orthographic
+            // sample carries), the hit's own otherwise.
+            let a = look.ao.map_or(1.0, |ao| {
+                let n = match cam {
+                    Camera::Ortho(_) => {
+                        let vn = [h.view_normal.x as f32, h.view_normal.y as f32];
+                        view_plane_normal(cam.basis(), vn)
+                    }
+                    Camera::Perspective(_) => h.normal,
+                };
+                ao.at(h.particle, n)
+            });
             let tint = look.colors.tint_of(h.particle);
             let l = radiance_occluded(brdf, lighting, h.normal, v, tint, a);
             for c in 0..3 {

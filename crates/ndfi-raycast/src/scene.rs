@@ -189,14 +189,17 @@ impl Scene {
             return false;
         }
         let inv = d.map(|v| 1.0 / v);
+        if box_entry(&self.nodes[0], o, inv, tmax).is_none() {
+            return false;
+        }
+        // Nodes whose boxes the ray enters; the nearer child is visited
+        // first, since what occludes a surface point is mostly next to it.
         let mut stack = [0u32; 64];
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
-            if box_entry(node, o, inv, tmax).is_none() {
-                continue;
-            }
+            let ni = stack[sp];
+            let node = &self.nodes[ni as usize];
             if let Some((first, count)) = node.leaf() {
                 let hit = self.prims[first..first + count]
                     .iter()
@@ -204,11 +207,27 @@ impl Scene {
                 if hit {
                     return true;
                 }
-            } else {
-                let ni = stack[sp];
-                stack[sp] = ni + 1;
-                stack[sp + 1] = ni + node.a;
-                sp += 2;
+                continue;
+            }
+            let (left, right) = (ni + 1, ni + node.a);
+            let tl = box_entry(&self.nodes[left as usize], o, inv, tmax);
+            let tr = box_entry(&self.nodes[right as usize], o, inv, tmax);
+            match (tl, tr) {
+                (Some(a), Some(b)) => {
+                    let (near, far) = if a <= b { (left, right) } else { (right, left) };
+                    stack[sp] = far;
+                    stack[sp + 1] = near;
+                    sp += 2;
+                }
+                (Some(_), None) => {
+                    stack[sp] = left;
+                    sp += 1;
+                }
+                (None, Some(_)) => {
+                    stack[sp] = right;
+                    sp += 1;
+                }
+                (None, None) => {}
             }
         }
         false

@@ -392,7 +392,16 @@ fn pyramid_equals_full_render_downsampled() {
         12,
         10,
     );
-    let levels = render_pyramid(&scene, &cam, 2, &brdf, &lighting(), ColorSource::White, None, 3);
+    let levels = render_pyramid(
+        &scene,
+        &cam,
+        2,
+        &brdf,
+        &lighting(),
+        ColorSource::White,
+        None,
+        3,
+    );
     assert_eq!(levels.len(), 3);
     let full = render(
         &scene,

@@ -26,13 +26,13 @@ pub use env::{EnvError, EnvLight, EnvMap, Environment, CUBE_FACES};
 pub use ggx::Ggx;
 pub use lambert::Lambert;
 pub use light::{az_el_direction, DirectionalLight, Lighting};
-pub use slice::{shade_terms_blocks_into, ShadeTerm};
 pub use phong::Phong;
 pub use slice::{
-    bin_occlusion_parts, bin_radiance, bin_radiance_parts, shade_blocks_into, shade_colored_blocks_into, shade_pixel,
-    shade_pixels_from, shade_slice, shade_slice_f16_into, shade_slice_into, BinRadiance,
-    SparseColorDot, SparseDot,
+    bin_occlusion_parts, bin_radiance, bin_radiance_parts, shade_blocks_into,
+    shade_colored_blocks_into, shade_pixel, shade_pixels_from, shade_slice, shade_slice_f16_into,
+    shade_slice_into, BinRadiance, SparseColorDot, SparseDot,
 };
+pub use slice::{shade_terms_blocks_into, ShadeTerm};
 
 use ndfi_math::Vec3;
 

@@ -349,9 +349,7 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
         Some((c, legend)) => (c, legend.as_ref()),
         None => (&set, None),
     };
-    let bake_params = spec
-        .params(&spec.colors(baked), &args.input, legend)
-        ?;
+    let bake_params = spec.params(&spec.colors(baked), &args.input, legend)?;
     // A live counter on a terminal; in logs, a line per quarter.
     let tty = std::io::stderr().is_terminal();
     let progress = |done: usize, total: usize| {

@@ -764,7 +764,9 @@ fn bake_res_writes_the_file_ndfi_bake_writes() {
     };
     let (set, legend) = InputSpec::default().read(&data).unwrap();
     let cli = dir.join("cli.ndf");
-    let params = spec.params(&spec.colors(&set), &data, legend.as_ref()).unwrap();
+    let params = spec
+        .params(&spec.colors(&set), &data, legend.as_ref())
+        .unwrap();
     bake(&set, &params, &cli, &|_, _| {}).unwrap();
     let viewer_file = std::fs::read(&kept).unwrap();
     assert!(

@@ -255,9 +255,20 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     let occlusion = ao.as_ref().map(|a| a.occlusion(&scene));
     let occlusion = occlusion.as_ref();
     let mut images = if args.pyramid == 0 {
-        vec![render_occluded(&scene, &cam, spp, brdf, &lighting, colors, occlusion)]
+        vec![render_occluded(
+            &scene, &cam, spp, brdf, &lighting, colors, occlusion,
+        )]
     } else {
-        render_pyramid(&scene, &cam, spp, brdf, &lighting, colors, occlusion, args.pyramid)
+        render_pyramid(
+            &scene,
+            &cam,
+            spp,
+            brdf,
+            &lighting,
+            colors,
+            occlusion,
+            args.pyramid,
+        )
     };
     let t_render = t1.elapsed();
     for img in &mut images {
