@@ -216,7 +216,7 @@ pub struct AoArgs {
     #[arg(long, value_name = "N", default_value_t = ndfi::raycast::DEFAULT_AO_RAYS, value_parser = ndfi::spec::parse_ao_rays)]
     pub ao_rays: u32,
     /// Spheres farther than D (data units) along a ray do not occlude (default: unbounded).
-    #[arg(long, value_name = "D", default_value = "inf", value_parser = ndfi::spec::parse_ao_distance)]
+    #[arg(long, value_name = "D", default_value = "inf", allow_hyphen_values = true, value_parser = ndfi::spec::parse_ao_distance)]
     pub ao_distance: f32,
 }
 
@@ -284,6 +284,10 @@ pub struct ShadingArgs {
     /// Exposure in stops: the image's RGB is scaled by 2^X before writing.
     #[arg(long, value_parser = finite::<f32>, default_value_t = 0.0, allow_hyphen_values = true)]
     pub exposure: f32,
+    /// How much ambient occlusion darkens, 0…1 (1: fully; 0: as without
+    /// occlusion). A relight: the NDF's occlusion sums are shaded with it.
+    #[arg(long, value_name = "S", default_value_t = 1.0, value_parser = ndfi::spec::parse_ao_strength)]
+    pub ao_strength: f32,
     /// Ignore per-particle colours from the file.
     #[arg(long)]
     pub no_colors: bool,
@@ -342,6 +346,7 @@ impl ShadingArgs {
             env_rotate: self.env_rotate,
             background: self.background,
             exposure: self.exposure,
+            ao_strength: self.ao_strength,
         }
     }
 

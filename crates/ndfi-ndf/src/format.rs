@@ -219,6 +219,9 @@ pub struct Imposter {
     /// A sparse file's recently decoded coarse slices (see
     /// [`Imposter::decoded_slice`]).
     decoded: std::sync::Mutex<Vec<Decoded>>,
+    /// Whether shading weighs the ambient and environment light by the
+    /// file's occlusion sums (where it has them).
+    occlusion_on: bool,
 }
 
 /// One decoded slice of the cache: `(level, view, channel or counts)` and
@@ -263,7 +266,21 @@ impl Imposter {
             metadata,
             storage,
             decoded: Default::default(),
+            occlusion_on: true,
         })
+    }
+
+    /// Shades with the file's ambient occlusion (the default where it has
+    /// it), or without (`false`: the counts and colour alone, as a bake
+    /// without `--ao` would shade).
+    pub fn set_occlusion(&mut self, on: bool) {
+        self.occlusion_on = on;
+    }
+
+    /// Whether shading applies ambient occlusion: the file has the sums and
+    /// they are not switched off.
+    pub fn shades_occlusion(&self) -> bool {
+        self.occlusion_on && self.has(Channel::Occlusion)
     }
 
     pub fn path(&self) -> &Path {

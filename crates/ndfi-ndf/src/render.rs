@@ -149,7 +149,7 @@ fn shade_view_into(
     let w = info.levels.get(level)?.res as usize;
     let frame = [basis.right, basis.up, basis.omega];
     let bg = lighting.background;
-    if imp.has(Channel::Occlusion) {
+    if imp.shades_occlusion() {
         // Dense slices of either form: the sparse decode gives the dense
         // file's bits, so both forms shade alike.
         let get = |c: Channel| imp.channel_slice(c, level, view);
@@ -240,6 +240,13 @@ pub(crate) struct OccludedRadiance {
     /// By block: `[direct diffuse, direct specular, ambient diffuse,
     /// ambient specular]`.
     blocks: Vec<[BinRadiance; 4]>,
+    /// [`Lighting::ao_strength`].
+    strength: f32,
+}
+
+/// Channel `c` (0 red, 1 green, 2 blue) of a radiance table.
+fn rgb(t: &BinRadiance, c: usize) -> &[f32] {
+    [&t.r, &t.g, &t.b][c]
 }
 
 impl OccludedRadiance {
@@ -255,7 +262,23 @@ impl OccludedRadiance {
                 .par_iter()
                 .map(|f| bin_occlusion_parts(bins, *f, brdf, lighting))
                 .collect(),
+            strength: lighting.ao_strength,
         }
+    }
+
+    /// Every block's table of `f(parts, colour, bin)`.
+    fn table(&self, f: impl Fn(&[BinRadiance; 4], usize, usize) -> f32) -> Vec<BinRadiance> {
+        self.blocks
+            .iter()
+            .map(|p| {
+                let col = |c: usize| (0..p[0].len()).map(|b| f(p, c, b)).collect();
+                BinRadiance {
+                    r: col(0),
+                    g: col(1),
+                    b: col(2),
+                }
+            })
+            .collect()
     }
 
     /// Shades `sums` in `block × block` blocks: the direct lights weighed
@@ -274,51 +297,51 @@ impl OccludedRadiance {
         background: [f32; 4],
         out: &mut [[f32; 4]],
     ) {
-        let part =
-            |k: usize| -> Vec<BinRadiance> { self.blocks.iter().map(|b| b[k].clone()).collect() };
+        // With strength `s` a sample weighs `s·A + (1 − s)`: per bin
+        // `s·O + (1 − s)·N`, so `1 − s` of the ambient part moves onto the
+        // counts' term (exactly nothing at `s = 1`).
+        let s = self.strength;
+        let at = |p: &[BinRadiance; 4], k: usize, c: usize, b: usize| rgb(&p[k], c)[b];
         match sums.albedo {
             Some((albedo, ao_albedo)) => {
-                let p: Vec<Vec<BinRadiance>> = (0..4).map(part).collect();
+                let t = [
+                    self.table(|p, c, b| at(p, 0, c, b) + (1.0 - s) * at(p, 2, c, b)),
+                    self.table(|p, c, b| at(p, 1, c, b) + (1.0 - s) * at(p, 3, c, b)),
+                    self.table(|p, c, b| s * at(p, 2, c, b)),
+                    self.table(|p, c, b| s * at(p, 3, c, b)),
+                ];
                 let terms = [
                     ShadeTerm {
                         sums: albedo,
                         width: 3,
-                        rads: &p[0],
+                        rads: &t[0],
                     },
                     ShadeTerm {
                         sums: sums.counts,
                         width: 1,
-                        rads: &p[1],
+                        rads: &t[1],
                     },
                     ShadeTerm {
                         sums: ao_albedo,
                         width: 3,
-                        rads: &p[2],
+                        rads: &t[2],
                     },
                     ShadeTerm {
                         sums: sums.ao,
                         width: 1,
-                        rads: &p[3],
+                        rads: &t[3],
                     },
                 ];
                 shade_terms_blocks_into(sums.counts, &terms, w, h, block, background, out);
             }
             None => {
-                // One colour: `tint ⊙ diffuse + specular` per part.
-                let tinted = |d: usize| -> Vec<BinRadiance> {
-                    let mix = |t: f32, d: &[f32], s: &[f32]| -> Vec<f32> {
-                        d.iter().zip(s).map(|(d, s)| t * d + s).collect()
-                    };
-                    self.blocks
-                        .iter()
-                        .map(|b| BinRadiance {
-                            r: mix(tint[0], &b[d].r, &b[d + 1].r),
-                            g: mix(tint[1], &b[d].g, &b[d + 1].g),
-                            b: mix(tint[2], &b[d].b, &b[d + 1].b),
-                        })
-                        .collect()
+                // One colour: `tint ⊙ diffuse + specular` of a part, as in
+                // [`ndfi_shade::radiance`].
+                let part = |p: &[BinRadiance; 4], k: usize, c: usize, b: usize| {
+                    tint[c] * at(p, k, c, b) + at(p, k + 1, c, b)
                 };
-                let (direct, ambient) = (tinted(0), tinted(2));
+                let direct = self.table(|p, c, b| part(p, 0, c, b) + (1.0 - s) * part(p, 2, c, b));
+                let ambient = self.table(|p, c, b| s * part(p, 2, c, b));
                 let terms = [
                     ShadeTerm {
                         sums: sums.counts,

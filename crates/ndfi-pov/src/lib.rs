@@ -410,6 +410,7 @@ mod tests {
             ambient,
             background: [0.0, 0.0, 0.0, 1.0],
             env: None,
+            ao_strength: 1.0,
         }
     }
 

@@ -26,6 +26,7 @@ fn lighting() -> Lighting {
         ambient: [0.05; 3],
         background: [0.1, 0.2, 0.3, 0.0],
         env: None,
+        ao_strength: 1.0,
     }
 }
 
@@ -176,6 +177,7 @@ fn single_sphere_coverage_is_its_area() {
         ambient: [1.0; 3],
         background: [0.0; 4],
         env: None,
+        ao_strength: 1.0,
     };
     let img = render(
         &scene,
@@ -305,6 +307,7 @@ fn per_particle_colour_tints_the_diffuse_term() {
         ambient: [0.8; 3],
         background: [0.0; 4],
         env: None,
+        ao_strength: 1.0,
     };
     let img = render(
         &scene,

@@ -125,6 +125,8 @@ pub fn radiance_occluded(
     albedo_tint: [f32; 3],
     a: f32,
 ) -> [f32; 3] {
+    // The strength's blend, `a` itself at the default 1 (bit for bit).
+    let a = a + (1.0 - lighting.ao_strength) * (1.0 - a);
     let p = weighted_parts(brdf, lighting, n, v, a, 1.0);
     [0, 1, 2].map(|c| albedo_tint[c] * p.diffuse[c] + p.specular[c])
 }
@@ -338,6 +340,7 @@ mod tests {
             ambient: [0.1, 0.2, 0.3],
             background: [0.0; 4],
             env: None,
+            ao_strength: 1.0,
         };
         let tint = [1.0, 0.5, 0.0];
         let got = radiance(&brdf, &lighting, n, v, tint);

@@ -38,6 +38,12 @@ pub struct Lighting {
     pub background: [f32; 4],
     /// A distant environment lighting the glyphs (not drawn as background).
     pub env: Option<EnvLight>,
+    /// How much of a point's ambient occlusion `A` darkens it, `s` in
+    /// `[0, 1]`: the ambient and environment terms are scaled by
+    /// `A + (1 − s)(1 − A)` (docs/design.md §4.10). 1, the default, is `A`
+    /// itself; 0 is no occlusion. Linear in `A`, so the NDF applies it at
+    /// shading: a change is a relight.
+    pub ao_strength: f32,
 }
 
 impl Lighting {
@@ -48,6 +54,7 @@ impl Lighting {
             ambient,
             background,
             env: None,
+            ao_strength: 1.0,
         }
     }
 

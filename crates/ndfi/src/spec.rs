@@ -407,6 +407,9 @@ pub struct ShadeSpec {
     pub background: [f32; 4],
     /// Stops: the image's RGB is scaled by `2^exposure`.
     pub exposure: f32,
+    /// How much ambient occlusion darkens, in `[0, 1]`
+    /// ([`Lighting::ao_strength`]; a relight, not a resample).
+    pub ao_strength: f32,
 }
 
 impl Default for ShadeSpec {
@@ -426,12 +429,13 @@ impl Default for ShadeSpec {
             env_rotate: 0.0,
             background: [0.0, 0.0, 0.0, 1.0],
             exposure: 0.0,
+            ao_strength: 1.0,
         }
     }
 }
 
 /// Options that take a value, in [`ShadeSpec::to_args`] order.
-pub const VALUE_OPTIONS: [&str; 13] = [
+pub const VALUE_OPTIONS: [&str; 14] = [
     "--brdf",
     "--albedo",
     "--specular",
@@ -445,9 +449,18 @@ pub const VALUE_OPTIONS: [&str; 13] = [
     "--env-rotate",
     "--background",
     "--exposure",
+    "--ao-strength",
 ];
 /// The one flag.
 pub const NORMALIZED: &str = "--normalized";
+
+/// `--ao-strength`'s value: a number in `[0, 1]`.
+pub fn parse_ao_strength(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err("not a strength in 0…1".into()),
+    }
+}
 
 impl ShadeSpec {
     /// The glyph BRDF every renderer shades with.
@@ -514,11 +527,14 @@ impl ShadeSpec {
     /// Lights, ambient and background for `basis`, with an environment
     /// built earlier by [`ShadeSpec::env_light`].
     pub fn lighting_with_env(&self, basis: &ViewBasis, env: Option<EnvLight>) -> Lighting {
-        let l = Lighting::new(
-            self.directional_lights(basis),
-            self.ambient,
-            self.background,
-        );
+        let l = Lighting {
+            ao_strength: self.ao_strength,
+            ..Lighting::new(
+                self.directional_lights(basis),
+                self.ambient,
+                self.background,
+            )
+        };
         match env {
             Some(env) => l.with_env(env),
             None => l,
@@ -570,6 +586,7 @@ impl ShadeSpec {
         opt("--env-rotate", self.env_rotate.to_string());
         opt("--background", list(&self.background));
         opt("--exposure", self.exposure.to_string());
+        opt("--ao-strength", self.ao_strength.to_string());
         if self.normalized {
             a.push(NORMALIZED.into());
         }
@@ -600,6 +617,7 @@ impl ShadeSpec {
             "--env-rotate" => self.env_rotate = finite(value).map_err(err)?,
             "--background" => self.background = parse_rgba(value).map_err(err)?,
             "--exposure" => self.exposure = finite(value).map_err(err)?,
+            "--ao-strength" => self.ao_strength = parse_ao_strength(value).map_err(err)?,
             _ => return Ok(false),
         }
         Ok(true)
@@ -680,6 +698,7 @@ mod tests {
             env_rotate: -1.0 / 7.0,
             background: [0.25, 0.5, 0.75, 0.999_999_94],
             exposure: -2.5e-8,
+            ao_strength: 1.0f32.next_down(),
         }
     }
 

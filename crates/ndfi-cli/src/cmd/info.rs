@@ -260,6 +260,22 @@ pub fn describe_imposter(imp: &Imposter) -> String {
                 "per-bin albedo sums (RGB) of each entry, tensor level0.color: [n, 3]",
         }
     );
+    let _ = writeln!(
+        o,
+        "occlusion:   {}",
+        match &i.params.ao {
+            None => "none".to_string(),
+            Some(ao) => format!(
+                "per-bin ambient occlusion sums{} ({}; ndfi shade --ao off shades without)",
+                if i.params.color {
+                    " and occlusion × albedo sums"
+                } else {
+                    ""
+                },
+                ao.describe()
+            ),
+        }
+    );
     if let Some(text) = &i.params.color_legend {
         let line = match ndfi::color::Legend::from_metadata(text) {
             Ok(ndfi::color::Legend::Ramp { title, map, lo, hi }) => {

@@ -3,7 +3,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ndfi::image::{read_image, write_image, BitDepth};
-use ndfi::ndf::{render_imposter, shade_effective, EffectiveBrdf, Imposter, MipChoice, ViewInterp};
+use ndfi::ndf::{
+    render_imposter, shade_effective, Channel, EffectiveBrdf, Imposter, MipChoice, ViewInterp,
+};
 use ndfi::spec::parse_mip;
 
 use ndfi::color::{legend, Legend};
@@ -40,6 +42,11 @@ pub struct Args {
     /// note and no legend.
     #[arg(long)]
     pub legend: bool,
+    /// Ambient occlusion: auto (the file's, where it was baked with --ao),
+    /// on (an error for a file without occlusion sums) or off (shade
+    /// without them).
+    #[arg(long, value_name = "auto|on|off", default_value = "auto", value_parser = ["auto", "on", "off"])]
+    pub ao: String,
     #[command(flatten)]
     pub view: ViewArgs,
     #[command(flatten)]
@@ -57,10 +64,24 @@ pub fn run(args: Args) -> Result<()> {
         if lighting.env.is_some() {
             bail!("effective-BRDF tables hold directional lighting only: --env does not apply");
         }
+        if args.ao == "on" {
+            bail!("effective-BRDF tables hold no ambient occlusion: --ao on does not apply");
+        }
         // Tables hold no colour, so no legend either.
         (shade_effective(&eff, basis.omega, &lighting), None)
     } else {
-        let imp = Imposter::open(&args.imposter)?;
+        let mut imp = Imposter::open(&args.imposter)?;
+        match args.ao.as_str() {
+            "on" if !imp.has(Channel::Occlusion) => bail!(
+                "{}: --ao on, but the file holds no ambient occlusion (bake it with --ao rays|fast)",
+                args.imposter.display()
+            ),
+            "off" => imp.set_occlusion(false),
+            _ => {}
+        }
+        if let (true, Some(ao)) = (imp.shades_occlusion(), &imp.info().params.ao) {
+            eprintln!("ambient occlusion: {} (baked)", ao.describe());
+        }
         let interp = args.interp;
         let img = render_imposter(
             &imp,
