@@ -32,19 +32,28 @@ fn time_process(runs: usize, dir: &Path, cmd: &mut dyn FnMut() -> Command) -> Re
 /// `ndfi render` of `data` at 256², 8×8 spp: the ground truth, as a child
 /// process of this very binary.
 fn ndfi_render(runs: usize, dir: &Path, data: &str) -> Result<Vec<f64>> {
+    ndfi_render_with(runs, dir, data, &["--res", "256", "--spp", "8"])
+}
+
+/// `ndfi render` of `data` from [`VIEW`] with `extra` options.
+fn ndfi_render_with(runs: usize, dir: &Path, data: &str, extra: &[&str]) -> Result<Vec<f64>> {
     let exe = std::env::current_exe().context("locating the ndfi binary")?;
     time_process(runs, dir, &mut || {
         let mut c = Command::new(&exe);
-        c.args([
-            "render", data, "-o", "ndfi.png", "--res", "256", "--spp", "8", "--view", VIEW,
-        ]);
+        c.args(["render", data, "-o", "ndfi.png", "--view", VIEW])
+            .args(extra);
         c
     })
 }
 
 /// The 150k-particle slab of the comparison, written as MMPLD.
 fn slab_file(dir: &Scratch) -> Result<ParticleSet> {
-    let set = SynthKind::parse("slab", 150_000)?.generate(1);
+    slab_file_of(dir, 1)
+}
+
+/// [`slab_file`] of generator seed `seed`.
+fn slab_file_of(dir: &Scratch, seed: u64) -> Result<ParticleSet> {
+    let set = SynthKind::parse("slab", 150_000)?.generate(seed);
     mmpld::write(&dir.path("slab.mmpld"), &set, &WriteOptions::default())?;
     Ok(set)
 }
@@ -138,7 +147,38 @@ pub fn povray(ctx: &Ctx) -> Result<Section> {
 /// samples, no shadows, no ambient occlusion. Its python is
 /// `$NDFI_BENCH_PYTHON` (default `python3`), which must import `ovito`.
 pub fn ovito(ctx: &Ctx) -> Result<Section> {
-    let title = "ovito: 150k slab, ndfi 256² 8×8 spp vs OVITO Tachyon 256² 64 AA";
+    ovito_against(
+        ctx,
+        "ovito: 150k slab, ndfi 256² 8×8 spp vs OVITO Tachyon 256² 64 AA",
+        1,
+        &["--res", "256", "--spp", "8"],
+        ["256", "64", "0"],
+    )
+}
+
+/// The occluded ground truth against OVITO's Tachyon with ambient
+/// occlusion, on a slab none of ndfi's defaults were tuned on (seed 7):
+/// 512², 16 samples a pixel, 16 occlusion rays a sample, on both sides.
+pub fn ovito_ao(ctx: &Ctx) -> Result<Section> {
+    ovito_against(
+        ctx,
+        "ovito-ao: held-out 150k slab, ndfi --ao rays 512² 4×4 spp 16 rays vs OVITO Tachyon AO 512² 16 AA 16 AO samples",
+        7,
+        &["--res", "512", "--spp", "4", "--ao", "rays", "--ao-rays", "16"],
+        ["512", "16", "16"],
+    )
+}
+
+/// ndfi's `render` with `ndfi_args` against OVITO's Tachyon at `[size, AA
+/// samples, AO samples (0: off)]`, whole processes, on the 150k slab of
+/// generator seed `seed` written as a LAMMPS dump.
+fn ovito_against(
+    ctx: &Ctx,
+    title: &str,
+    seed: u64,
+    ndfi_args: &[&str],
+    tachyon: [&str; 3],
+) -> Result<Section> {
     let python = std::env::var("NDFI_BENCH_PYTHON").unwrap_or_else(|_| "python3".into());
     if !runs_at_all(&python, &["-c", "import ovito"]) {
         return Ok(unavailable(
@@ -148,16 +188,17 @@ pub fn ovito(ctx: &Ctx) -> Result<Section> {
     }
     let runs = ctx.runs(Which::Ovito);
     let dir = Scratch::new("ovito")?;
-    let set = slab_file(&dir)?;
+    let set = slab_file_of(&dir, seed)?;
     std::fs::write(dir.path("slab.dump"), set_as_dump(&set))?;
     let frame = set.bounding_sphere();
     let (az, el) = (30.0, 30.0);
     let f = -ViewBasis::from_az_el(az, el).omega;
     let c = frame.center;
-    let args: Vec<String> = [c.x, c.y, c.z, frame.radius, f.x, f.y, f.z]
+    let mut args: Vec<String> = [c.x, c.y, c.z, frame.radius, f.x, f.y, f.z]
         .iter()
         .map(|v| v.to_string())
         .collect();
+    args.extend(tachyon.iter().map(|s| s.to_string()));
     let ovito = time_process(runs, dir.dir(), &mut || {
         let mut cmd = Command::new(&python);
         cmd.args(["-c", OVITO_SCRIPT, "slab.dump", "ovito.png"])
@@ -165,12 +206,13 @@ pub fn ovito(ctx: &Ctx) -> Result<Section> {
         cmd
     })?;
     // ndfi reads the same dump OVITO reads, so both pay text parsing.
-    let ndfi = ndfi_render(runs, dir.dir(), "slab.dump")?;
+    let ndfi = ndfi_render_with(runs, dir.dir(), "slab.dump", ndfi_args)?;
     let mut s = Section::new(title);
     let ratio: Vec<f64> = ovito.iter().map(|o| o / median(&ndfi)).collect();
     s.push(Figure::new(
         format!(
-            "ndfi render of the LAMMPS dump ({} particles, whole process)",
+            "ndfi render {} of the LAMMPS dump ({} particles, whole process)",
+            ndfi_args.join(" "),
             set.len()
         ),
         "s",
@@ -188,16 +230,18 @@ pub fn ovito(ctx: &Ctx) -> Result<Section> {
     Ok(s)
 }
 
-/// argv: dump, output, centre x y z, frame radius, view direction x y z.
+/// argv: dump, output, centre x y z, frame radius, view direction x y z,
+/// image side, antialiasing samples, ambient occlusion samples (0: off).
 const OVITO_SCRIPT: &str = r#"
 import sys
 from ovito.io import import_file
 from ovito.vis import Viewport, TachyonRenderer
 path, out = sys.argv[1], sys.argv[2]
 cx, cy, cz, r, dx, dy, dz = map(float, sys.argv[3:10])
+side, aa, ao = map(int, sys.argv[10:13])
 pipe = import_file(path)
 pipe.add_to_scene()
 vp = Viewport(type=Viewport.Type.Ortho, camera_pos=(cx, cy, cz), camera_dir=(dx, dy, dz), fov=r)
-renderer = TachyonRenderer(shadows=False, ambient_occlusion=False, antialiasing=True, antialiasing_samples=64)
-vp.render_image(size=(256, 256), filename=out, background=(0, 0, 0), renderer=renderer)
+renderer = TachyonRenderer(shadows=False, ambient_occlusion=ao > 0, ambient_occlusion_samples=max(ao, 1), antialiasing=True, antialiasing_samples=aa)
+vp.render_image(size=(side, side), filename=out, background=(0, 0, 0), renderer=renderer)
 "#;

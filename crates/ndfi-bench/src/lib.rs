@@ -8,6 +8,7 @@
 //! meant to be called from the `ndfi` binary. The report's `git:` line is the
 //! commit this crate was built from, recorded by its build script.
 
+mod ao;
 mod color;
 mod compact;
 mod data;
@@ -57,6 +58,10 @@ pub enum Which {
     Povray,
     /// ndfi ground truth vs OVITO's Tachyon, whole processes (external).
     Ovito,
+    /// Ambient occlusion: fast precompute, its error, live NDF and bake with it.
+    Ao,
+    /// The occluded ground truth vs OVITO's Tachyon with AO, whole processes (external).
+    OvitoAo,
     /// Every figure, the slow and external ones included.
     All,
 }
@@ -82,14 +87,20 @@ impl Which {
     fn is_slow(self) -> bool {
         matches!(
             self,
-            Which::Gen | Which::SlabBake | Which::LiveSlab | Which::Povray | Which::Ovito
+            Which::Gen
+                | Which::SlabBake
+                | Which::LiveSlab
+                | Which::Povray
+                | Which::Ovito
+                | Which::OvitoAo
+                | Which::Ao
         )
     }
 }
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Figures to measure (default: all but slab-bake, live-slab, compact, povray and ovito).
+    /// Figures to measure (default: all but slab-bake, live-slab, compact, povray, ovito, ao and ovito-ao).
     #[arg(value_enum)]
     pub which: Vec<Which>,
     /// Smaller datasets and images, to check that everything runs; ratios
@@ -144,6 +155,8 @@ pub fn run(args: Args) -> Result<()> {
             Which::Compact,
             Which::Povray,
             Which::Ovito,
+            Which::Ao,
+            Which::OvitoAo,
         ]);
         all
     } else {
@@ -191,6 +204,8 @@ pub fn run(args: Args) -> Result<()> {
             }
             Which::Povray => vec![external::povray(&ctx)?],
             Which::Ovito => vec![external::ovito(&ctx)?],
+            Which::Ao => ao::ao(&ctx)?,
+            Which::OvitoAo => vec![external::ovito_ao(&ctx)?],
             Which::All => unreachable!("expanded above"),
         };
         for s in sections {

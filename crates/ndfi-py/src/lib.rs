@@ -906,6 +906,8 @@ impl Imposter {
         d.set_item("repr", p.repr.name())?;
         d.set_item("dtype", p.dtype.arg())?;
         d.set_item("color", p.color)?;
+        // How the occlusion sums were estimated, `None` without them.
+        d.set_item("ao", p.ao.map(|a| a.describe()))?;
         d.set_item("source", &p.source)?;
         d.set_item("levels", i.levels.iter().map(|l| l.res).collect::<Vec<_>>())?;
         d.set_item(

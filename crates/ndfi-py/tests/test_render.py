@@ -36,6 +36,13 @@ SHADING_CLI = ["--brdf", "blinn-phong", "--albedo", "0.9,0.6,0.3", "--specular",
           "0.9,0.7,0.5", "--tf-opacity-scale", "0.5", "--view", "10,30"]),
         (dict(res=48, method="blend", blend_px=(0.5, 3), **SHADING),
          ["--res", "48", "--method", "blend", "--blend-px", "0.5,3", *SHADING_CLI]),
+        (dict(res=48, spp=2, ao="rays", ao_rays=5, ao_distance=3.0, env="white",
+              ao_strength=0.75),
+         ["--res", "48", "--spp", "2", "--ao", "rays", "--ao-rays", "5", "--ao-distance", "3",
+          "--env", "white", "--ao-strength", "0.75"]),
+        (dict(res=48, method="ndf", ao="fast", env="white", perspective=40),
+         ["--res", "48", "--method", "ndf", "--ao", "fast", "--env", "white",
+          "--perspective", "40"]),
     ],
 )
 def test_render_equals_the_cli(gas_file, tmp_path, cli, py, args):
@@ -73,6 +80,16 @@ def test_render_options_fail_like_the_cli(gas_file):
         ndfi.bake(p, gas_file[0].with_suffix(".ndf"), res=8, views=1).shade(tf_color=1)
     with pytest.raises(ValueError, match="field of view must be below 180"):
         ndfi.render(p, perspective=190)
+    with pytest.raises(ValueError, match="ao_rays='0': not a whole number of rays"):
+        ndfi.render(p, ao="rays", ao_rays=0)
+    with pytest.raises(ValueError, match="ao='x': not one of off, rays, fast"):
+        ndfi.render(p, ao="x")
+    with pytest.raises(ValueError, match="ao_distance='-1': not a positive distance"):
+        ndfi.render(p, ao="rays", ao_distance=-1)
+    with pytest.raises(ValueError, match="ao applies to method direct and ndf only"):
+        ndfi.render(p, ao="fast", method="volume")
+    with pytest.raises(ValueError, match="ao_strength='2': not a strength in 0…1"):
+        ndfi.render(p, ao_strength=2)
 
 
 def test_bake_writes_the_cli_file_and_shades_as_ndfi_shade(gas_file, tmp_path, cli):
@@ -98,6 +115,11 @@ def test_bake_writes_the_cli_file_and_shades_as_ndfi_shade(gas_file, tmp_path, c
         np.testing.assert_array_equal(img, ndfi.read_image(exr))
     with pytest.raises(ValueError, match="perspective, zoom and pan do not apply"):
         imp.shade(zoom=2)
+    # With ambient occlusion, the same file as `ndfi bake --ao`.
+    cli("bake", path, "-o", ref, "--res", "16", "--views", "2", "--ao", "rays", "--ao-rays", "4")
+    ao = ndfi.bake(ndfi.read(path), tmp_path / "ao.ndf", res=16, views=2, ao="rays", ao_rays=4)
+    assert (tmp_path / "ao.ndf").read_bytes() == ref.read_bytes()
+    assert ao.info["ao"] == "rays, 4 a sample" and imp.info["ao"] is None
 
 
 def test_ndf_is_the_histogram_ndf_dump_prints(gas_file, tmp_path, cli):

@@ -116,10 +116,10 @@ pub struct ShadeTerm<'a> {
 /// Shades a slice as the sum of its channels' terms (docs/design.md §3.9,
 /// §4.10), in `block × block` pixel blocks with their own radiances:
 /// `RGB_c(p) = Σ_t Σ_b S_t[p][c or 0][b]·R_t,c[b] + (1 − cov)·bg_c`, with
-/// `cov` the sum of the `[h, w, B²]` `counts`; alpha as every kernel. Each
-/// bin's terms are added in term order into the partial sum [`dot2`] gives
-/// the bin, so the image is the same bits for any thread count, and
-/// identical inputs give identical pixels.
+/// `cov` the sum of the `[h, w, B²]` `counts`; alpha as every kernel. Terms
+/// are added in order, each bin into the partial sum [`dot2`] gives it, so
+/// the image is the same bits for any thread count, and identical inputs
+/// give identical pixels.
 ///
 /// # Panics
 /// If a length does not match, a width is not 1 or 3, or `block` is 0.
@@ -150,20 +150,25 @@ pub fn shade_terms_blocks_into(
         for (x, px) in row.iter_mut().enumerate() {
             let p = y * w + x;
             let blk = y / block * across + x / block;
-            let n = &counts[p * b2..(p + 1) * b2];
             let mut acc = [[0.0f32; LANES]; 3];
-            for b in 0..b2 {
-                let k = if b < whole { b % LANES } else { 0 };
-                for t in terms {
-                    let r = &t.rads[blk];
-                    let s = &t.sums[p * t.width * b2..];
-                    let at = |c: usize| s[if t.width == 3 { c * b2 + b } else { b }];
-                    acc[0][k] += at(0) * r.r[b];
-                    acc[1][k] += at(1) * r.g[b];
-                    acc[2][k] += at(2) * r.b[b];
+            // Term by term, colour by colour: contiguous runs of `B²` that
+            // vectorise, in one fixed order.
+            for t in terms {
+                let r = &t.rads[blk];
+                let sums = &t.sums[p * t.width * b2..(p + 1) * t.width * b2];
+                for (c, (a, rad)) in acc.iter_mut().zip([&r.r, &r.g, &r.b]).enumerate() {
+                    let s = &sums[if t.width == 3 { c * b2 } else { 0 }..][..b2];
+                    for i in (0..whole).step_by(LANES) {
+                        for k in 0..LANES {
+                            a[k] += s[i + k] * rad[i + k];
+                        }
+                    }
+                    for i in whole..b2 {
+                        a[0] += s[i] * rad[i];
+                    }
                 }
             }
-            let cov: f32 = n.iter().sum();
+            let cov: f32 = counts[p * b2..(p + 1) * b2].iter().sum();
             *px = composite([tree(acc[0]), tree(acc[1]), tree(acc[2]), cov], background);
         }
     });
@@ -722,6 +727,62 @@ pub fn shade_pixel(h: &[f32], rad: &BinRadiance, background: [f32; 4]) -> [f32; 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The terms kernel is `Σ_t Σ_b S_t·R_t` per colour (an f64 reference),
+    /// a width-1 term weighs every colour by its one sum, and blocks take
+    /// their own tables.
+    #[test]
+    fn channel_terms_match_an_f64_reference_per_block() {
+        for b2 in [1usize, 9, 64, 81] {
+            let (w, h, block) = (5usize, 3usize, 2usize);
+            let blocks = w.div_ceil(block) * h.div_ceil(block);
+            let val = |i: usize, k: usize| ((i * 7 + k * 3) % 11) as f32 / 10.0;
+            let counts: Vec<f32> = (0..w * h * b2).map(|i| val(i, 1) * 0.1).collect();
+            let three: Vec<f32> = (0..3 * w * h * b2).map(|i| val(i, 2)).collect();
+            let table = |seed: usize| -> Vec<BinRadiance> {
+                (0..blocks)
+                    .map(|k| BinRadiance {
+                        r: (0..b2).map(|i| val(i + k, seed)).collect(),
+                        g: (0..b2).map(|i| val(i + 2 * k, seed + 1)).collect(),
+                        b: (0..b2).map(|i| val(i + 3 * k, seed + 2)).collect(),
+                    })
+                    .collect()
+            };
+            let (ra, rb) = (table(4), table(9));
+            let terms = [
+                ShadeTerm {
+                    sums: &counts,
+                    width: 1,
+                    rads: &ra,
+                },
+                ShadeTerm {
+                    sums: &three,
+                    width: 3,
+                    rads: &rb,
+                },
+            ];
+            let bg = [0.2, 0.3, 0.4, 1.0];
+            let mut out = vec![[0.0f32; 4]; w * h];
+            shade_terms_blocks_into(&counts, &terms, w, h, block, bg, &mut out);
+            for (p, px) in out.iter().enumerate() {
+                let blk = (p / w) / block * w.div_ceil(block) + (p % w) / block;
+                let cov: f64 = counts[p * b2..(p + 1) * b2].iter().map(|&v| v as f64).sum();
+                for c in 0..3 {
+                    let ch = |r: &BinRadiance| [&r.r, &r.g, &r.b][c][..].to_vec();
+                    let (a, b) = (ch(&ra[blk]), ch(&rb[blk]));
+                    let want: f64 = (0..b2)
+                        .map(|i| {
+                            counts[p * b2 + i] as f64 * a[i] as f64
+                                + three[(3 * p + c) * b2 + i] as f64 * b[i] as f64
+                        })
+                        .sum::<f64>()
+                        + (1.0 - cov) * bg[c] as f64;
+                    assert!((px[c] as f64 - want).abs() <= 1e-5 * want.abs().max(1.0));
+                }
+                assert!((px[3] as f64 - 1.0).abs() < 1e-6, "opaque background");
+            }
+        }
+    }
 
     #[test]
     fn dot_matches_f64_reference_for_odd_bin_counts() {

@@ -80,6 +80,9 @@ def render(
     bins: int = 8,
     mapping: str = "equal-area",
     no_colors: bool = False,
+    ao: Optional[str] = None,
+    ao_rays: Optional[int] = None,
+    ao_distance: Optional[float] = None,
     **options: _Option,
 ) -> _Image: ...
 def bake(
@@ -95,6 +98,9 @@ def bake(
     repr: Optional[str] = None,
     dtype: Optional[str] = None,
     no_colors: bool = False,
+    ao: Optional[str] = None,
+    ao_rays: Optional[int] = None,
+    ao_distance: Optional[float] = None,
     progress: Optional[Callable[[int, int], Any]] = None,
 ) -> Imposter: ...
 def open(path: _Path) -> Imposter: ...
