@@ -9,7 +9,7 @@ use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::{
     render_occluded, AoMethod, AoParams, Camera, ColorSource, FastAo, FastAoParams, Scene, SceneAo,
-    ViewBasis,
+    ViewBasis, DEFAULT_AO_RAYS,
 };
 use ndfi::shade::{DirectionalLight, EnvLight, Lambert, Lighting};
 
@@ -128,7 +128,7 @@ pub fn ao(ctx: &Ctx) -> Result<Vec<Section>> {
         let s = Scene::new(set);
         let reference = occlusion_image(&s, &SceneAo::new(&s, params(AoMethod::Rays, 256)), res);
         for (label, p) in [
-            ("fast", params(AoMethod::Fast, 0)),
+            ("fast", params(AoMethod::Fast, DEFAULT_AO_RAYS)),
             ("16 rays", params(AoMethod::Rays, 16)),
         ] {
             let img = occlusion_image(&s, &SceneAo::new(&s, p), res);
@@ -145,7 +145,7 @@ pub fn ao(ctx: &Ctx) -> Result<Vec<Section>> {
     let mut live = Section::new(format!("ao: live NDF, {n}-particle slab, 512², B 8, S 4"));
     let cam = Camera::ortho(scene.frame(), ViewBasis::from_az_el(30.0, 35.0), 512, 512);
     let lp = LiveParams::default();
-    let with = SceneAo::new(&scene, params(AoMethod::Fast, 0));
+    let with = SceneAo::new(&scene, params(AoMethod::Fast, DEFAULT_AO_RAYS));
     let light = Lighting::new(
         vec![DirectionalLight::from_az_el(40.0, 50.0, [1.5; 3])],
         [0.05; 3],
@@ -194,14 +194,15 @@ pub fn ao(ctx: &Ctx) -> Result<Vec<Section>> {
     live.note("the fast precompute is once per dataset (above) and not in these times");
 
     // The bake, with and without.
-    let mut bake = Section::new(format!("ao: bake, {n}-particle slab, W 128, V 4, B 8, S 4"));
+    let mut bake = Section::new(format!(
+        "ao: bake, {n}-particle slab, the defaults (W 256, V 8, B 8, S 4; W 64 with --quick)"
+    ));
     let bp = BakeParams {
-        res: 128,
-        views: 4,
+        res: ctx.size(256, 64),
         ..BakeParams::default()
     };
     let mut t = Vec::new();
-    for ao in [None, Some(params(AoMethod::Fast, 0))] {
+    for ao in [None, Some(params(AoMethod::Fast, DEFAULT_AO_RAYS))] {
         let p = BakeParams { ao, ..bp.clone() };
         let (secs, _) = time_runs(runs, || {
             bake_views(&scene, &p, None, &mut |_, _| Ok(()), &|_, _| {}).expect("bake")

@@ -77,7 +77,7 @@ impl Default for AoParams {
 impl AoParams {
     /// Checks the parameters, naming the option at fault.
     pub fn validate(&self) -> Result<(), String> {
-        if self.rays == 0 || self.rays > MAX_AO_RAYS {
+        if self.method == AoMethod::Rays && (self.rays == 0 || self.rays > MAX_AO_RAYS) {
             return Err(format!(
                 "--ao-rays {} is outside 1..={MAX_AO_RAYS}",
                 self.rays

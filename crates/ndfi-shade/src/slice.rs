@@ -150,6 +150,13 @@ pub fn shade_terms_blocks_into(
         for (x, px) in row.iter_mut().enumerate() {
             let p = y * w + x;
             let blk = y / block * across + x / block;
+            let n = &counts[p * b2..(p + 1) * b2];
+            if n.iter().all(|&v| v == 0.0) {
+                // Nothing sampled here, so every sum is zero too (a channel
+                // only sums what a bin's samples carry).
+                *px = composite([0.0; 4], background);
+                continue;
+            }
             let mut acc = [[0.0f32; LANES]; 3];
             // Term by term, colour by colour: contiguous runs of `B²` that
             // vectorise, in one fixed order.
@@ -158,17 +165,21 @@ pub fn shade_terms_blocks_into(
                 let sums = &t.sums[p * t.width * b2..(p + 1) * t.width * b2];
                 for (c, (a, rad)) in acc.iter_mut().zip([&r.r, &r.g, &r.b]).enumerate() {
                     let s = &sums[if t.width == 3 { c * b2 } else { 0 }..][..b2];
-                    for i in (0..whole).step_by(LANES) {
+                    let (s8, rad8) = (
+                        s[..whole].chunks_exact(LANES),
+                        rad[..whole].chunks_exact(LANES),
+                    );
+                    for (s, r) in s8.zip(rad8) {
                         for k in 0..LANES {
-                            a[k] += s[i + k] * rad[i + k];
+                            a[k] += s[k] * r[k];
                         }
                     }
-                    for i in whole..b2 {
-                        a[0] += s[i] * rad[i];
+                    for (s, r) in s[whole..].iter().zip(&rad[whole..b2]) {
+                        a[0] += s * r;
                     }
                 }
             }
-            let cov: f32 = counts[p * b2..(p + 1) * b2].iter().sum();
+            let cov: f32 = n.iter().sum();
             *px = composite([tree(acc[0]), tree(acc[1]), tree(acc[2]), cov], background);
         }
     });
