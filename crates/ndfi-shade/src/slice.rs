@@ -749,7 +749,10 @@ mod tests {
             let blocks = w.div_ceil(block) * h.div_ceil(block);
             let val = |i: usize, k: usize| ((i * 7 + k * 3) % 11) as f32 / 10.0;
             let counts: Vec<f32> = (0..w * h * b2).map(|i| val(i, 1) * 0.1).collect();
-            let three: Vec<f32> = (0..3 * w * h * b2).map(|i| val(i, 2)).collect();
+            // Sums only where a bin has samples, as every channel has.
+            let three: Vec<f32> = (0..3 * w * h * b2)
+                .map(|i| val(i, 2) * (counts[i / (3 * b2) * b2 + i % b2] > 0.0) as u8 as f32)
+                .collect();
             let table = |seed: usize| -> Vec<BinRadiance> {
                 (0..blocks)
                     .map(|k| BinRadiance {
