@@ -339,7 +339,16 @@ impl ViewerApp {
             return baked.map(|b| (b, Work::None, square));
         };
         // --max-res, and the NDF's memory (which only huge --bins reach).
-        let max_res = live::max_side(self.opts.max_res, p.live.params(), p.live.is_colored());
+        if p.live.is_occluded() != self.state.ao {
+            p.live.set_occlusion(self.state.ao);
+        }
+        let live_p = &p.live;
+        let max_res = live::max_side(
+            self.opts.max_res,
+            live_p.params(),
+            live_p.is_colored(),
+            live_p.is_occluded(),
+        );
         let win = live::window(bill, pane, max_res);
         let cam = live::camera(p.live.scene().frame(), self.state.view, &win);
         let resting = self.last_cam == Some(cam);
@@ -705,6 +714,16 @@ impl ViewerApp {
             ui.add(egui::Slider::new(&mut sh.env_rotate, -180.0..=180.0).text("env rotate °"));
         }
         ui.add(egui::Slider::new(&mut sh.exposure, -4.0..=4.0).text("exposure (stops)"));
+        // Occlusion resamples the live NDF (once per switch, after the fast
+        // precompute the first time); its strength is a relight.
+        ui.add_enabled_ui(has_direct, |ui| {
+            ui.checkbox(&mut s.ao, "ambient occlusion (fast)")
+                .on_hover_text("darkens the ambient and environment light of what is hidden (ndfi render --ao fast)");
+            ui.add_enabled(
+                s.ao,
+                egui::Slider::new(&mut sh.ao_strength, 0.0..=1.0).text("occlusion strength"),
+            );
+        });
         ui.horizontal(|ui| {
             ui.color_edit_button_rgba_unmultiplied(&mut sh.background);
             ui.label("background");

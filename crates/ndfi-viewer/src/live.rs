@@ -18,7 +18,7 @@ use std::time::Instant;
 use ndfi::math::Image;
 use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, UP};
 use ndfi::particles::BoundingSphere;
-use ndfi::raycast::{Camera, Scene, ViewBasis};
+use ndfi::raycast::{AoMethod, AoParams, Camera, Scene, SceneAo, ViewBasis};
 use ndfi::shade::{Brdf, Lighting};
 use ndfi::spec::AzEl;
 
@@ -84,8 +84,9 @@ pub fn camera(frame: BoundingSphere, view: AzEl, win: &Window) -> Camera {
 pub const MAX_NDF_BYTES: u64 = 2 << 30;
 
 /// The largest shaded side up to `max_res` whose square live NDF with
-/// `params` (coloured or not) fits [`MAX_NDF_BYTES`] ([`LiveNdf::bytes_for`]).
-pub fn max_side(max_res: u32, params: &LiveParams, colored: bool) -> u32 {
+/// `params` (coloured or not, occluded or not) fits [`MAX_NDF_BYTES`]
+/// ([`LiveNdf::bytes_for`]).
+pub fn max_side(max_res: u32, params: &LiveParams, colored: bool, occluded: bool) -> u32 {
     let frame = BoundingSphere {
         center: ndfi::math::Vec3::ZERO,
         radius: 1.0,
@@ -96,7 +97,7 @@ pub fn max_side(max_res: u32, params: &LiveParams, colored: bool) -> u32 {
             AzEl { az: 0.0, el: 0.0 },
             &window(side as f64, [side as f64; 2], side),
         );
-        LiveNdf::bytes_for(&cam, params, colored, false)
+        LiveNdf::bytes_for(&cam, params, colored, occluded)
     };
     let mut side = max_res.max(1);
     while side > 1 && bytes(side) > MAX_NDF_BYTES {
@@ -167,6 +168,11 @@ pub struct LiveView {
     albedo: Option<std::sync::Arc<[[f32; 3]]>>,
     /// The colour every particle has, when they share one (white otherwise).
     tint: [f32; 3],
+    /// Ambient occlusion of the NDFs, when on.
+    ao: Option<SceneAo>,
+    /// The fast occlusion, precomputed the first time it is switched on
+    /// (seconds at millions of particles) and kept for the next time.
+    fast: Option<SceneAo>,
 }
 
 /// How the particles' colours reach the live NDF (docs/design.md §3.9):
@@ -195,7 +201,38 @@ impl LiveView {
             sample_ms: 0.0,
             albedo: None,
             tint: [1.0; 3],
+            ao: None,
+            fast: None,
         }
+    }
+
+    /// Switches the fast ambient occlusion on or off: the NDFs held are
+    /// dropped and the next update samples the view anew (its strength is
+    /// a relight, the shading's `ao_strength`).
+    pub fn set_occlusion(&mut self, on: bool) {
+        if on == self.ao.is_some() {
+            return;
+        }
+        self.ao = on.then(|| {
+            let scene = &self.scene;
+            self.fast
+                .get_or_insert_with(|| {
+                    let params = AoParams {
+                        method: AoMethod::Fast,
+                        ..AoParams::default()
+                    };
+                    SceneAo::new(scene, params)
+                })
+                .clone()
+        });
+        self.held = None;
+        self.exact = None;
+        self.version += 1;
+    }
+
+    /// Whether the live NDF carries ambient occlusion.
+    pub fn is_occluded(&self) -> bool {
+        self.ao.is_some()
     }
 
     /// Colours the live NDF with the particles' albedos (as `ndfi render
@@ -227,11 +264,12 @@ impl LiveView {
     /// A new, unsampled NDF of `cam`, coloured if the data is.
     fn new_ndf(&self, cam: &Camera) -> LiveNdf {
         let live = LiveNdf::new(cam, &self.params);
-        match &self.albedo {
+        let live = match &self.albedo {
             Some(a) => live.with_albedo(a.clone()),
             None if self.tint != [1.0; 3] => live.with_tint(self.tint),
             None => live,
-        }
+        };
+        live.with_occlusion(self.ao.clone())
     }
 
     pub fn scene(&self) -> &Scene {
@@ -349,13 +387,13 @@ mod tests {
             bins,
             ..LiveParams::default()
         };
-        assert_eq!(max_side(1024, &p(8), false), 1024);
-        assert_eq!(max_side(1024, &p(16), false), 1024);
-        let s = max_side(1024, &p(64), false);
+        assert_eq!(max_side(1024, &p(8), false, false), 1024);
+        assert_eq!(max_side(1024, &p(16), false, false), 1024);
+        let s = max_side(1024, &p(64), false, false);
         assert!((200..1024).contains(&s), "{s}");
         // Colour quadruples the bytes, so it caps sooner.
-        assert_eq!(max_side(1024, &p(8), true), 1024);
-        assert!(max_side(1024, &p(16), true) < 1024);
+        assert_eq!(max_side(1024, &p(8), true, false), 1024);
+        assert!(max_side(1024, &p(16), true, false) < 1024);
     }
 
     #[test]
@@ -460,5 +498,56 @@ mod tests {
         // Zooming back in past the held size resamples at the new size.
         assert_eq!(lv.update(&b), Work::NewView);
         assert_eq!(lv.ndf().unwrap().camera(), &b);
+    }
+}
+
+#[cfg(test)]
+mod occlusion_tests {
+    use super::*;
+    use ndfi::ndf::Channel;
+    use ndfi::particles::synth::SynthKind;
+    use ndfi::raycast::ColorSource;
+
+    /// The toggle resamples: on, the converged NDF is `ndfi render --method
+    /// ndf --ao fast`'s bit for bit; off again, the plain one.
+    #[test]
+    fn the_occlusion_toggle_gives_the_clis_occluded_ndf() {
+        let set = SynthKind::parse("slab", 4000).unwrap().generate(2);
+        let params = LiveParams {
+            bins: 4,
+            spp: 2,
+            ..LiveParams::default()
+        };
+        let mut lv = LiveView::new(Scene::new(&set), params);
+        let win = window(32.0, [32.0, 32.0], 1024);
+        let cam = camera(lv.scene().frame(), AzEl { az: 30.0, el: 35.0 }, &win);
+        let converge = |lv: &mut LiveView| while lv.update(&cam) != Work::None {};
+        converge(&mut lv);
+        let plain: Vec<f32> = lv.ndf().unwrap().level(0).unwrap().to_vec();
+        let v = lv.version();
+        lv.set_occlusion(true);
+        assert!(lv.is_occluded() && lv.version() > v);
+        converge(&mut lv);
+        let ao = SceneAo::new(
+            lv.scene(),
+            AoParams {
+                method: AoMethod::Fast,
+                ..AoParams::default()
+            },
+        );
+        let cli =
+            LiveNdf::of_scene(lv.scene(), &cam, &params, &ColorSource::White, Some(&ao)).unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let held = lv.ndf().unwrap();
+        let sums = |n: &LiveNdf| bits(n.level_channel(Channel::Occlusion, 0).unwrap());
+        assert_eq!(sums(held), sums(&cli));
+        assert!(
+            sums(held) != bits(held.level(0).unwrap()),
+            "something is occluded"
+        );
+        lv.set_occlusion(false);
+        converge(&mut lv);
+        assert!(lv.ndf().unwrap().occlusion().is_none());
+        assert_eq!(bits(lv.ndf().unwrap().level(0).unwrap()), bits(&plain));
     }
 }

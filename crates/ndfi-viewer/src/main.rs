@@ -118,6 +118,12 @@ struct Args {
     /// Imposter: nearest view or a blend of four.
     #[arg(long, default_value = "blend", value_parser = parse_interp)]
     interp: ViewInterp,
+    /// Start with the live NDF's ambient occlusion on (the fast estimate,
+    /// as `ndfi render --ao fast`; a toggle and a strength in the panel).
+    /// Off by default: its precompute takes seconds at millions of
+    /// particles, and it slows sampling by about 1.6×.
+    #[arg(long)]
+    ao: bool,
     /// Billboard size relative to the image area.
     #[arg(long, default_value_t = 1.0)]
     zoom: f64,
@@ -200,6 +206,7 @@ impl Args {
             shade,
             mip: self.mip,
             interp: self.interp,
+            ao: self.ao,
         }
     }
 

@@ -44,6 +44,9 @@ pub struct ViewState {
     pub shade: ShadeSpec,
     pub mip: MipChoice,
     pub interp: ViewInterp,
+    /// Ambient occlusion in the live NDF (`--ao fast`, docs/design.md
+    /// §4.10); its strength is the shading's `ao_strength`.
+    pub ao: bool,
 }
 
 /// The light the viewer starts with when none is given: above and left of
@@ -66,6 +69,7 @@ impl Default for ViewState {
             },
             mip: MipChoice::Auto,
             interp: ViewInterp::Blend,
+            ao: false,
         }
     }
 }
@@ -162,6 +166,9 @@ impl ViewState {
             "--mapping".into(),
             params.mapping.name().into(),
         ]);
+        if self.ao {
+            words.extend(["--ao".into(), "fast".into()]);
+        }
         words.extend(self.shade.to_args());
         words.extend(data.to_args());
         words.extend(["-o".into(), out.display().to_string()]);
