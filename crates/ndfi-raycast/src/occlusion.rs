@@ -221,11 +221,12 @@ impl<'a> Occlusion<'a> {
         let (t, b) = tangent_frame(n);
         let rho = TAU * (hash_u64(particle as u64) >> 11) as f64 / (1u64 << 53) as f64;
         let (t, b) = (t * rho.cos() + b * rho.sin(), b * rho.cos() - t * rho.sin());
+        let mut hint = u32::MAX;
         let open = pattern
             .iter()
             .filter(|[x, y, z]| {
                 let d = t * *x + b * *y + n * *z;
-                !self.scene.occluded(o, f32v(d), distance, particle)
+                !self.scene.occluded(o, f32v(d), distance, particle, &mut hint)
             })
             .count();
         if open == pattern.len() {

@@ -184,7 +184,23 @@ impl Scene {
     /// Whether the ray `o + t·d` (`d` unit) meets a sphere other than
     /// particle `skip` at some `0 < t ≤ tmax`: an any-hit query, which
     /// stops at the first sphere found (occlusion needs no nearest hit).
-    pub(crate) fn occluded(&self, o: [f32; 3], d: [f32; 3], tmax: f32, skip: u32) -> bool {
+    ///
+    /// The sphere in slot `hint` is tried first (the last occluder of rays
+    /// from the same point, which often blocks the next one too), and the
+    /// occluder found is left there (`u32::MAX`: none yet).
+    pub(crate) fn occluded(
+        &self,
+        o: [f32; 3],
+        d: [f32; 3],
+        tmax: f32,
+        skip: u32,
+        hint: &mut u32,
+    ) -> bool {
+        if let Some(p) = self.prims.get(*hint as usize) {
+            if p.id != skip && ray_sphere(o, d, p).is_some_and(|t| t <= tmax) {
+                return true;
+            }
+        }
         if self.nodes.is_empty() {
             return false;
         }
@@ -203,8 +219,9 @@ impl Scene {
             if let Some((first, count)) = node.leaf() {
                 let hit = self.prims[first..first + count]
                     .iter()
-                    .any(|p| p.id != skip && ray_sphere(o, d, p).is_some_and(|t| t <= tmax));
-                if hit {
+                    .position(|p| p.id != skip && ray_sphere(o, d, p).is_some_and(|t| t <= tmax));
+                if let Some(k) = hit {
+                    *hint = (first + k) as u32;
                     return true;
                 }
                 continue;
