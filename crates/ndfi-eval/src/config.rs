@@ -54,6 +54,8 @@ pub(crate) struct Config {
     pub e8_cell: u32,
     /// E8's second dataset: the shocked slab, this many particles.
     pub e8_slab_n: usize,
+    /// E9's image side.
+    pub e9_res: u32,
 }
 
 impl Config {
@@ -93,6 +95,7 @@ impl Config {
             e8_directions: 6,
             e8_cell: 192,
             e8_slab_n: 157_000,
+            e9_res: 192,
         };
         if !quick {
             return common;
@@ -121,6 +124,7 @@ impl Config {
             e8_directions: 4,
             e8_cell: 96,
             e8_slab_n: 20_000,
+            e9_res: 48,
             ..common
         }
     }

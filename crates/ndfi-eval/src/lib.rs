@@ -20,6 +20,7 @@ mod bins;
 mod config;
 mod error;
 mod micro;
+mod occlusion;
 mod offgrid;
 mod output;
 mod radius;
@@ -102,9 +103,11 @@ pub mod claims {
     pub const MICRO_GEOMETRY_REPRODUCED: &str = "micro-geometry-reproduced";
     pub const LIVE_BEATS_BAKED_OFF_GRID: &str = "live-beats-baked-off-grid";
     pub const LIVE_WITHIN_BINNING: &str = "live-within-binning";
+    pub const AO_WITHIN_BINNING: &str = "ao-within-binning";
+    pub const AO_FAST_CAPTURES_OCCLUSION: &str = "ao-fast-captures-occlusion";
 }
 
-/// Runs E1–E8 into `out_dir` (created if missing) and returns the claims.
+/// Runs E1–E9 into `out_dir` (created if missing) and returns the claims.
 /// Fails only on I/O (or if a building block refuses a parameter); a claim
 /// that does not hold is reported, not an error.
 pub fn run_eval(out_dir: &Path, opts: &EvalOptions) -> Result<EvalReport> {
@@ -159,6 +162,12 @@ pub fn run_eval(out_dir: &Path, opts: &EvalOptions) -> Result<EvalReport> {
     })?;
     timed("E8 off the view grid", &mut || {
         let r = offgrid::run(&cfg, &mut out)?;
+        sections.push(r.section);
+        claims.extend(r.claims);
+        Ok(())
+    })?;
+    timed("E9 ambient occlusion", &mut || {
+        let r = occlusion::run(&cfg, &mut out)?;
         sections.push(r.section);
         claims.extend(r.claims);
         Ok(())

@@ -65,6 +65,8 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
         claims::MICRO_GEOMETRY_REPRODUCED,
         claims::LIVE_BEATS_BAKED_OFF_GRID,
         claims::LIVE_WITHIN_BINNING,
+        claims::AO_WITHIN_BINNING,
+        claims::AO_FAST_CAPTURES_OCCLUSION,
     ] {
         let c = report
             .claim(id)
@@ -75,7 +77,7 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
     assert!(report.all_hold());
 
     let md = std::fs::read_to_string(dir.join("REPORT.md")).expect("REPORT.md");
-    for e in ["E1", "E2", "E3", "E4", "E5", "E6", "E7", "E8"] {
+    for e in ["E1", "E2", "E3", "E4", "E5", "E6", "E7", "E8", "E9"] {
         assert!(md.contains(&format!("## {e} ")), "REPORT.md lacks {e}");
     }
     // Every image the report embeds exists and is a PNG.
@@ -86,7 +88,7 @@ fn quick_eval_holds_every_claim_and_writes_a_parsable_report() {
         assert_eq!(&bytes[1..4], b"PNG", "{name}");
         embedded += 1;
     }
-    assert_eq!(embedded, 8, "one montage per experiment E1–E8");
+    assert_eq!(embedded, 9, "one montage per experiment E1–E9");
 
     let csv = |n: &str| read_csv(&dir.join(n));
     let (h, rows) = csv("e1_scale_sweep.csv");

@@ -226,7 +226,9 @@ impl<'a> Occlusion<'a> {
             .iter()
             .filter(|[x, y, z]| {
                 let d = t * *x + b * *y + n * *z;
-                !self.scene.occluded(o, f32v(d), distance, particle, &mut hint)
+                !self
+                    .scene
+                    .occluded(o, f32v(d), distance, particle, &mut hint)
             })
             .count();
         if open == pattern.len() {
