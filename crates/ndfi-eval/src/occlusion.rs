@@ -51,19 +51,17 @@ fn min(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::INFINITY, f64::min)
 }
 
-/// The key light from the camera's side and a white environment, no
-/// ambient: the terms occlusion scales are most of the light.
+/// The key light from the camera's side and the six-coloured cube
+/// environment, no ambient: the terms occlusion scales are most of the
+/// light, and they vary with the normal (a uniform environment's would
+/// not, and its occluded terms would have no binning error to measure).
 fn lighting(omega: Vec3) -> Lighting {
     let key = key_lighting(omega, 50.0);
     Lighting {
         ambient: [0.0; 3],
         ..key
     }
-    .with_env(EnvLight::new(
-        ndfi::shade::EnvMap::Uniform([0.6; 3]),
-        1.0,
-        0.0,
-    ))
+    .with_env(EnvLight::new(ndfi::shade::EnvMap::Cube, 0.6, 20.0))
 }
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
@@ -238,7 +236,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
     let _ = writeln!(
         md,
         "{}. Live NDF {res}², S {spp}, B {} (equal-area), the evaluation's glossy Phong, the key \
-         light from the camera's side and a uniform environment of radiance 0.6, no ambient. \
+         light from the camera's side and the six-coloured test cube environment (intensity 0.6, turned 20°), no ambient. \
          Every image is compared with the occluded ground truth of the live NDF's own \
          {spp}×{spp} samples ({} reference rays a sample); the unoccluded NDF against the \
          unoccluded truth is the yardstick of binning. CSV: `e9_occlusion.csv`.\n",

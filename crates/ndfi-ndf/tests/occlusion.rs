@@ -16,7 +16,7 @@ use ndfi_particles::ParticleSet;
 use ndfi_raycast::{
     render_occluded, AoMethod, AoParams, Camera, ColorSource, Scene, SceneAo, ViewBasis,
 };
-use ndfi_shade::{Brdf, DirectionalLight, EnvLight, Lambert, Lighting, Phong};
+use ndfi_shade::{Brdf, DirectionalLight, EnvLight, EnvMap, Lambert, Lighting, Phong};
 
 fn bits(v: &[f32]) -> Vec<u32> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -30,15 +30,16 @@ fn rays(n: u32) -> AoParams {
     }
 }
 
-/// Lights, ambient and a white environment: every term occlusion touches
-/// and one it does not.
+/// Lights, ambient and the coloured cube environment: every term occlusion
+/// touches, varying with the normal (a uniform environment's would not, so
+/// its occluded part would have no binning error), and one it does not.
 fn lighting() -> Lighting {
     Lighting::new(
         vec![DirectionalLight::from_az_el(40.0, 35.0, [1.2, 1.1, 1.0])],
         [0.08; 3],
         [0.1, 0.15, 0.2, 1.0],
     )
-    .with_env(EnvLight::white())
+    .with_env(EnvLight::new(EnvMap::Cube, 0.8, 15.0))
 }
 
 /// Random spheres coloured in two groups, so colour varies inside pixels.
