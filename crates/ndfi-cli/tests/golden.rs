@@ -228,7 +228,15 @@ fn bakes_write_the_golden_imposters() {
             "dense",
         ],
     );
+    // Occlusion sums (and occlusion × albedo with colour), by both methods.
+    let occluded = bake(
+        "lattice.dump",
+        &["--color-by", "type", "--ao", "rays", "--ao-rays", "4"],
+    );
+    let occluded_fast = bake("shell.mmpld", &["--ao", "fast"]);
     check_all(&[
+        ("occluded.ndf", occluded),
+        ("occluded-fast.ndf", occluded_fast),
         ("sparse.ndf", sparse),
         ("dense.ndf", dense),
         ("dense-f16.ndf", f16),
@@ -268,7 +276,37 @@ fn every_render_method_draws_the_golden_pixels() {
         "lattice.dump",
         &["--spp", "2", "--color-by", "type", "--view", "30,40"],
     );
+    let truth_ao = render(
+        "lattice.dump",
+        &[
+            "--spp",
+            "2",
+            "--ao",
+            "rays",
+            "--ao-rays",
+            "4",
+            "--env",
+            "cube",
+            "--view",
+            "30,40",
+        ],
+    );
+    let ndf_ao = render(
+        "shell.mmpld",
+        &[
+            "--method",
+            "ndf",
+            "--ao",
+            "fast",
+            "--env",
+            "white",
+            "--ao-strength",
+            "0.7",
+        ],
+    );
     check_all(&[
+        ("render-truth-ao.png", truth_ao),
+        ("render-ndf-ao-fast.png", ndf_ao),
         ("render-direct.png", direct),
         ("render-truth.png", truth),
         ("render-ndf.png", ndf),
@@ -295,6 +333,10 @@ fn golden_imposters_shade_to_the_golden_pixels() {
             shade("dense-f16.ndf", &["--res", "48", "--view", "30,20"]),
         ),
         ("shade-tinted.png", shade("tinted.ndf", &at_64)),
+        (
+            "shade-occluded.png",
+            shade("occluded.ndf", &["--res", "64", "--env", "cube"]),
+        ),
         ("shade-colored.png", shade("colored.ndf", &at_64)),
         (
             "shade-colored-dense.png",
