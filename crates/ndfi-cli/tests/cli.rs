@@ -824,3 +824,73 @@ fn sparse_bakes_convert_both_ways_and_shade_alike() {
         stderr(&o)
     );
 }
+
+/// Ambient occlusion's bad input: each option names itself, a file without
+/// occlusion sums refuses `shade --ao on`, and a bake with them says so in
+/// `ndfi info` and shades with or without them.
+#[test]
+fn occlusion_options_are_checked_and_the_file_says_what_it_holds() {
+    let data = scratch("ao-gas.mmpld");
+    let d = data.to_str().unwrap();
+    let o = ndfi(&["gen", "gas", "-o", d, "--n", "2000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (args, names) in [
+        (&["--ao", "rays", "--ao-rays", "0"][..], "--ao-rays"),
+        (
+            &["--ao", "rays", "--ao-distance", "-1"][..],
+            "--ao-distance",
+        ),
+        (&["--ao", "sometimes"][..], "--ao"),
+        (&["--ao-strength", "1.5"][..], "--ao-strength"),
+    ] {
+        let o = ndfi(&[&["render", d, "-o", "x.png"][..], args].concat());
+        assert!(!o.status.success(), "{args:?}");
+        let e = stderr(&o);
+        assert!(e.contains(names) && !e.contains("panicked"), "{e}");
+    }
+    let o = ndfi(&[
+        "render", d, "-o", "x.png", "--ao", "fast", "--method", "volume",
+    ]);
+    assert!(stderr(&o).contains("--ao applies to --method direct and ndf"));
+    let (plain, occluded) = (scratch("ao-plain.ndf"), scratch("ao-rays.ndf"));
+    let small = ["--res", "16", "--views", "2"];
+    for (out, extra) in [
+        (&plain, &[][..]),
+        (&occluded, &["--ao", "rays", "--ao-rays", "4"][..]),
+    ] {
+        let o = ndfi(&[&["bake", d, "-o", out.to_str().unwrap()][..], &small, extra].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let png = scratch("ao-shade.png");
+    let shade = |f: &Path, ao: &str| {
+        ndfi(&[
+            "shade",
+            f.to_str().unwrap(),
+            "-o",
+            png.to_str().unwrap(),
+            "--ao",
+            ao,
+            "--env",
+            "white",
+        ])
+    };
+    assert_clean_failure(&shade(&plain, "on"), &plain, "holds no ambient occlusion");
+    let mut shaded = Vec::new();
+    for (f, ao) in [
+        (&occluded, "auto"),
+        (&occluded, "on"),
+        (&occluded, "off"),
+        (&plain, "auto"),
+    ] {
+        assert!(shade(f, ao).status.success(), "{ao}");
+        shaded.push(std::fs::read(&png).unwrap());
+    }
+    // Off, the occluded file is the plain one (the same counts); on, darker.
+    assert_eq!(shaded[2], shaded[3]);
+    assert!(shaded[0] == shaded[1] && shaded[0] != shaded[3]);
+    let info = |f: &Path| {
+        String::from_utf8_lossy(&ndfi(&["info", f.to_str().unwrap()]).stdout).into_owned()
+    };
+    assert!(info(&plain).contains("occlusion:   none"));
+    assert!(info(&occluded).contains("per-bin ambient occlusion sums (rays, 4 a sample"));
+}
