@@ -43,6 +43,15 @@ const METHODS: [&str; 4] = [
     "direct 1-spp with AO rays",
 ];
 
+/// One dataset's PSNR per method (rows) and camera, and the yardstick per
+/// camera.
+struct Measured {
+    name: String,
+    particles: usize,
+    psnr: Vec<Vec<f64>>,
+    yardstick: Vec<f64>,
+}
+
 fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
@@ -89,7 +98,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
     let mut shown: Vec<Vec<Image>> = Vec::new();
     // Per dataset: PSNR per method (rows) and camera; the yardstick per
     // camera; and the ratio of linear RMSEs, occluded over unoccluded.
-    let mut psnr: Vec<(String, usize, Vec<Vec<f64>>, Vec<f64>)> = Vec::new();
+    let mut psnr: Vec<Measured> = Vec::new();
     let mut ratios: Vec<f64> = Vec::new();
     for (name, kind) in &datasets {
         let set = kind.generate(cfg.seed);
@@ -165,7 +174,12 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
                 shown.push(vec![c, d, b, a, reference]);
             }
         }
-        psnr.push((name.to_string(), set.len(), rows, yardstick));
+        psnr.push(Measured {
+            name: name.to_string(),
+            particles: set.len(),
+            psnr: rows,
+            yardstick,
+        });
     }
     out.csv(
         "e9_occlusion",
@@ -179,11 +193,11 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
     // Fast occlusion against none: how much of the occlusion it captures.
     let fast_gain = min(&psnr
         .iter()
-        .flat_map(|(_, _, r, _)| r[1].iter().zip(&r[2]).map(|(f, n)| f - n))
+        .flat_map(|m| m.psnr[1].iter().zip(&m.psnr[2]).map(|(f, n)| f - n))
         .collect::<Vec<_>>());
-    let detail = |f: &dyn Fn(&Vec<Vec<f64>>, &Vec<f64>) -> String| {
+    let detail = |f: &dyn Fn(&Measured) -> String| {
         psnr.iter()
-            .map(|(n, _, r, y)| format!("{n}: {}", f(r, y)))
+            .map(|m| format!("{}: {}", m.name, f(m)))
             .collect::<Vec<_>>()
             .join("; ")
     };
@@ -205,10 +219,10 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
                     .map(|r| format!("{r:.3}"))
                     .collect::<Vec<_>>()
                     .join(", "),
-                detail(&|r, y| format!(
+                detail(&|m| format!(
                     "occluded {:.2} dB mean, unoccluded {:.2} dB mean",
-                    mean(&r[0]),
-                    mean(y)
+                    mean(&m.psnr[0]),
+                    mean(&m.yardstick)
                 ))
             ),
         },
@@ -220,12 +234,12 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
             measured: fast_gain,
             threshold: 0.0,
             holds: fast_gain > 0.0,
-            detail: detail(&|r, _| {
+            detail: detail(&|m| {
                 format!(
                     "fast {:.2} dB, no AO {:.2} dB, direct 1-spp {:.2} dB (means)",
-                    mean(&r[1]),
-                    mean(&r[2]),
-                    mean(&r[3])
+                    mean(&m.psnr[1]),
+                    mean(&m.psnr[2]),
+                    mean(&m.psnr[3])
                 )
             }),
         },
@@ -241,14 +255,20 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
          {spp}×{spp} samples ({} reference rays a sample); the unoccluded NDF against the \
          unoccluded truth is the yardstick of binning. CSV: `e9_occlusion.csv`.\n",
         psnr.iter()
-            .map(|(n, p, _, _)| format!("`{n}` ({p} particles)"))
+            .map(|m| format!("`{}` ({} particles)", m.name, m.particles))
             .collect::<Vec<_>>()
             .join(", "),
         params.bins,
         DEFAULT_AO_RAYS,
     );
     let mut rows: Vec<Vec<String>> = Vec::new();
-    for (name, _, r, y) in &psnr {
+    for Measured {
+        name,
+        psnr: r,
+        yardstick: y,
+        ..
+    } in &psnr
+    {
         for (m, method) in METHODS.iter().enumerate() {
             rows.push(vec![
                 name.clone(),

@@ -353,6 +353,7 @@ pub struct FileBake {
 /// is computed. Once `stop` is set it stops with
 /// [`NdfError::Interrupted`] before the next view is written; any failure
 /// removes the partial file.
+#[allow(clippy::too_many_arguments)]
 pub fn bake_to_file(
     dataset: &DatasetInfo,
     params: &BakeParams,

@@ -86,7 +86,7 @@ pub fn parse_ao(s: &str) -> Result<Option<AoMethod>, String> {
 /// `--ao-rays`'s value: a whole number of rays, at least 1.
 pub fn parse_ao_rays(s: &str) -> Result<u32, String> {
     match s.parse::<u32>() {
-        Ok(n) if n >= 1 && n <= crate::raycast::MAX_AO_RAYS => Ok(n),
+        Ok(n) if (1..=crate::raycast::MAX_AO_RAYS).contains(&n) => Ok(n),
         _ => Err(format!(
             "not a whole number of rays in 1..={}",
             crate::raycast::MAX_AO_RAYS
