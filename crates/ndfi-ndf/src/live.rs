@@ -158,6 +158,22 @@ impl ViewSamples for BlockNormals<'_, '_> {
         ao: &Occlusion<'_>,
         sink: &mut OccludedSink<'_>,
     ) {
+        self.samples(rows, Some(ao), sink)
+    }
+    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
+        self.samples(rows, None, &mut |x, y, n, k, _| sink(x, y, n, k))
+    }
+}
+
+impl BlockNormals<'_, '_> {
+    /// Each pixel's hits as block-basis view normals and particle indices,
+    /// with their occlusions under `ao` (none without).
+    fn samples(
+        &self,
+        rows: std::ops::Range<u32>,
+        ao: Option<&Occlusion<'_>>,
+        sink: &mut OccludedSink<'_>,
+    ) {
         let n = (self.spp() * self.spp()) as usize;
         let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let mut a = Vec::with_capacity(n);
@@ -171,25 +187,11 @@ impl ViewSamples for BlockNormals<'_, '_> {
                     let n = basis.to_view(h.normal);
                     normals.push([n.x as f32, n.y as f32]);
                     ids.push(h.particle);
-                    a.push(ao.at(h.particle, h.normal));
+                    if let Some(ao) = ao {
+                        a.push(ao.at(h.particle, h.normal));
+                    }
                 }
                 sink(x, y, &normals, &ids, &a);
-            })
-    }
-    fn view_samples(&self, rows: std::ops::Range<u32>, sink: &mut SampleSink<'_>) {
-        let n = (self.spp() * self.spp()) as usize;
-        let (mut normals, mut ids) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        self.sampler
-            .trace_rows(rows, &mut |x, y, hits: &[Option<Hit>]| {
-                let basis = self.blocks.of(x, y);
-                normals.clear();
-                ids.clear();
-                for h in hits.iter().flatten() {
-                    let n = basis.to_view(h.normal);
-                    normals.push([n.x as f32, n.y as f32]);
-                    ids.push(h.particle);
-                }
-                sink(x, y, &normals, &ids);
             })
     }
 }

@@ -24,7 +24,7 @@
 //! the polynomial `O(n) = q₀ + q·n + …` those coefficients make (9 `i16`s a
 //! particle with fixed scales), and `A = 1 − clamp(O, 0, 1)`.
 //!
-//! Limits (measured against 256 reference rays, see the `bench` tests):
+//! Limits (measured against 256 reference rays, `ndfi bench ao`):
 //! bands 0–2 blur sharp contact shadows (26–35 dB PSNR at the defaults);
 //! occluders smaller than the gaps between the `K` directions can be
 //! missed; with a finite `D` only the front-most occluder of a pixel is
@@ -860,7 +860,7 @@ mod tests {
     }
 
     /// A dense random-walk chain confined to a ball: a protein-like blob.
-    pub(super) fn chain(n: usize, seed: u64) -> Vec<[f32; 3]> {
+    fn chain(n: usize, seed: u64) -> Vec<[f32; 3]> {
         let ball = (n as f64 / 0.35).cbrt();
         let mut rng = ndfi_math::SplitMix64::new(seed);
         let mut p = Vec3::new(0.0, 0.0, 0.0);
@@ -924,168 +924,5 @@ mod tests {
         // (measured 0.124 here, against 0.03 unbounded).
         let e = mean_error(&s, &p, 48);
         assert!(e < 0.15, "mean absolute error {e}");
-    }
-}
-#[cfg(test)]
-mod bench {
-    use super::*;
-    use crate::camera::Camera;
-    use crate::occlusion::{AoMethod, AoParams, Occlusion, SceneAo};
-    use ndfi_particles::synth::SynthKind;
-    use ndfi_particles::ParticleSet;
-    use std::time::Instant;
-
-    fn dataset(name: &str, n: usize) -> ParticleSet {
-        if name == "chain" {
-            return ParticleSet::from_positions(&super::tests::chain(n, 11), 1.0);
-        }
-        SynthKind::parse(name, n).expect("kind").generate(7)
-    }
-
-    /// Per-pixel mean `A` over the hit samples (background 1).
-    fn image(s: &Scene, side: u32, ss: u32, ao: &Occlusion) -> Vec<f32> {
-        let cam = Camera::ortho(s.frame(), ViewBasis::from_az_el(30.0, 20.0), side, side);
-        let sampler = s.sampler(&cam, ss);
-        let rows: Vec<u32> = (0..side).collect();
-        rows.par_iter()
-            .flat_map_iter(|&y| {
-                let mut out = vec![1.0f32; side as usize];
-                sampler.trace_rows(y..y + 1, &mut |x, _, h| {
-                    let (mut sum, mut n) = (0.0, 0);
-                    for h in h.iter().flatten() {
-                        sum += ao.at(h.particle, h.normal);
-                        n += 1;
-                    }
-                    if n > 0 {
-                        out[x as usize] = sum / n as f32;
-                    }
-                });
-                out
-            })
-            .collect()
-    }
-
-    fn psnr(a: &[f32], b: &[f32]) -> f64 {
-        let mse = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| ((x - y) as f64).powi(2))
-            .sum::<f64>()
-            / a.len() as f64;
-        -10.0 * mse.log10()
-    }
-
-    #[test]
-    #[ignore]
-    fn accuracy_table() {
-        let n: usize = std::env::var("AO_N")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(50_000);
-        let side: u32 = std::env::var("AO_SIDE")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(256);
-        let rays: u32 = std::env::var("AO_RAYS")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(256);
-        let sets = std::env::var("AO_SETS").unwrap_or("slab,gas,sphere-smooth,chain".into());
-        let opts =
-            std::env::var("AO_OPTS").unwrap_or("32:1.5:2,32:3:2,16:1.5:2,64:1.5:2,32:1.5:1".into());
-        let dist: f32 = std::env::var("AO_D")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(f32::INFINITY);
-        for name in sets.split(',') {
-            let set = dataset(name, n);
-            let s = Scene::new(&set);
-            let t = Instant::now();
-            let by_rays = SceneAo::new(
-                &s,
-                AoParams {
-                    method: AoMethod::Rays,
-                    rays,
-                    distance: dist,
-                },
-            );
-            let reference = image(&s, side, 2, &by_rays.occlusion(&s));
-            println!(
-                "{name}: {} particles, reference {rays} rays {:.1}s",
-                s.len(),
-                t.elapsed().as_secs_f64()
-            );
-            for o in opts.split(',') {
-                let v: Vec<&str> = o.split(':').collect();
-                let p = FastAoParams {
-                    directions: v[0].parse().unwrap(),
-                    pixels_per_radius: v[1].parse().unwrap(),
-                    order: v[2].parse().unwrap(),
-                    distance: dist,
-                    ..FastAoParams::default()
-                };
-                let t = Instant::now();
-                let ao = FastAo::build(&s, &p);
-                let bt = t.elapsed().as_secs_f64();
-                let img = image(&s, side, 2, &Occlusion::fast(&s, &ao));
-                let mean = |a: &[f32]| a.iter().map(|&v| v as f64).sum::<f64>() / a.len() as f64;
-                println!("  K={} ppr={} order={} res={}: PSNR {:.2} dB  mean fast {:.4} ref {:.4}  build {:.3}s",
-                    p.directions, p.pixels_per_radius, p.order, ao.resolution, psnr(&img, &reference), mean(&img), mean(&reference), bt);
-            }
-        }
-    }
-
-    #[test]
-    #[ignore]
-    fn time_million() {
-        let sets = std::env::var("AO_SETS").unwrap_or("slab,gas".into());
-        let n: usize = std::env::var("AO_N")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1_000_000);
-        let opts = std::env::var("AO_OPTS").unwrap_or("32:1.5:2".into());
-        for name in sets.split(',') {
-            let set = dataset(name, n);
-            let s = Scene::new(&set);
-            for o in opts.split(',') {
-                let v: Vec<&str> = o.split(':').collect();
-                let p = FastAoParams {
-                    directions: v[0].parse().unwrap(),
-                    pixels_per_radius: v[1].parse().unwrap(),
-                    order: v[2].parse().unwrap(),
-                    ..FastAoParams::default()
-                };
-                let mut times = Vec::new();
-                let mut res = 0;
-                for _ in 0..3 {
-                    let t = Instant::now();
-                    let ao = FastAo::build(&s, &p);
-                    times.push(t.elapsed().as_secs_f64());
-                    res = ao.resolution;
-                }
-                times.sort_by(f64::total_cmp);
-                let ao = FastAo::build(&s, &p);
-                let ns: Vec<Vec3> = directions(1024);
-                let t = Instant::now();
-                let mut sum = 0.0f32;
-                for i in 0..10_000_000u32 {
-                    sum += ao.at(
-                        std::hint::black_box(i % s.len() as u32),
-                        ns[(i % 1024) as usize],
-                    );
-                }
-                let at_ns = t.elapsed().as_secs_f64() * 1e9 / 1e7;
-                println!("  at(): {at_ns:.1} ns ({sum}), {} bytes", ao.memory_bytes());
-                println!(
-                    "{name} {} particles K={} ppr={} order={} res={res}: median {:.3}s ({:?})",
-                    s.len(),
-                    p.directions,
-                    p.pixels_per_radius,
-                    p.order,
-                    times[1],
-                    times
-                );
-            }
-        }
     }
 }
