@@ -323,4 +323,25 @@ mod tests {
         };
         draw(&mut Image::new(64, 64, [0.0; 4]), &many);
     }
+
+    /// A note (ambient occlusion on) follows the title and widens the key
+    /// to fit it; the swatches are unchanged.
+    #[test]
+    fn a_note_follows_the_title_and_the_key_makes_room() {
+        let key = Legend::Swatches {
+            title: "type".into(),
+            entries: vec![("1".into(), [1.0, 0.0, 0.0]), ("2".into(), [0.0, 0.0, 1.0])],
+            more: 0,
+        };
+        let noted = key.clone().with_note("AO rays, 16 a sample");
+        match &noted {
+            Legend::Swatches { title, entries, .. } => {
+                assert_eq!(title, "type; AO rays, 16 a sample");
+                assert_eq!(entries.len(), 2);
+            }
+            other => panic!("{other:?}"),
+        }
+        let (a, b) = (layout(&key, 512, 512), layout(&noted, 512, 512));
+        assert!(b.rect.w > a.rect.w && b.rect.h == a.rect.h);
+    }
 }

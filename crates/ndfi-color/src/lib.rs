@@ -305,6 +305,15 @@ pub enum Legend {
 pub const MAX_SWATCHES: usize = 24;
 
 impl Legend {
+    /// This legend with `note` after its title (`type; AO rays 16`): what
+    /// a picture's key says about how it was drawn, such as ambient
+    /// occlusion being on.
+    pub fn with_note(mut self, note: &str) -> Legend {
+        let (Legend::Ramp { title, .. } | Legend::Swatches { title, .. }) = &mut self;
+        *title = format!("{title}; {note}");
+        self
+    }
+
     /// The legend as a one-line JSON string (the imposter's `color_legend`
     /// metadata, docs/design.md §5.1); [`Legend::from_metadata`] reads it back.
     pub fn to_metadata(&self) -> String {

@@ -199,7 +199,12 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     // The volume and its blend are tinted by --tf-color, not the particles.
     let drawn = matches!(args.method, Method::Direct | Method::Ndf)
         && !matches!(args.shading.colors(&set), ColorSource::White);
-    let legend = legend_to_draw(args.legend, legend, drawn);
+    let ao_params = args.ao.params()?;
+    // The key says how the picture was drawn: with occlusion, which one.
+    let legend = legend_to_draw(args.legend, legend, drawn).map(|l| match &ao_params {
+        Some(p) => l.with_note(&format!("AO {}", p.describe())),
+        None => l,
+    });
     let legend = legend.as_ref();
     let t0 = Instant::now();
     let scene = Scene::with_frame(&set, framing.unwrap_or_else(|| set.bounding_sphere()));
@@ -210,7 +215,6 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     let brdf = glyph.brdf();
     let lighting = spec.lighting(cam.basis(), read_image)?;
     let colors = args.shading.colors(&set);
-    let ao_params = args.ao.params()?;
     if ao_params.is_some() && matches!(args.method, Method::Volume | Method::Blend) {
         bail!("--ao applies to --method direct and ndf (sphere glyphs)");
     }

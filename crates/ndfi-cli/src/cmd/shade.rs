@@ -60,6 +60,8 @@ pub fn run(args: Args) -> Result<()> {
     let lighting = spec.lighting(&basis, read_image)?;
     let glyph = spec.glyph();
     let t0 = Instant::now();
+    // The baked occlusion shaded, for the legend's note.
+    let mut occluded = None;
     let (mut img, legend) = if let Some(eff) = EffectiveBrdf::try_open(&args.imposter)? {
         if lighting.env.is_some() {
             bail!("effective-BRDF tables hold directional lighting only: --env does not apply");
@@ -79,8 +81,9 @@ pub fn run(args: Args) -> Result<()> {
             "off" => imp.set_occlusion(false),
             _ => {}
         }
-        if let (true, Some(ao)) = (imp.shades_occlusion(), &imp.info().params.ao) {
+        if let (true, Some(ao)) = (imp.shades_occlusion(), imp.info().params.ao) {
             eprintln!("ambient occlusion: {} (baked)", ao.describe());
+            occluded = Some(ao);
         }
         let interp = args.interp;
         let img = render_imposter(
@@ -106,6 +109,10 @@ pub fn run(args: Args) -> Result<()> {
     let took = t0.elapsed();
     spec.expose(&mut img);
     if let Some(l) = legend_to_draw(args.legend, legend, true) {
+        let l = match occluded {
+            Some(ao) => l.with_note(&format!("AO {}", ao.describe())),
+            None => l,
+        };
         legend::draw(&mut img, &l);
     }
     let depth = if args.png16 {
