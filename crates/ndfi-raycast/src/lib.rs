@@ -1,6 +1,7 @@
 //! The sphere-glyph ray caster of ndfi: cameras and framing (docs/design.md §2),
 //! first-hit queries over millions of spheres, the one sample loop that the
-//! ground truth and the NDF bake share, and the supersampled renderer.
+//! ground truth and the NDF bake share, ambient occlusion, and the
+//! supersampled renderer.
 //!
 //! All geometry is relative to the frame centre `c` (the offset removed in
 //! f64), so a translated dataset renders the same image.
@@ -11,7 +12,9 @@
 //! two splatters, `ortho` (whole-view, with its SIMD depth test and all its
 //! `unsafe` in `ortho::simd`) and `splat` (perspective tiles); then
 //! `sampler`, which dispatches a view to one of them and holds the `Scene`
-//! methods that make a sampler; `render` on top.
+//! methods that make a sampler; `fast_ao` (the precomputed occlusion, its
+//! own z-buffers over the scene) and `occlusion` (a sample's `A` by rays or
+//! by that precompute, docs/design.md §4.10) beside them; `render` on top.
 
 mod bvh;
 mod camera;
