@@ -218,6 +218,13 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
     if ao_params.is_some() && matches!(args.method, Method::Volume | Method::Blend) {
         bail!("--ao applies to --method direct and ndf (sphere glyphs)");
     }
+    if ao_params.is_some_and(|p| p.method == ndfi::raycast::AoMethod::Fast) {
+        // Seconds a million particles: say so before the wait.
+        eprintln!(
+            "ambient occlusion: precomputing the fast estimate for {} particles…",
+            set.len()
+        );
+    }
     let t_ao = Instant::now();
     let ao = ao_params.map(|p| SceneAo::new(&scene, p));
     if let Some(a) = &ao {
