@@ -107,6 +107,19 @@ impl Channel {
         }
     }
 
+    /// The channels a film with colour sums (`color`) and occlusion (`ao`)
+    /// carries, in file order: the one rule of the bake and the live NDF.
+    pub fn carried(color: bool, ao: bool) -> Vec<Channel> {
+        Channel::ALL
+            .into_iter()
+            .filter(|c| match c {
+                Channel::Albedo => color,
+                Channel::Occlusion => ao,
+                Channel::OcclusionAlbedo => color && ao,
+            })
+            .collect()
+    }
+
     /// Whether each sample's values are multiplied by its occlusion.
     pub fn occluded(self) -> bool {
         matches!(self, Channel::Occlusion | Channel::OcclusionAlbedo)

@@ -231,15 +231,7 @@ impl LiveNdf {
     /// The film's channels for this NDF's colour and occlusion, in file
     /// order (the bake's rule, [`crate::BakeParams::channels`]).
     fn channels(&self) -> Vec<Channel> {
-        let (color, ao) = (self.albedo.is_some(), self.ao.is_some());
-        Channel::ALL
-            .into_iter()
-            .filter(|c| match c {
-                Channel::Albedo => color,
-                Channel::Occlusion => ao,
-                Channel::OcclusionAlbedo => color && ao,
-            })
-            .collect()
+        Channel::carried(self.albedo.is_some(), self.ao.is_some())
     }
 
     /// New, unsampled slices for the channels asked for.
@@ -338,9 +330,12 @@ impl LiveNdf {
     /// known-zero maps), saturating: callers refuse sizes above their limit
     /// before allocating ([`crate::MAX_SLICE_BYTES`] for the CLI).
     pub fn bytes_for(cam: &Camera, params: &LiveParams, colored: bool, occluded: bool) -> u64 {
-        // Colour adds three sums to each count, occlusion one (and three
-        // more with colour).
-        let per_bin = 4 * (1 + 3 * colored as u64 + occluded as u64 * (1 + 3 * colored as u64));
+        // Four bytes a bin for the count and for each value a channel sums.
+        let widths: usize = Channel::carried(colored, occluded)
+            .iter()
+            .map(|c| c.width())
+            .sum();
+        let per_bin = 4 * (1 + widths as u64);
         let b2 = (params.bins as u64).saturating_mul(params.bins as u64);
         let sizes = Self::sizes_for(cam);
         let (w, h) = (sizes[0].0 as u64, sizes[0].1 as u64);

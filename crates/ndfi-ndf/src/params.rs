@@ -165,14 +165,7 @@ impl BakeParams {
 
     /// The channels the bake carries beside the counts, in file order.
     pub fn channels(&self) -> Vec<Channel> {
-        Channel::ALL
-            .into_iter()
-            .filter(|c| match c {
-                Channel::Albedo => self.color,
-                Channel::Occlusion => self.ao.is_some(),
-                Channel::OcclusionAlbedo => self.color && self.ao.is_some(),
-            })
-            .collect()
+        Channel::carried(self.color, self.ao.is_some())
     }
 
     /// Bytes the sparse writer holds besides the slices: one view's encoded

@@ -21,8 +21,8 @@ use ndfi::ndf::{
 use ndfi::particles::{ListInfo, ParticleSet, DEFAULT_RADIUS};
 use ndfi::raycast::{render_occluded, ColorSource, Scene, SceneAo};
 use ndfi::spec::{
-    parse_interp, parse_mapping, parse_mip, BakeSpec, InputSpec, ShadeSpec, ViewSpec, VolumeSpec,
-    NORMALIZED, VALUE_OPTIONS, VIEW_OPTIONS,
+    parse_interp, parse_mapping, parse_mip, AoSpec, BakeSpec, InputSpec, ShadeSpec, ViewSpec,
+    VolumeSpec, NORMALIZED, VALUE_OPTIONS, VIEW_OPTIONS,
 };
 use ndfi::volume::Volume;
 use numpy::{
@@ -750,13 +750,13 @@ fn render<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let o = options(kwargs, true, "render")?;
     // The CLI's words and checks (`--ao`, `--ao-rays`, `--ao-distance`).
-    let mut words = BakeSpec::default();
+    let mut spec = AoSpec::default();
     for (name, value) in ao_words(ao, ao_rays, ao_distance) {
         if let Some(v) = value {
-            words.set(name, &v).map_err(|e| option_error(name, &v, e))?;
+            spec.set(name, &v).map_err(|e| option_error(name, &v, e))?;
         }
     }
-    let ao = words.ao.params().map_err(value_error)?;
+    let ao = spec.params().map_err(value_error)?;
     if ao.is_some() && matches!(method, "volume" | "blend") {
         return Err(value_error("ao applies to method direct and ndf only"));
     }

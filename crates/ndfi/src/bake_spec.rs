@@ -57,6 +57,19 @@ impl Default for AoSpec {
 }
 
 impl AoSpec {
+    /// Sets `--ao`, `--ao-rays` or `--ao-distance` from `value`, as the CLI
+    /// parses it; `Ok(false)` for any other name.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
+        let err = |e: String| format!("{name} {value}: {e}");
+        match name {
+            "--ao" => self.method = parse_ao(value).map_err(err)?,
+            "--ao-rays" => self.rays = parse_ao_rays(value).map_err(err)?,
+            "--ao-distance" => self.distance = parse_ao_distance(value).map_err(err)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
     /// The checked parameters, `None` when off.
     pub fn params(&self) -> Result<Option<AoParams>, String> {
         let Some(method) = self.method else {
@@ -158,10 +171,7 @@ impl BakeSpec {
             "--mapping" => self.mapping = parse_mapping(value).map_err(err)?,
             "--repr" => self.repr = parse_repr(value).map_err(err)?,
             "--dtype" => self.dtype = parse_dtype(value).map_err(err)?,
-            "--ao" => self.ao.method = parse_ao(value).map_err(err)?,
-            "--ao-rays" => self.ao.rays = parse_ao_rays(value).map_err(err)?,
-            "--ao-distance" => self.ao.distance = parse_ao_distance(value).map_err(err)?,
-            _ => return Ok(false),
+            _ => return self.ao.set(name, value),
         }
         Ok(true)
     }
