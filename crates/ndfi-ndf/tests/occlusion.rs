@@ -347,3 +347,35 @@ fn the_memory_estimate_counts_the_occlusion_sums() {
         );
     }
 }
+
+/// With colour, the occluded tinted part comes from the per-sample sums of
+/// `A·albedo`: the coloured occluded NDF matches the coloured occluded
+/// ground truth of the same samples as closely as the coloured NDF matches
+/// its unoccluded truth, far closer than occlusion moves the picture.
+#[test]
+fn coloured_occlusion_matches_the_coloured_occluded_ground_truth() {
+    let (set, albedo) = coloured(3000);
+    let scene = Scene::new(&set);
+    let ao = SceneAo::new(&scene, rays(8));
+    let occ = ao.occlusion(&scene);
+    let lambert = Lambert { albedo: [0.8; 3] };
+    let l = lighting();
+    let colors = ColorSource::Particles(&set);
+    let p = LiveParams {
+        bins: 8,
+        spp: 3,
+        ..LiveParams::default()
+    };
+    for cam in cameras(&scene) {
+        let (w, h) = (cam.width(), cam.height());
+        let truth_ao = render_occluded(&scene, &cam, 3, &lambert, &l, colors, Some(&occ));
+        let truth = render_occluded(&scene, &cam, 3, &lambert, &l, colors, None);
+        let shade = |ao: Option<&SceneAo>| {
+            live_of(&scene, &cam, &p, Some(&albedo), ao).shade(w, h, &lambert, &l, MipChoice::Auto)
+        };
+        let (with, without) = (rmse(&shade(Some(&ao)), &truth_ao), rmse(&shade(None), &truth));
+        let moved = rmse(&truth, &truth_ao);
+        assert!(with <= 1.1 * without, "{with} vs {without}");
+        assert!(moved > 5.0 * with, "occlusion moves the picture {moved}, error {with}");
+    }
+}
