@@ -373,9 +373,15 @@ fn coloured_occlusion_matches_the_coloured_occluded_ground_truth() {
         let shade = |ao: Option<&SceneAo>| {
             live_of(&scene, &cam, &p, Some(&albedo), ao).shade(w, h, &lambert, &l, MipChoice::Auto)
         };
-        let (with, without) = (rmse(&shade(Some(&ao)), &truth_ao), rmse(&shade(None), &truth));
+        let (with, without) = (
+            rmse(&shade(Some(&ao)), &truth_ao),
+            rmse(&shade(None), &truth),
+        );
         let moved = rmse(&truth, &truth_ao);
         assert!(with <= 1.1 * without, "{with} vs {without}");
-        assert!(moved > 5.0 * with, "occlusion moves the picture {moved}, error {with}");
+        assert!(
+            moved > 5.0 * with,
+            "occlusion moves the picture {moved}, error {with}"
+        );
     }
 }
