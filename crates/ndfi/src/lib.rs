@@ -14,5 +14,4 @@ pub use ndfi_raycast as raycast;
 pub use ndfi_shade as shade;
 pub use ndfi_volume as volume;
 
-mod bake_spec;
 pub mod spec;

@@ -3,6 +3,7 @@
 //! `ndfi view DATA --bake-res W`, Python's `ndfi.bake`), so that the same
 //! numbers write the same file wherever they are given.
 
+use super::options::{field, Choice, OptionDef, Options, SpecError};
 use crate::color::Legend;
 use crate::math::NormalMapping;
 use crate::ndf::{BakeParams, Dtype, Repr};
@@ -57,21 +58,8 @@ impl Default for AoSpec {
 }
 
 impl AoSpec {
-    /// Sets `--ao`, `--ao-rays` or `--ao-distance` from `value`, as the CLI
-    /// parses it; `Ok(false)` for any other name.
-    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
-        let err = |e: String| format!("{name} {value}: {e}");
-        match name {
-            "--ao" => self.method = parse_ao(value).map_err(err)?,
-            "--ao-rays" => self.rays = parse_ao_rays(value).map_err(err)?,
-            "--ao-distance" => self.distance = parse_ao_distance(value).map_err(err)?,
-            _ => return Ok(false),
-        }
-        Ok(true)
-    }
-
     /// The checked parameters, `None` when off.
-    pub fn params(&self) -> Result<Option<AoParams>, String> {
+    pub fn params(&self) -> Result<Option<AoParams>, SpecError> {
         let Some(method) = self.method else {
             return Ok(None);
         };
@@ -80,7 +68,7 @@ impl AoSpec {
             rays: self.rays,
             distance: self.distance,
         };
-        p.validate()?;
+        p.validate().map_err(SpecError::Invalid)?;
         Ok(Some(p))
     }
 }
@@ -139,54 +127,6 @@ impl Default for BakeSpec {
 }
 
 impl BakeSpec {
-    /// The options [`BakeSpec::set`] takes.
-    pub const OPTIONS: [&'static str; 10] = [
-        "--res",
-        "--views",
-        "--bins",
-        "--spp",
-        "--mapping",
-        "--repr",
-        "--dtype",
-        "--ao",
-        "--ao-rays",
-        "--ao-distance",
-    ];
-    /// The flags [`BakeSpec::set_flag`] takes.
-    pub const FLAGS: [&'static str; 2] = ["--hemisphere", "--no-colors"];
-
-    /// Sets the option `name` (e.g. `--res`) from `value`, as the CLI
-    /// parses it; `Ok(false)` when `name` is not a bake option. Ranges are
-    /// [`BakeParams::validate`]'s.
-    pub fn set(&mut self, name: &str, value: &str) -> Result<bool, String> {
-        let err = |e: String| format!("{name} {value}: {e}");
-        let count = || -> Result<u32, String> {
-            value.parse().map_err(|_| err("not a whole number".into()))
-        };
-        match name {
-            "--res" => self.res = count()?,
-            "--views" => self.views = count()?,
-            "--bins" => self.bins = count()?,
-            "--spp" => self.spp = count()?,
-            "--mapping" => self.mapping = parse_mapping(value).map_err(err)?,
-            "--repr" => self.repr = parse_repr(value).map_err(err)?,
-            "--dtype" => self.dtype = parse_dtype(value).map_err(err)?,
-            _ => return self.ao.set(name, value),
-        }
-        Ok(true)
-    }
-
-    /// Sets the flag `name` (`--hemisphere`, `--no-colors`); `false` when
-    /// `name` is not a bake flag.
-    pub fn set_flag(&mut self, name: &str) -> bool {
-        match name {
-            "--hemisphere" => self.hemisphere = true,
-            "--no-colors" => self.no_colors = true,
-            _ => return false,
-        }
-        true
-    }
-
     /// How `set`'s colours reach the bake: [`ColorSource::of`], off with
     /// `--no-colors`.
     pub fn colors<'a>(&self, set: &'a crate::particles::ParticleSet) -> ColorSource<'a> {
@@ -203,7 +143,7 @@ impl BakeSpec {
         colors: &ColorSource<'_>,
         source: &std::path::Path,
         legend: Option<&Legend>,
-    ) -> Result<BakeParams, String> {
+    ) -> Result<BakeParams, SpecError> {
         let color = matches!(colors, ColorSource::Particles(_));
         // What the baked colours mean: the sums' colouring, or the tint's.
         let colored = !matches!(colors, ColorSource::White);
@@ -252,6 +192,144 @@ pub fn parse_dtype(s: &str) -> Result<Dtype, String> {
         .ok_or_else(|| format!("not one of {}", Dtype::ALL.map(Dtype::arg).join(", ")))
 }
 
+fn ao_choices() -> Vec<Choice> {
+    let mut c = vec![("off", None)];
+    c.extend(AoMethod::ALL.map(|m| (m.name(), None)));
+    c
+}
+
+impl Options for AoSpec {
+    const OPTIONS: &'static [OptionDef] = &[
+        OptionDef::value(
+            "--ao",
+            "off|rays|fast",
+            "Ambient occlusion: off; rays (the reference: --ao-rays stratified cosine rays per \
+             sample, deterministic); or fast (each particle's visibility precomputed once from \
+             orthographic splats, then looked up per sample). It darkens the ambient and \
+             environment light of what is hidden, never the direct lights. Off by default: it \
+             changes what those terms mean, and rays cost N rays a sample.",
+        )
+        .default("off")
+        .choices(ao_choices),
+        OptionDef::value("--ao-rays", "N", "Rays per sample of --ao rays.").default("16"),
+        OptionDef::value(
+            "--ao-distance",
+            "D",
+            "Spheres farther than D (data units) along a ray do not occlude (default: unbounded).",
+        )
+        .default("inf")
+        .signed(),
+    ];
+
+    fn set(&mut self, name: &str, value: &str) -> Result<bool, SpecError> {
+        match name {
+            "--ao" => self.method = field(name, value, parse_ao)?,
+            "--ao-rays" => self.rays = field(name, value, parse_ao_rays)?,
+            "--ao-distance" => self.distance = field(name, value, parse_ao_distance)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+}
+
+fn mapping_choices() -> Vec<Choice> {
+    NormalMapping::ALL
+        .map(|m| (m.name(), Some(m.help())))
+        .to_vec()
+}
+
+/// A `--repr` value's help line.
+pub fn repr_help(r: Repr) -> Option<&'static str> {
+    Some(match r {
+        Repr::Dense => "every bin of every pixel in --dtype (numpy loads each level as one array)",
+        Repr::Sparse => {
+            "only the non-zero bins, as exact integer counts in CSR form: lossless, \
+             shades to the same bits, typically 20-60× smaller than dense f32"
+        }
+    })
+}
+
+fn repr_choices() -> Vec<Choice> {
+    Repr::ALL.map(|r| (r.name(), repr_help(r))).to_vec()
+}
+
+fn dtype_choices() -> Vec<Choice> {
+    Dtype::ALL.map(|d| (d.arg(), None)).to_vec()
+}
+
+/// A whole number, within [`BakeParams::validate`]'s ranges (checked there).
+fn count(v: &str) -> Result<u32, String> {
+    v.parse().map_err(|_| "not a whole number".to_string())
+}
+
+impl Options for BakeSpec {
+    /// The bake's own options; [`BakeSpec::set`] also takes [`AoSpec`]'s
+    /// (front ends declare those once, as [`AoSpec`]'s).
+    const OPTIONS: &'static [OptionDef] = &[
+        OptionDef::value("--res", "W", "Imposter side W in pixels at mip level 0.").default("256"),
+        OptionDef::value("--views", "V", "V: V×V octahedral view directions over the sphere.")
+            .default("8"),
+        OptionDef::value("--bins", "B", "B: B×B normal bins per pixel.").default("8"),
+        OptionDef::value("--spp", "S", "S: S×S stratified samples per pixel.").default("4"),
+        OptionDef::value(
+            "--mapping",
+            "MAPPING",
+            "Normal-bin mapping (equal-area shades closer to the ground truth at B ≥ 8: docs/eval, E2).",
+        )
+        .default("equal-area")
+        .choices(mapping_choices),
+        OptionDef::flag(
+            "--hemisphere",
+            "Bake only the upper hemisphere of view directions (z ≥ 0).",
+        ),
+        OptionDef::value(
+            "--repr",
+            "REPR",
+            "How the file stores the histograms (docs/design.md §5).",
+        )
+        .default("sparse")
+        .choices(repr_choices),
+        OptionDef::value(
+            "--dtype",
+            "DTYPE",
+            "Value type of a dense file's histograms, and of a sparse file's colour sums \
+             (sparse counts are exact integers).",
+        )
+        .default("f32")
+        .choices(dtype_choices),
+        OptionDef::flag(
+            "--no-colors",
+            "Bake no colour even if the particles differ in colour (by default such data gets \
+             per-bin albedo sums beside the counts, 4× the size; one colour for every particle \
+             is recorded as a tint, not baked per bin).",
+        ),
+    ];
+
+    fn set(&mut self, name: &str, value: &str) -> Result<bool, SpecError> {
+        let v = value;
+        match name {
+            "--res" => self.res = field(name, v, count)?,
+            "--views" => self.views = field(name, v, count)?,
+            "--bins" => self.bins = field(name, v, count)?,
+            "--spp" => self.spp = field(name, v, count)?,
+            "--mapping" => self.mapping = field(name, v, parse_mapping)?,
+            "--repr" => self.repr = field(name, v, parse_repr)?,
+            "--dtype" => self.dtype = field(name, v, parse_dtype)?,
+            _ => return self.ao.set(name, value),
+        }
+        Ok(true)
+    }
+
+    fn set_flag(&mut self, name: &str) -> bool {
+        match name {
+            "--hemisphere" => self.hemisphere = true,
+            "--no-colors" => self.no_colors = true,
+            _ => return false,
+        }
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -295,10 +373,14 @@ mod tests {
         assert!(!s.set_flag("--res"));
         let e = s.set("--repr", "csr").unwrap_err();
         assert!(
-            e.contains("--repr csr") && e.contains("dense, sparse"),
+            e.to_string().contains("--repr csr") && e.to_string().contains("dense, sparse"),
             "{e}"
         );
-        assert!(s.set("--res", "-1").unwrap_err().contains("whole number"));
+        assert!(s
+            .set("--res", "-1")
+            .unwrap_err()
+            .to_string()
+            .contains("whole number"));
     }
 
     /// One colour is a tint, colours that vary are per-bin sums, and
