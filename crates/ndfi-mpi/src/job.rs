@@ -374,7 +374,7 @@ impl Exchange<'_> {
         if header[0] == STOPPED {
             return Err(NdfError::Interrupted);
         }
-        let bad = |m: String| NdfError::Params(format!("rank {from} sent {m}"));
+        let bad = |m: String| NdfError::Protocol(format!("rank {from} sent {m}"));
         let [_, r0, r1, n, na] = header;
         let (w, h) = (cam.width() as u64, cam.height() as u64);
         let most = w * h * (self.params.spp as u64).pow(2);
@@ -423,7 +423,7 @@ impl Exchange<'_> {
         let ranges = tile_ranges(&mine, color, &cam, spp, self.ranks);
         let count = |n: usize| -> Result<i32> {
             i32::try_from(n).map_err(|_| {
-                NdfError::Params("a tile's hits are too many for one MPI message".into())
+                NdfError::Protocol("a tile's hits are too many for one MPI message".into())
             })
         };
         let send_counts = ranges
@@ -460,7 +460,7 @@ impl Exchange<'_> {
             for (&d, &c) in recv_displs.iter().zip(&recv_counts) {
                 merge
                     .merge(&theirs[d as usize..d as usize + c as usize])
-                    .map_err(|m| NdfError::Params(format!("hits from another rank: {m}")))?;
+                    .map_err(|m| NdfError::Protocol(format!("hits from another rank: {m}")))?;
             }
             merge.hits(cam, spp)?
         };

@@ -178,7 +178,7 @@ pub fn bake_views(
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
     if params.color != albedo.is_some() || albedo.is_some_and(|a| a.len() != scene.len()) {
-        return Err(NdfError::Params(
+        return Err(NdfError::Internal(
             "colour needs one albedo per particle of the scene, and only with `color`".into(),
         ));
     }
@@ -221,8 +221,21 @@ pub fn bake_views_from(
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
     params.validate()?;
+    views_checked(params, albedo, ao, prepare, consume, progress)
+}
+
+/// [`bake_views_from`] of parameters already validated (once a bake: the
+/// entry points check, the chain below them does not again).
+fn views_checked(
+    params: &BakeParams,
+    albedo: Option<&[[f32; 3]]>,
+    ao: Option<&Occlusion<'_>>,
+    prepare: &ViewPreparer<'_, '_>,
+    consume: &mut ViewConsumer<'_>,
+    progress: &dyn Fn(usize, usize),
+) -> Result<u64> {
     if params.ao.is_some() != ao.is_some() {
-        return Err(NdfError::Params(
+        return Err(NdfError::Internal(
             "occlusion sums need the occlusion of the scene's samples, and only with `ao`".into(),
         ));
     }
@@ -257,7 +270,7 @@ pub fn bake_views_from(
         });
         // The consumer only hangs up early after an error it has sent, or
         // a panic that the join below re-raises.
-        let hung_up = || NdfError::Params("the view consumer stopped".into());
+        let hung_up = || NdfError::Internal("the view consumer stopped".into());
         let take_back = |free: &mut Vec<Levels>, done: &mut usize| -> Result<()> {
             let (levels, result) = back.recv().map_err(|_| hung_up())?;
             result?;
@@ -329,11 +342,11 @@ fn view_albedo<'a>(
     Ok(match source {
         _ if !color => None,
         ViewSource::Scene(_) => Some(albedo.ok_or_else(|| {
-            NdfError::Params("a coloured bake of a scene needs its albedos".into())
+            NdfError::Internal("a coloured bake of a scene needs its albedos".into())
         })?),
         ViewSource::Hits(h) if h.albedo().len() == h.normals().len() => Some(h.albedo()),
         ViewSource::Hits(_) => {
-            return Err(NdfError::Params(
+            return Err(NdfError::Internal(
                 "a coloured bake needs an albedo for every hit".into(),
             ))
         }
@@ -365,6 +378,21 @@ pub fn bake_to_file(
     stop: &AtomicBool,
 ) -> Result<FileBake> {
     params.validate()?;
+    to_file_checked(dataset, params, out, albedo, ao, prepare, progress, stop)
+}
+
+/// [`bake_to_file`] of parameters already validated.
+#[allow(clippy::too_many_arguments)]
+fn to_file_checked(
+    dataset: &DatasetInfo,
+    params: &BakeParams,
+    out: &Path,
+    albedo: Option<&[[f32; 3]]>,
+    ao: Option<&Occlusion<'_>>,
+    prepare: &ViewPreparer<'_, '_>,
+    progress: &dyn Fn(usize, usize),
+    stop: &AtomicBool,
+) -> Result<FileBake> {
     let bins = NormalBins::new(params.mapping, params.bins);
     let meta = header::encode(dataset, params, &bins);
     let mut writer = ImposterSink::create(out, meta, params)?;
@@ -374,7 +402,7 @@ pub fn bake_to_file(
         }
         writer.write_view(k, tensors)
     };
-    let hits = match bake_views_from(params, albedo, ao, prepare, &mut write, progress) {
+    let hits = match views_checked(params, albedo, ao, prepare, &mut write, progress) {
         Ok(hits) => hits,
         Err(e) => {
             writer.abandon();
@@ -422,7 +450,7 @@ pub fn bake_interruptible(
     let albedo = params.color.then(|| set.albedos());
     let ao = params.ao.map(|p| SceneAo::new(&scene, p));
     let ao = ao.as_ref().map(|a| a.occlusion(&scene));
-    let file = bake_to_file(
+    let file = to_file_checked(
         &dataset,
         params,
         out,

@@ -54,7 +54,9 @@ pub fn convert(
         if let Err(e) = sink.write_view(k, &refs) {
             sink.abandon();
             return Err(match e {
-                NdfError::Params(m) => NdfError::format(src.path(), None, m),
+                // A value no bake writes (a dense count that is no count):
+                // the source file is corrupt.
+                NdfError::Internal(m) => NdfError::format(src.path(), None, m),
                 e => e,
             });
         }

@@ -19,8 +19,16 @@ pub enum NdfError {
     },
     #[error("{}: incomplete imposter (state `{state}`): the bake that wrote it did not finish", path.display())]
     Incomplete { path: PathBuf, state: String },
+    /// Parameters the caller chose that cannot be baked or drawn.
     #[error("invalid bake parameters: {0}")]
     Params(String),
+    /// A malformed message between the processes of a job (their hits or
+    /// tiles): no caller's choice, and no file's.
+    #[error("job protocol: {0}")]
+    Protocol(String),
+    /// A broken contract between ndfi's own parts (a bug): what it was.
+    #[error("internal error: {0}")]
+    Internal(String),
     /// A view, level or pixel that the file does not have.
     #[error("{0}")]
     OutOfRange(String),

@@ -45,7 +45,7 @@ impl ViewHits {
         normals: Vec<[f32; 2]>,
         albedo: Vec<[f32; 3]>,
     ) -> Result<ViewHits> {
-        let bad = |m: String| Err(NdfError::Params(format!("view hits: {m}")));
+        let bad = |m: String| Err(NdfError::Protocol(format!("view hits: {m}")));
         let pixels = rows.len() * cam.width() as usize;
         if rows.end > cam.height() || counts.len() != pixels {
             return bad(format!(
@@ -121,7 +121,7 @@ impl ViewHits {
         let s2 = spp as usize * spp as usize;
         let samples = rows.len() * cam.width() as usize * s2;
         if depths.len() != samples || albedo.is_some_and(|a| a.len() != samples) {
-            return Err(NdfError::Params(format!(
+            return Err(NdfError::Protocol(format!(
                 "view hits: {} samples for the {samples} of rows {rows:?}",
                 depths.len()
             )));
@@ -147,7 +147,7 @@ impl ViewHits {
     pub fn concat(parts: Vec<ViewHits>) -> Result<ViewHits> {
         let mut parts = parts.into_iter();
         let Some(mut all) = parts.next() else {
-            return Err(NdfError::Params("view hits: no parts".into()));
+            return Err(NdfError::Protocol("view hits: no parts".into()));
         };
         for p in parts {
             if p.rows.start != all.rows.end
@@ -157,7 +157,7 @@ impl ViewHits {
                     && !all.normals.is_empty()
                     && p.albedo.is_empty() != all.albedo.is_empty())
             {
-                return Err(NdfError::Params(format!(
+                return Err(NdfError::Protocol(format!(
                     "view hits: rows {:?} do not follow rows {:?} of the same view",
                     p.rows, all.rows
                 )));

@@ -109,7 +109,7 @@ impl SparseWriter {
                         continue;
                     }
                     let k = level0_count(v, s2).ok_or_else(|| {
-                        NdfError::Params(format!(
+                        NdfError::Internal(format!(
                             "view {view}, pixel {px}, bin {b}: {v} is not a count over S² = {s2}"
                         ))
                     })?;
