@@ -12,7 +12,8 @@ use clap::{Parser, Subcommand};
     name = "ndfi",
     version,
     about = "Scale-consistent rendering of particle datasets with NDF imposters",
-    long_about = "ndfi reads molecular-dynamics particle data (MMPLD, LAMMPS dump, XYZ), \
+    long_about = "ndfi reads molecular-dynamics particle data (MMPLD, LAMMPS dump, XYZ, PDB, \
+                  mmCIF, GRO, and XTC or DCD trajectories; gzip, bzip2, xz or zstd compressed), \
                   generates synthetic test datasets, and renders them consistently at every scale."
 )]
 struct Cli {
@@ -37,7 +38,7 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Tabulate an imposter's effective BRDF over light directions (one lookup per light).
     EffectiveBrdf(cmd::effective_brdf::Args),
-    /// Run the thesis's experiments (E1–E7) and write a report with tables and montages.
+    /// Run the thesis's experiments (E1–E7), the live NDF off the view grid (E8) and ambient occlusion (E9), and write a report with tables and montages.
     Eval(cmd::eval::Args),
     /// Write a POV-Ray 3.7 scene equivalent to `ndfi render` with the same options.
     ExportPov(cmd::export_pov::Args),

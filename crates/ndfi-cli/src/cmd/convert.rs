@@ -4,7 +4,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use ndfi::ndf::{convert, Dtype, Imposter, Repr};
 
-use crate::cmd::bake::{dtype_parser, repr_parser};
+use crate::common::choice_parser;
 use crate::progress;
 
 #[derive(clap::Args)]
@@ -15,11 +15,11 @@ pub struct Args {
     #[arg(short, long, value_name = "OUT.ndf")]
     pub output: PathBuf,
     /// Representation to write.
-    #[arg(long, value_parser = repr_parser())]
+    #[arg(long, value_parser = choice_parser(&Repr::ALL, Repr::name, ndfi::spec::repr_help))]
     pub repr: Repr,
     /// Value type of a dense output (default: the input's). Dense f16 rounds
     /// the values; a sparse file always holds exact counts and f32 colour.
-    #[arg(long, value_parser = dtype_parser())]
+    #[arg(long, value_parser = choice_parser(&Dtype::ALL, Dtype::arg, |_| None))]
     pub dtype: Option<Dtype>,
 }
 

@@ -5,7 +5,7 @@ use ndfi::image::read_image;
 use ndfi::pov::write_scene_path;
 use ndfi::spec::Glyph;
 
-use crate::common::{InputArgs, ShadingArgs, ViewArgs};
+use crate::common::{InputArgs, ReadInput, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -20,6 +20,9 @@ pub struct Args {
     /// Image height (default: --res).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub height: Option<u32>,
+    /// Ignore per-particle colours from the file.
+    #[arg(long)]
+    pub no_colors: bool,
     #[command(flatten)]
     pub input: InputArgs,
     #[command(flatten)]
@@ -45,7 +48,7 @@ pub fn run(args: Args) -> Result<()> {
         &cam,
         &material,
         &lighting,
-        args.shading.colors(&set),
+        ndfi::raycast::ColorSource::of(&set, !args.no_colors),
     )
     .with_context(|| format!("exporting {}", args.output.display()))?;
     eprintln!(

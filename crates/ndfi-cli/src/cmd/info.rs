@@ -5,7 +5,7 @@ use anyhow::Result;
 use ndfi::ndf::{BakeParams, Dtype, EffectiveBrdf, Imposter, Repr, SparseForm};
 use ndfi::particles::{ParticleSet, Scale};
 
-use crate::common::InputArgs;
+use crate::common::{InputArgs, ReadInput};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -48,7 +48,7 @@ pub fn run(args: Args) -> Result<()> {
         print!("{}", describe_imposter(&imp));
         return Ok(());
     }
-    let set = args.input.read(&args.file)?;
+    let set = args.input.read_set(&args.file)?;
     print!(
         "{}",
         describe(&args.file.display().to_string(), &set, args.res)

@@ -1,6 +1,4 @@
 pub mod bake;
-#[cfg(feature = "mpi")]
-pub mod bake_mpi;
 pub mod compare;
 pub mod convert;
 pub mod demo;

@@ -3,19 +3,12 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ndfi::image::{read_image, write_image, BitDepth};
-use ndfi::ndf::{
-    render_imposter, shade_effective, Channel, EffectiveBrdf, Imposter, MipChoice, ViewInterp,
-};
-use ndfi::spec::parse_mip;
+use ndfi::ndf::{shade_effective, EffectiveBrdf, Imposter};
+use ndfi::spec::{ImposterSpec, Toggle};
 
 use ndfi::color::{legend, Legend};
 
-use crate::common::{choice_parser, legend_to_draw, ShadingArgs, ViewArgs};
-
-/// `--interp`'s names and help, from [`ViewInterp`].
-fn interp_parser() -> impl clap::builder::TypedValueParser<Value = ViewInterp> {
-    choice_parser(&ViewInterp::ALL, ViewInterp::name, |i| Some(i.help()))
-}
+use crate::common::{legend_to_draw, Opts, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -24,15 +17,8 @@ pub struct Args {
     /// Output image: .png (sRGB) or .exr (linear float).
     #[arg(short, long, value_name = "OUT.png|OUT.exr")]
     pub output: PathBuf,
-    /// Output size in pixels (any size: the mip level follows the footprint).
-    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=16384))]
-    pub res: u32,
-    /// Mip level: `auto` (from the footprint, blending two levels) or a level number.
-    #[arg(long, default_value = "auto", value_parser = parse_mip)]
-    pub mip: MipChoice,
-    /// Directions between baked views.
-    #[arg(long, default_value = "nearest", value_parser = interp_parser())]
-    pub interp: ViewInterp,
+    #[command(flatten)]
+    pub imposter_opts: Opts<ImposterSpec>,
     /// 16-bit PNG instead of 8-bit.
     #[arg(long)]
     pub png16: bool,
@@ -42,11 +28,6 @@ pub struct Args {
     /// note and no legend.
     #[arg(long)]
     pub legend: bool,
-    /// Ambient occlusion: auto (the file's, where it was baked with --ao),
-    /// on (an error for a file without occlusion sums) or off (shade
-    /// without them).
-    #[arg(long, value_name = "auto|on|off", default_value = "auto", value_parser = ["auto", "on", "off"])]
-    pub ao: String,
     #[command(flatten)]
     pub view: ViewArgs,
     #[command(flatten)]
@@ -54,11 +35,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    args.view.spec().whole_frame().map_err(anyhow::Error::msg)?;
+    args.view.whole_frame()?;
     let basis = args.view.basis();
     let spec = args.shading.spec();
     let lighting = spec.lighting(&basis, read_image)?;
-    let glyph = spec.glyph();
     let t0 = Instant::now();
     // The baked occlusion shaded, for the legend's note.
     let mut occluded = None;
@@ -66,35 +46,21 @@ pub fn run(args: Args) -> Result<()> {
         if lighting.env.is_some() {
             bail!("effective-BRDF tables hold directional lighting only: --env does not apply");
         }
-        if args.ao == "on" {
+        if args.imposter_opts.ao == Toggle::On {
             bail!("effective-BRDF tables hold no ambient occlusion: --ao on does not apply");
         }
         // Tables hold no colour, so no legend either.
-        (shade_effective(&eff, basis.omega, &lighting), None)
+        let mut img = shade_effective(&eff, basis.omega, &lighting);
+        spec.expose(&mut img);
+        (img, None)
     } else {
         let mut imp = Imposter::open(&args.imposter)?;
-        match args.ao.as_str() {
-            "on" if !imp.has(Channel::Occlusion) => bail!(
-                "{}: --ao on, but the file holds no ambient occlusion (bake it with --ao rays|fast)",
-                args.imposter.display()
-            ),
-            "off" => imp.set_occlusion(false),
-            _ => {}
-        }
+        args.imposter_opts.apply(&mut imp)?;
         if let (true, Some(ao)) = (imp.shades_occlusion(), imp.info().params.ao) {
             eprintln!("ambient occlusion: {} (baked)", ao.describe());
             occluded = Some(ao);
         }
-        let interp = args.interp;
-        let img = render_imposter(
-            &imp,
-            basis.omega,
-            args.res,
-            glyph.brdf(),
-            &lighting,
-            args.mip,
-            interp,
-        );
+        let img = args.imposter_opts.draw(&imp, basis.omega, &spec, &lighting);
         let params = &imp.info().params;
         let legend = match &params.color_legend {
             Some(m) if (params.color || params.tint != [1.0; 3]) && args.legend => {
@@ -107,7 +73,6 @@ pub fn run(args: Args) -> Result<()> {
         (img, legend)
     };
     let took = t0.elapsed();
-    spec.expose(&mut img);
     if let Some(l) = legend_to_draw(args.legend, legend, true) {
         let l = match occluded {
             Some(ao) => l.with_note(&format!("AO {}", ao.describe())),

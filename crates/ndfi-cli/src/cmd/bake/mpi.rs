@@ -11,7 +11,8 @@ use ndfi::raycast::ColorSource;
 use ndfi_mpi::job::{Job, JobSummary};
 use ndfi_mpi::Split;
 
-use super::bake::{announce, report, Args, Quiet, INTERRUPTED_EXIT};
+use super::shared::{announce, report, Args, Quiet, INTERRUPTED_EXIT};
+use crate::common::ReadInput;
 use crate::progress;
 
 pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
@@ -20,7 +21,7 @@ pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
     let split = args.split.unwrap_or(Split::Views);
     let share = (split == Split::Data).then_some(Share { rank, ranks });
     // Every rank sees the same arguments, so all refuse alike.
-    if share.is_some() && args.input.color_by != ColorBy::File {
+    if share.is_some() && args.input.color.by != ColorBy::File {
         return Err(told_once(
             &job,
             rank == 0,
