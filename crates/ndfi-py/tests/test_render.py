@@ -68,16 +68,23 @@ def test_render_options_fail_like_the_cli(gas_file):
         ndfi.render(p, albedo="x")
     with pytest.raises(ValueError, match="brdf"):
         ndfi.render(p, brdf="glass")
-    with pytest.raises(ValueError, match="spp = 0 is outside 1..=64"):
+    with pytest.raises(ValueError, match=r"spp='0': not a whole number in 1\.\.=64"):
         ndfi.render(p, spp=0)
-    with pytest.raises(ValueError, match="method 'splat' is not one of direct, ndf, volume, blend"):
+    with pytest.raises(ValueError, match="method='splat': not one of direct, volume, blend, ndf"):
         ndfi.render(p, method="splat")
-    with pytest.raises(ValueError, match="spp applies to method direct and ndf only"):
+    with pytest.raises(ValueError, match="--spp apply to --method direct and ndf only"):
         ndfi.render(p, method="volume", spp=2)
     with pytest.raises(ValueError, match=r"blend_px='4,1': need 0 ≤ VOLUME_PX < PARTICLE_PX"):
         ndfi.render(p, method="blend", blend_px=(4, 1))
+    imp = ndfi.bake(p, gas_file[0].with_suffix(".ndf"), res=8, views=1)
     with pytest.raises(TypeError, match="shade\\(\\) got an unexpected keyword argument 'tf_color'"):
-        ndfi.bake(p, gas_file[0].with_suffix(".ndf"), res=8, views=1).shade(tf_color=1)
+        imp.shade(tf_color=1)
+    # `ndfi shade --ao on`'s check: this file was baked without occlusion.
+    with pytest.raises(ValueError, match="--ao on, but the file holds no ambient occlusion"):
+        imp.shade(ao="on")
+    np.testing.assert_array_equal(imp.shade(ao="off"), imp.shade())
+    with pytest.raises(ValueError, match="res='0': not a whole number in 1..=16384"):
+        imp.shade(res=0)
     with pytest.raises(ValueError, match="field of view must be below 180"):
         ndfi.render(p, perspective=190)
     with pytest.raises(ValueError, match="ao_rays='0': not a whole number of rays"):
@@ -86,7 +93,7 @@ def test_render_options_fail_like_the_cli(gas_file):
         ndfi.render(p, ao="x")
     with pytest.raises(ValueError, match="ao_distance='-1': not a positive distance"):
         ndfi.render(p, ao="rays", ao_distance=-1)
-    with pytest.raises(ValueError, match="ao applies to method direct and ndf only"):
+    with pytest.raises(ValueError, match="--ao applies to --method direct and ndf"):
         ndfi.render(p, ao="fast", method="volume")
     with pytest.raises(ValueError, match="ao_strength='2': not a strength in 0…1"):
         ndfi.render(p, ao_strength=2)

@@ -63,6 +63,7 @@ class Imposter:
         res: int = 256,
         mip: str = "auto",
         interp: str = "nearest",
+        ao: str = "auto",
         **options: _Option,
     ) -> _Image: ...
     def ndf(
