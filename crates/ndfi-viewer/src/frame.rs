@@ -7,10 +7,12 @@ use std::path::Path;
 
 use ndfi::image::linear_to_srgb;
 use ndfi::math::{Image, Vec3};
-use ndfi::ndf::{levels_for, render_imposter, Imposter, LiveNdf, MipChoice, UP};
-use ndfi::raycast::{render, Camera, ColorSource, Scene, ViewBasis};
+use ndfi::ndf::{levels_for, Imposter, LiveNdf, MipChoice, UP};
+use ndfi::particles::ParticleSet;
+use ndfi::raycast::{Camera, Scene, ViewBasis};
 use ndfi::shade::{Brdf, EnvLight, Lighting};
-use ndfi::spec::Env;
+use ndfi::spec::render::draw;
+use ndfi::spec::{Env, ImposterSpec, Method, RenderSpec, Toggle, VolumeSpec};
 
 use crate::state::ViewState;
 
@@ -53,20 +55,40 @@ pub fn output_res(display_px: f64, level0: u32, max_res: u32) -> u32 {
 
 /// The imposter seen with `s` at `res × res`, exposure applied (linear RGBA).
 pub fn imposter_frame(imp: &Imposter, s: &ViewState, lighting: &Lighting, res: u32) -> Image {
-    let glyph = s.shade.glyph();
-    let mut img = render_imposter(imp, s.omega(), res, glyph.brdf(), lighting, s.mip, s.interp);
-    s.shade.expose(&mut img);
-    img
+    // The shading path of `ndfi shade`; occlusion is the imposter's own
+    // switch (the panel's toggle), applied before.
+    let spec = ImposterSpec {
+        res,
+        mip: s.mip,
+        interp: s.interp,
+        ao: Toggle::Auto,
+    };
+    spec.draw(imp, s.omega(), &s.shade, lighting)
 }
 
 /// The particles themselves, one sample at each pixel centre, seen by
 /// `cam` (the imposter's square or the live window) and lit like the NDF
 /// (tint white: the NDF carries no colour).
-pub fn direct_frame(scene: &Scene, cam: &Camera, s: &ViewState, lighting: &Lighting) -> Image {
-    let glyph = s.shade.glyph();
-    let mut img = render(scene, cam, 1, glyph.brdf(), lighting, ColorSource::White);
-    s.shade.expose(&mut img);
-    img
+/// Drawn by the one render path every front end shares ([`draw`]).
+pub fn direct_frame(
+    set: &ParticleSet,
+    scene: &Scene,
+    cam: &Camera,
+    s: &ViewState,
+    lighting: &Lighting,
+) -> Image {
+    let direct = RenderSpec {
+        method: Method::Direct,
+        spp: Some(1),
+        no_colors: true,
+        ..RenderSpec::default()
+    };
+    let volume = VolumeSpec::default();
+    let drawn = draw(
+        &direct, set, scene, cam, &s.shade, lighting, None, &volume, 0,
+    )
+    .expect("a direct render of a built scene cannot fail");
+    drawn.images.into_iter().next().expect("one image")
 }
 
 /// One pixel as sRGB RGBA8, as `ndfi::image::write_image` quantises it

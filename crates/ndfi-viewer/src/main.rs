@@ -8,18 +8,15 @@ use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::Parser;
 use eframe::egui;
-use ndfi::color::{ColorBy, ColorSpec, Colormap};
+use ndfi::color::ColorBy;
 use ndfi::math::NormalMapping;
 use ndfi::ndf::{bake, LiveParams, MipChoice, ViewInterp};
-use ndfi::particles::{ParticleSet, RadiusRule};
+use ndfi::particles::ParticleSet;
 use ndfi::raycast::Scene;
-use ndfi::spec::{
-    parse_az_el, parse_interp, parse_mip, parse_range, positive_f32, AzEl, BakeSpec, InputSpec,
-    ShadeSpec, VALUE_OPTIONS,
-};
+use ndfi::spec::{AzEl, BakeSpec, ImposterSpec, InputSpec, RenderSpec, ShadeSpec, ViewSpec};
+use ndfi_args::{field_parser, help, Bake, Opts};
 use ndfi_viewer::app::{Loaded, Particles, RunOptions, ViewerApp};
 use ndfi_viewer::frame::open_imposter;
 use ndfi_viewer::script::{self, Show};
@@ -41,23 +38,28 @@ use ndfi_viewer::state::{DataSource, ViewState, DEFAULT_LIGHT};
 #[derive(Parser, Debug)]
 #[command(name = "ndfi-viewer", version, after_help = shading_help())]
 struct Args {
-    /// Particle data (MMPLD, LAMMPS dump, XYZ; .gz allowed), shown as its
-    /// live NDF; or an imposter (`.ndf`).
+    /// Particle data (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or
+    /// .dcd with --topology; gzip, bzip2, xz or zstd compressed), shown as
+    /// its live NDF; or an imposter (`.ndf`).
     input: PathBuf,
     /// Particles of the imposter INPUT: the direct comparison, and the live
     /// NDF while the camera rests (--live-refine).
     #[arg(long, value_name = "FILE")]
     data: Option<PathBuf>,
 
-    /// Live NDF: B×B normal bins per pixel.
-    #[arg(long, default_value_t = 8, value_name = "B", value_parser = clap::value_parser!(u32).range(1..=64))]
+    /// Live NDF: as `ndfi render --method ndf --bins`.
+    #[arg(long, value_name = "B", default_value = "8",
+          help = help::<RenderSpec>("--bins"),
+          value_parser = field_parser::<RenderSpec, u32>("--bins", |r| r.bins))]
     bins: u32,
     /// Live NDF: S×S samples per pixel once converged (the first round
     /// takes one).
     #[arg(long, default_value_t = 4, value_name = "S", value_parser = clap::value_parser!(u32).range(1..=64))]
     spp: u32,
-    /// Live NDF: normal-bin mapping.
-    #[arg(long, default_value = "equal-area", value_parser = mapping_parser())]
+    /// Live NDF: as `ndfi render --method ndf --mapping`.
+    #[arg(long, value_name = "MAPPING", default_value = "equal-area",
+          help = help::<RenderSpec>("--mapping"),
+          value_parser = field_parser::<RenderSpec, NormalMapping>("--mapping", |r| r.mapping))]
     mapping: NormalMapping,
     /// With an imposter and --data: show the live NDF, refined, while the
     /// camera rests (on by default with --data; the panel's "live refine
@@ -65,58 +67,35 @@ struct Args {
     #[arg(long, value_name = "on|off", value_parser = on_off)]
     live_refine: Option<bool>,
 
-    /// Frame (MMPLD, GRO, XTC), timestep (LAMMPS, XYZ) or model (PDB,
-    /// mmCIF) to read, 0-based.
-    #[arg(long, value_name = "N")]
-    frame: Option<usize>,
-    /// The atoms (elements, radii) of an XTC or DCD trajectory: a .gro, .pdb or
-    /// .cif file of the same atoms in the same order.
-    #[arg(long, value_name = "FILE")]
-    topology: Option<std::path::PathBuf>,
-    /// Give every particle this radius (overrides the file).
-    #[arg(long, value_name = "R", value_parser = positive_f32)]
-    radius: Option<f32>,
-    /// Radii by atom type number or label, e.g. `1:1.43,2:0.7` or
-    /// `C:1.7,O:1.52` (needs a file with types).
-    #[arg(long, value_name = "T:R,...", value_parser = parse_type_radii)]
-    radius_by_type: Option<TypeRadii>,
-    /// What colours the particles: file | type | element | intensity | the
-    /// name of a per-particle column (as every `ndfi` command; the panel
-    /// changes it live).
-    #[arg(long, default_value = "file", value_name = "file|type|element|intensity|COLUMN", value_parser = ColorBy::parse)]
-    color_by: ColorBy,
-    /// Colour map of `--color-by intensity|COLUMN`: viridis | magma | inferno | plasma | cividis | turbo | coolwarm.
-    #[arg(long, default_value = "viridis", value_parser = colormap)]
-    colormap: Colormap,
-    /// Value range LO,HI of the colour map (default: the data's own).
-    #[arg(long, value_name = "LO,HI", value_parser = parse_range, allow_hyphen_values = true)]
-    range: Option<(f64, f64)>,
-
-    /// Bake INPUT (particle data) into an imposter of side W first, and view
-    /// that instead of the live NDF.
-    #[arg(long, value_name = "W")]
-    bake_res: Option<u32>,
-    /// Bake view cells per side.
-    #[arg(long, default_value_t = BakeSpec::default().views, value_name = "V")]
-    bake_views: u32,
-    /// Bake normal bins per side.
-    #[arg(long, default_value_t = BakeSpec::default().bins, value_name = "B")]
-    bake_bins: u32,
-    /// Bake samples per pixel side.
-    #[arg(long, default_value_t = BakeSpec::default().spp, value_name = "S")]
-    bake_spp: u32,
+    #[command(flatten)]
+    reading: Opts<InputSpec>,
+    /// Bake INPUT (particle data) first (`--bake-res W` asks for it; the
+    /// other `--bake-…` options are `ndfi bake`'s), and view that imposter
+    /// instead of the live NDF.
+    #[command(flatten)]
+    bake: Opts<BakeSpec, Bake>,
     /// Keep the baked imposter here (default: a temporary file, removed at exit).
     #[arg(long, value_name = "PATH")]
     bake_out: Option<PathBuf>,
+    #[command(flatten)]
+    shade: Opts<ShadeSpec>,
 
-    /// Starting view direction, as `ndfi shade --view`.
-    #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true, value_parser = parse_az_el, default_value = "30,20")]
+    /// The starting view direction (`ndfi render --view`; the panel and
+    /// the mouse orbit from there).
+    #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true, default_value = "30,20",
+          help = help::<ViewSpec>("--view"),
+          value_parser = field_parser::<ViewSpec, AzEl>("--view", |v| v.view))]
     view: AzEl,
-    /// Imposter: `auto` (from the footprint) or a level index.
-    #[arg(long, default_value = "auto", value_parser = parse_mip)]
+    /// Imposter: as `ndfi shade --mip`.
+    #[arg(long, value_name = "auto|LEVEL", default_value = "auto",
+          help = help::<ImposterSpec>("--mip"),
+          value_parser = field_parser::<ImposterSpec, MipChoice>("--mip", |i| i.mip))]
     mip: MipChoice,
-    /// Imposter: nearest view or a blend of four.
-    #[arg(long, default_value = "blend", value_parser = parse_interp)]
+    /// Imposter: as `ndfi shade --interp`, but blending by default (orbiting
+    /// shows no jumps between views).
+    #[arg(long, value_name = "nearest|blend", default_value = "blend",
+          help = help::<ImposterSpec>("--interp"),
+          value_parser = field_parser::<ImposterSpec, ViewInterp>("--interp", |i| i.interp))]
     interp: ViewInterp,
     /// Start with the live NDF's ambient occlusion on (the fast estimate,
     /// as `ndfi render --ao fast`; a toggle and a strength in the panel).
@@ -159,22 +138,6 @@ struct Args {
     size: [f32; 2],
 }
 
-/// `--radius-by-type` pairs (a newtype so clap takes the list as one value),
-/// parsed by the library's [`RadiusRule::parse_by_type`].
-#[derive(Clone, Debug)]
-struct TypeRadii(Vec<(ndfi::particles::TypeKey, f32)>);
-
-fn parse_type_radii(s: &str) -> Result<TypeRadii, String> {
-    RadiusRule::parse_by_type(s).map(TypeRadii)
-}
-
-/// `--mapping`'s names and help, from [`NormalMapping`].
-fn mapping_parser() -> impl TypedValueParser<Value = NormalMapping> {
-    let values = NormalMapping::ALL.map(|m| PossibleValue::new(m.name()).help(m.help()));
-    PossibleValuesParser::new(values)
-        .map(|s| NormalMapping::from_name(&s).expect("the parser accepts only these names"))
-}
-
 fn on_off(s: &str) -> Result<bool, String> {
     match s {
         "on" => Ok(true),
@@ -211,7 +174,7 @@ impl Args {
     }
 
     fn is_imposter(&self) -> bool {
-        self.bake_res.is_none()
+        !self.bakes()
             && self
                 .input
                 .extension()
@@ -222,18 +185,13 @@ impl Args {
     fn data_source(&self, path: &Path) -> DataSource {
         DataSource {
             path: path.to_path_buf(),
-            input: InputSpec {
-                frame: self.frame,
-                radius: self.radius,
-                radius_by_type: self.radius_by_type.clone().map(|t| t.0).unwrap_or_default(),
-                color: ColorSpec {
-                    by: self.color_by.clone(),
-                    map: self.colormap,
-                    range: self.range,
-                },
-                topology: self.topology.clone(),
-            },
+            input: self.reading.spec(),
         }
+    }
+
+    /// Whether `--bake-res` asks for a bake.
+    fn bakes(&self) -> bool {
+        self.bake.given("--res")
     }
 
     fn live_params(&self) -> LiveParams {
@@ -243,11 +201,6 @@ impl Args {
             mapping: self.mapping,
         }
     }
-}
-
-/// `--colormap` by the library's names.
-fn colormap(s: &str) -> Result<Colormap, String> {
-    Colormap::from_name(s).ok_or_else(|| format!("`{s}` is not a known colour map"))
 }
 
 /// Removes the temporary bake when the viewer exits.
@@ -264,7 +217,10 @@ impl Drop for TempFile {
 /// re-colours them from the file's own colours); an empty file is an error.
 fn read(source: &DataSource) -> Result<ParticleSet, String> {
     let t0 = Instant::now();
-    let set = source.input.read_uncolored(&source.path)?;
+    let set = source
+        .input
+        .read_uncolored(&source.path)
+        .map_err(|e| e.to_string())?;
     if set.is_empty() {
         return Err(format!(
             "{}: the file holds no particles",
@@ -317,7 +273,7 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
     }
     let source = args.data_source(&args.input);
     let set = read(&source)?;
-    let Some(res) = args.bake_res else {
+    if !args.bakes() {
         return Ok(Loaded {
             imposter: None,
             particles: Some(particles(set, source, None, params)?),
@@ -331,15 +287,9 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
             p
         }
     };
-    // The file `ndfi bake --res W --views V --bins B --spp S` and the same
-    // input options write: its defaults, sparse, and coloured as it colours.
-    let spec = BakeSpec {
-        res,
-        views: args.bake_views,
-        bins: args.bake_bins,
-        spp: args.bake_spp,
-        ..BakeSpec::default()
-    };
+    // The file `ndfi bake --res W …` with the same bake and input options
+    // writes, coloured as it colours.
+    let spec = args.bake.spec();
     let color = &source.input.color;
     let colored = match color.by {
         // The set stays as read: every re-colouring starts from it.
@@ -356,7 +306,9 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
         Some((c, legend)) => (c, legend.as_ref()),
         None => (&set, None),
     };
-    let bake_params = spec.params(&spec.colors(baked), &args.input, legend)?;
+    let bake_params = spec
+        .params(&spec.colors(baked), &args.input, legend)
+        .map_err(|e| e.to_string())?;
     // A live counter on a terminal; in logs, a line per quarter.
     let tty = std::io::stderr().is_terminal();
     let progress = |done: usize, total: usize| {
@@ -386,25 +338,14 @@ fn load(args: &Args, temp: &mut TempFile) -> Result<Loaded, String> {
     })
 }
 
-/// The shading options are read by `ndfi::spec` itself (clap never sees
-/// them), so they mean exactly what they mean to `ndfi shade`.
+/// What the viewer does without a shading option.
 fn shading_help() -> String {
-    format!(
-        "Shading options, as in `ndfi shade --help`: {} and --normalized.\n\
-         Without --light the viewer starts with --light {DEFAULT_LIGHT} (world axes).",
-        VALUE_OPTIONS.join(", ")
-    )
+    format!("Without --light the viewer starts with --light {DEFAULT_LIGHT} (world axes).")
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().collect();
-    let (mut shade, rest) = match ShadeSpec::parse_args(&argv[1..]) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("ndfi-viewer: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let args = Args::parse();
+    let mut shade = args.shade.spec();
     if shade.lights.is_empty() {
         shade.lights.push(DEFAULT_LIGHT);
     }
@@ -414,7 +355,6 @@ fn main() -> ExitCode {
         eprintln!("ndfi-viewer: --env {e}");
         return ExitCode::from(2);
     }
-    let args = Args::parse_from(argv[..1].iter().chain(&rest));
     let steps = match script::parse(&args.script) {
         Ok(s) => s,
         Err(e) => {
@@ -422,10 +362,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let reads = args.frame.is_some()
-        || args.radius.is_some()
-        || args.radius_by_type.is_some()
-        || args.color_by != ColorBy::File;
+    let reads = ["--frame", "--radius", "--radius-by-type", "--color-by"]
+        .iter()
+        .any(|o| args.reading.given(o));
     if args.is_imposter() && args.data.is_none() && reads {
         eprintln!("ndfi-viewer: note: --frame, --radius, --radius-by-type and --color-by apply to particle data (INPUT or --data)");
     }
