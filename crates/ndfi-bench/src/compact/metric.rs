@@ -82,7 +82,11 @@ pub(super) fn psnr_images(a: &[[f32; 4]], b: &[[f32; 4]], covered: &[bool]) -> f
         }
         n += 3;
     }
-    let mse = se / n.max(1) as f64;
+    psnr_of_mse(se / n.max(1) as f64)
+}
+
+/// PSNR at peak 1 of a mean squared error; `∞` where it is zero.
+fn psnr_of_mse(mse: f64) -> f64 {
     if mse == 0.0 {
         f64::INFINITY
     } else {
@@ -156,14 +160,7 @@ pub(super) fn psnr_of_delta(
             },
         );
     se.into_iter()
-        .map(|se| {
-            let mse = se / (3 * n) as f64;
-            if mse == 0.0 {
-                f64::INFINITY
-            } else {
-                -10.0 * mse.log10()
-            }
-        })
+        .map(|se| psnr_of_mse(se / (3 * n) as f64))
         .collect()
 }
 
