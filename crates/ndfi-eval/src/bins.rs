@@ -19,7 +19,7 @@ pub(crate) struct BinsResult {
 }
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<BinsResult> {
-    let set = SynthKind::parse("groove-disc", cfg.e2_n)?.generate(cfg.seed);
+    let set = SynthKind::parse("groove-disc", cfg.e2.n)?.generate(cfg.seed);
     let brdf = glossy();
     let mut truth: Option<Image> = None;
     let mut csv = Vec::new();
@@ -31,8 +31,8 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<BinsResult> {
     for mapping in NormalMapping::ALL {
         let mut row_imgs = Vec::new();
         let mut prev: Option<Comparison> = None;
-        for &b in &cfg.e2_bins {
-            let mut params = bake_params(cfg.e2_res, cfg.e2_spp, b, 1);
+        for &b in &cfg.e2.bins {
+            let mut params = bake_params(cfg.e2.res, cfg.e2.spp, b, 1);
             params.mapping = mapping;
             let path = out
                 .work_dir()
@@ -47,7 +47,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<BinsResult> {
             let used = (0..bins.len() as u32)
                 .filter(|&k| bins.area_fraction(k) > 0.0)
                 .count();
-            let slice = (cfg.e2_res as u64).pow(2) * (b as u64).pow(2) * 4;
+            let slice = (cfg.e2.res as u64).pow(2) * (b as u64).pow(2) * 4;
             let mut row = vec![
                 mapping.name().to_string(),
                 b.to_string(),
@@ -111,9 +111,9 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<BinsResult> {
          outside the unit disc stay empty), `equal-area` the concentric square. \
          CSV: `e2_bins.csv`.\n",
         set.len(),
-        cfg.e2_res,
-        cfg.e2_spp,
-        num(set.particles_per_pixel(cfg.e2_res), 1)
+        cfg.e2.res,
+        cfg.e2.spp,
+        num(set.particles_per_pixel(cfg.e2.res), 1)
     );
     md.push_str(&table(
         &[
@@ -132,8 +132,8 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<BinsResult> {
         md,
         "\n![E2 montage]({png})\n\n*Rows: disc mapping, equal-area mapping. Columns: \
          B = {} and, last, the ground truth. {}² magnified to about {} px.*\n",
-        cfg.e2_bins.map(|b| b.to_string()).join(", "),
-        cfg.e2_res,
+        cfg.e2.bins.map(|b| b.to_string()).join(", "),
+        cfg.e2.res,
         cfg.cell
     );
     Ok(BinsResult {

@@ -54,14 +54,14 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<MicroResult> {
     let mut ndfs = Vec::new();
     let mut directs = Vec::new();
     let mut volumes = Vec::new();
-    let volume_grid = VOLUME_VOXELS_PER_PIXEL * cfg.e3_res;
+    let volume_grid = VOLUME_VOXELS_PER_PIXEL * cfg.e3.res;
     let mut ppp = 0.0;
     let mut counts = Vec::new();
     for kind in KINDS {
-        let set = SynthKind::parse(kind, cfg.e3_n)?.generate(cfg.seed);
-        ppp = set.particles_per_pixel(cfg.e3_res);
+        let set = SynthKind::parse(kind, cfg.e3.n)?.generate(cfg.seed);
+        ppp = set.particles_per_pixel(cfg.e3.res);
         counts.push(set.len());
-        let params = bake_params(cfg.e3_res, cfg.e3_spp, cfg.e3_bins, 2);
+        let params = bake_params(cfg.e3.res, cfg.e3.spp, cfg.e3.bins, 2);
         let path = out.work_dir().join(format!("e3-{kind}.ndf"));
         let bench = Bench::bake(&set, &params, &path, 0)?;
         let light = key_lighting(bench.omega, 50.0);
@@ -159,11 +159,11 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<MicroResult> {
             .map(|n| n.to_string())
             .collect::<Vec<_>>()
             .join(", "),
-        cfg.e3_res,
+        cfg.e3.res,
         num(ppp, 0),
-        cfg.e3_res,
-        cfg.e3_spp,
-        cfg.e3_bins,
+        cfg.e3.res,
+        cfg.e3.spp,
+        cfg.e3.bins,
         volume_grid
     );
     let self_rows: Vec<Vec<String>> = KINDS
@@ -230,7 +230,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<MicroResult> {
          baseline, ground truth. \
          Columns: smooth, checkerboard, saw tooth, V-groove. {}² magnified to about \
          {} px.*\n",
-        cfg.e3_res, cfg.cell
+        cfg.e3.res, cfg.cell
     );
     Ok(MicroResult {
         section: ("E3".into(), md),

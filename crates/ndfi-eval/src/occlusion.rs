@@ -75,12 +75,12 @@ fn lighting(omega: Vec3) -> Lighting {
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
     let datasets = [
-        ("slab", SynthKind::parse("slab", cfg.e8_slab_n)?),
-        (cfg.e1_kind, SynthKind::parse(cfg.e1_kind, cfg.e1_n)?),
+        ("slab", SynthKind::parse("slab", cfg.e8.slab_n)?),
+        (cfg.e1.dataset.name(), cfg.e1.dataset.clone()),
     ];
-    let (res, spp) = (cfg.e9_res, cfg.e8_spp);
+    let (res, spp) = (cfg.e9.res, cfg.e8.spp);
     let params = LiveParams {
-        bins: cfg.e1_bins,
+        bins: cfg.e1.bins,
         spp,
         ..LiveParams::default()
     };
@@ -187,7 +187,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OcclusionResult> {
         &csv,
     )?;
     let montage: Vec<Vec<&Image>> = shown.iter().map(|r| r.iter().collect()).collect();
-    let png = out.montage("e9_occlusion", &montage, cfg.e8_cell)?;
+    let png = out.montage("e9_occlusion", &montage, cfg.e8.cell)?;
 
     let worst_ratio = ratios.iter().copied().fold(0.0, f64::max);
     // Fast occlusion against none: how much of the occlusion it captures.

@@ -78,8 +78,8 @@ fn mean(v: &[f64]) -> f64 {
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OffGridResult> {
     let datasets = [
-        (cfg.e1_kind, SynthKind::parse(cfg.e1_kind, cfg.e1_n)?),
-        ("slab", SynthKind::parse("slab", cfg.e8_slab_n)?),
+        (cfg.e1.dataset.name(), cfg.e1.dataset.clone()),
+        ("slab", SynthKind::parse("slab", cfg.e8.slab_n)?),
     ];
     let mut csv = Vec::new();
     let mut shown: Vec<Vec<Image>> = Vec::new();
@@ -110,9 +110,9 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OffGridResult> {
         &csv,
     )?;
     let rows: Vec<Vec<&Image>> = shown.iter().map(|r| r.iter().collect()).collect();
-    let png = out.montage("e8_off_grid", &rows, cfg.e8_cell)?;
+    let png = out.montage("e8_off_grid", &rows, cfg.e8.cell)?;
 
-    let n = cfg.e8_directions;
+    let n = cfg.e8.directions;
     let gains: Vec<f64> = measured
         .iter()
         .flat_map(|m| (0..n).map(move |i| m.psnr[2][i] - m.psnr[0][i]))
@@ -170,7 +170,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OffGridResult> {
 
     let mut md = String::new();
     let _ = writeln!(md, "## E8 off the view grid\n");
-    let spacing = 180.0 / cfg.e8_views as f64;
+    let spacing = 180.0 / cfg.e8.views as f64;
     let _ = writeln!(
         md,
         "{}. Imposter W {} S {} B {} ({} mapping, the bake's default), {}×{} full-sphere \
@@ -182,15 +182,15 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<OffGridResult> {
          its own views (the same comparison) is the yardstick. Baked imposters are \
          orthographic, so they have no perspective image. CSV: `e8_off_grid.csv`.\n",
         per_set(&|m| format!("`{}` ({} particles)", m.name, m.particles)),
-        cfg.e8_res,
-        cfg.e8_spp,
-        cfg.e1_bins,
+        cfg.e8.res,
+        cfg.e8.spp,
+        cfg.e1.bins,
         NormalMapping::EqualArea.name(),
-        cfg.e8_views,
-        cfg.e8_views,
+        cfg.e8.views,
+        cfg.e8.views,
         spacing / 4.0,
-        cfg.e8_spp,
-        cfg.e8_spp,
+        cfg.e8.spp,
+        cfg.e8.spp,
     );
     let mut rows: Vec<Vec<String>> = Vec::new();
     for m in &measured {
@@ -251,7 +251,7 @@ fn measure(
 ) -> Result<Measured> {
     let params = BakeParams {
         mapping: NormalMapping::EqualArea,
-        ..bake_params(cfg.e8_res, cfg.e8_spp, cfg.e1_bins, cfg.e8_views)
+        ..bake_params(cfg.e8.res, cfg.e8.spp, cfg.e1.bins, cfg.e8.views)
     };
     let bench = Bench::bake(
         set,
@@ -259,7 +259,7 @@ fn measure(
         &out.work_dir().join(format!("e8-{name}.ndf")),
         0,
     )?;
-    let res = cfg.e8_res;
+    let res = cfg.e8.res;
     let brdf = glossy();
     let live_params = LiveParams {
         bins: params.bins,
@@ -295,8 +295,8 @@ fn measure(
 
     let mut rng = SplitMix64::new(seed);
     // A quarter of the grid's spacing from every baked view, at least.
-    let min_deg = 180.0 / cfg.e8_views as f64 / 4.0;
-    let mut cams: Vec<(String, Camera, Vec3)> = (0..cfg.e8_directions)
+    let min_deg = 180.0 / cfg.e8.views as f64 / 4.0;
+    let mut cams: Vec<(String, Camera, Vec3)> = (0..cfg.e8.directions)
         .map(|i| {
             let omega = between_views(&mut rng, &baked, min_deg);
             let cam = ndfi::ndf::view_camera(bench.frame, omega, res);

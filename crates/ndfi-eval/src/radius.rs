@@ -103,23 +103,23 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<Section> {
     // particles that do not fill whole lattice cells into a sparse crown.
     let slab = ShockSlab {
         crown_fraction: 0.0,
-        ..ShockSlab::new(cfg.e6_n)
+        ..ShockSlab::new(cfg.e6.n)
     };
     let base = SynthKind::ShockSlab(slab).generate(cfg.seed);
     let r0 = base.lists[0].radius;
     let brdf = glossy();
     let level = 1;
-    let res = cfg.e6_res >> level;
+    let res = cfg.e6.res >> level;
     const METHODS: [&str; 3] = ["direct 1-spp", "NDF imposter", "ground truth"];
     let mut imgs: Vec<Vec<Image>> = vec![Vec::new(); 3];
     let mut csv = Vec::new();
     let mut md_rows = Vec::new();
     let band = z_range(&base, 1, f32::INFINITY);
     let lattice = z_range(&base, 0, band.0 as f32);
-    for &k in &cfg.e6_radius_scales {
+    for &k in &cfg.e6.radius_scales {
         let mut set = base.clone();
         set.set_global_radius(r0 * k);
-        let params = bake_params(cfg.e6_res, cfg.e6_spp, cfg.e1_bins, 2);
+        let params = bake_params(cfg.e6.res, cfg.e6.spp, cfg.e1.bins, 2);
         let path = out.work_dir().join(format!("e6-{k}.ndf"));
         let bench = Bench::bake(&set, &params, &path, 0)?;
         let light = key_lighting(bench.omega, 50.0);
@@ -186,10 +186,10 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<Section> {
         base.len(),
         base.lists.get(2).map_or(0, |l| l.range.len()),
         cfg.seed,
-        cfg.e6_radius_scales.map(|k| format!("×{k}")).join(", "),
-        cfg.e6_res,
-        cfg.e6_spp,
-        cfg.e1_bins,
+        cfg.e6.radius_scales.map(|k| format!("×{k}")).join(", "),
+        cfg.e6.res,
+        cfg.e6.spp,
+        cfg.e1.bins,
         band.0,
         band.1,
         lattice.0,
@@ -202,7 +202,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<Section> {
         md,
         "\n![E6 montage]({png})\n\n*Rows: direct 1-spp, NDF imposter, ground truth. \
          Columns: radius {}. {res}² magnified to about {} px.*\n",
-        cfg.e6_radius_scales.map(|k| format!("×{k}")).join(", "),
+        cfg.e6.radius_scales.map(|k| format!("×{k}")).join(", "),
         cfg.cell
     );
     Ok(("E6".into(), md))

@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use ndfi::math::Image;
 use ndfi::metrics::{compare, Comparison};
 use ndfi::ndf::shade_view;
-use ndfi::particles::synth::SynthKind;
 use ndfi::particles::ParticleSet;
 use ndfi::raycast::ViewBasis;
 use ndfi::shade::{Brdf, EnvLight, EnvMap, Lambert, Lighting};
@@ -34,8 +33,8 @@ fn scale_name(ppp: f64) -> &'static str {
 }
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<ScaleResult> {
-    let set = SynthKind::parse(cfg.e1_kind, cfg.e1_n)?.generate(cfg.seed);
-    let params = bake_params(cfg.e1_res, cfg.e1_spp, cfg.e1_bins, 2);
+    let set = cfg.e1.dataset.generate(cfg.seed);
+    let params = bake_params(cfg.e1.res, cfg.e1.spp, cfg.e1.bins, 2);
     let bench = Bench::bake(&set, &params, &out.work_dir().join("e1.ndf"), 0)?;
     let mut sections = Vec::new();
     let mut claims = Vec::new();
@@ -59,7 +58,7 @@ fn scale_sweep(
     bench: &Bench,
 ) -> Result<(Section, Claim)> {
     let (brdf, light) = (glossy(), key_lighting(bench.omega, 50.0));
-    let volume = baseline_volume(set, cfg.e1_volume_grid)?;
+    let volume = baseline_volume(set, cfg.e1.volume_grid)?;
     let levels: Vec<usize> = (0..bench.level_res.len())
         .filter(|&l| bench.level_res[l] >= ndfi::metrics::SSIM_WINDOW)
         .collect();
@@ -133,14 +132,14 @@ fn scale_sweep(
          level's side, nearest view = the baked one). Ground truth: `S²·4^l` \
          samples a pixel. Volume: `ndfi-volume` baseline, {}³ grid, default \
          transfer function, one ray per pixel. CSV: `e1_scale_sweep.csv`.\n",
-        cfg.e1_kind,
+        cfg.e1.dataset.name(),
         cfg.seed,
         bench.omega.y.atan2(bench.omega.x).to_degrees(),
-        cfg.e1_res,
-        cfg.e1_res,
-        cfg.e1_spp,
-        cfg.e1_bins,
-        cfg.e1_volume_grid
+        cfg.e1.res,
+        cfg.e1.res,
+        cfg.e1.spp,
+        cfg.e1.bins,
+        cfg.e1.volume_grid
     );
     let mut head = vec!["method".to_string()];
     for (k, &l) in levels.iter().enumerate() {
@@ -268,7 +267,7 @@ fn mip_consistency(cfg: &Config, out: &mut Output, bench: &Bench) -> Result<(Sec
 
 /// E7: the E1 imposter at a macro level under other BRDFs and lights.
 fn lighting(cfg: &Config, out: &mut Output, set: &ParticleSet, bench: &Bench) -> Result<Section> {
-    let level = cfg.e7_level.min(bench.level_res.len() - 1);
+    let level = cfg.e7.level.min(bench.level_res.len() - 1);
     let res = bench.level_res[level];
     let lambert = Lambert { albedo: [0.8; 3] };
     let phong = glossy();

@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use ndfi::math::Image;
 use ndfi::metrics::compare;
 use ndfi::ndf::{render_imposter, view_camera, LiveNdf, LiveParams, MipChoice, ViewInterp};
-use ndfi::particles::synth::SynthKind;
 use ndfi::raycast::{render, ColorSource};
 use ndfi::shade::az_el_direction;
 
@@ -57,12 +56,12 @@ fn abs_diff(a: &Image, b: &Image, gain: f32) -> Image {
 }
 
 pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
-    let set = SynthKind::parse(cfg.e1_kind, cfg.e1_n)?.generate(cfg.seed);
-    let mut params = bake_params(cfg.e5_res, cfg.e5_spp, cfg.e1_bins, cfg.e5_views);
+    let set = cfg.e1.dataset.generate(cfg.seed);
+    let mut params = bake_params(cfg.e5.res, cfg.e5.spp, cfg.e1.bins, cfg.e5.views);
     params.hemisphere = true;
     // Start on the baked view nearest 30° elevation; the orbit then runs
     // between baked views, so view blending is exercised.
-    let grid = ndfi::math::ViewGrid::new(cfg.e5_views, true);
+    let grid = ndfi::math::ViewGrid::new(cfg.e5.views, true);
     let start = grid
         .directions()
         .iter()
@@ -78,7 +77,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
     let az0 = o.y.atan2(o.x).to_degrees();
     let el0 = o.z.clamp(-1.0, 1.0).asin().to_degrees();
     let (brdf, light) = (glossy(), key_lighting(o, 50.0));
-    let res = cfg.e5_res;
+    let res = cfg.e5.res;
     const METHODS: [&str; 4] = [
         "direct 1-spp",
         "NDF imposter (blend)",
@@ -92,15 +91,15 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
     // bake's default, equal-area.
     let live_params = LiveParams {
         bins: params.bins,
-        spp: cfg.e5_truth_spp,
+        spp: cfg.e5.truth_spp,
         mapping: LiveParams::default().mapping,
     };
     let mut frames: Vec<Vec<Image>> = vec![Vec::new(); METHODS.len()];
     let mut csv = Vec::new();
     let mut ndf_psnr = Vec::new();
     let mut live_psnr = Vec::new();
-    for t in 0..cfg.e5_frames {
-        let az = az0 + t as f64 * cfg.e5_step_deg;
+    for t in 0..cfg.e5.frames {
+        let az = az0 + t as f64 * cfg.e5.step_deg;
         let omega = az_el_direction(az, el0);
         let cam = view_camera(bench.frame, omega, res);
         let imgs = [
@@ -124,7 +123,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
             render(
                 &bench.scene,
                 &cam,
-                cfg.e5_truth_spp,
+                cfg.e5.truth_spp,
                 &brdf,
                 &light,
                 ColorSource::White,
@@ -226,19 +225,19 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
          which should flicker like the ground truth. Mean PSNR against the \
          frame's ground truth: baked blend {:.2} dB, live NDF {:.2} dB. \
          CSV: `e5_temporal.csv`.\n",
-        cfg.e1_kind,
+        cfg.e1.dataset.name(),
         set.len(),
         num(set.particles_per_pixel(res), 1),
-        cfg.e5_frames,
-        cfg.e5_step_deg,
-        cfg.e5_spp,
-        cfg.e1_bins,
-        cfg.e5_views,
-        cfg.e5_views,
-        cfg.e5_truth_spp * cfg.e5_truth_spp,
-        cfg.e1_bins,
-        cfg.e5_truth_spp,
-        cfg.e5_truth_spp,
+        cfg.e5.frames,
+        cfg.e5.step_deg,
+        cfg.e5.spp,
+        cfg.e1.bins,
+        cfg.e5.views,
+        cfg.e5.views,
+        cfg.e5.truth_spp * cfg.e5.truth_spp,
+        cfg.e1.bins,
+        cfg.e5.truth_spp,
+        cfg.e5.truth_spp,
         ndf_psnr.iter().sum::<f64>() / ndf_psnr.len() as f64,
         live_psnr.iter().sum::<f64>() / live_psnr.len() as f64
     );
@@ -256,7 +255,7 @@ pub(crate) fn run(cfg: &Config, out: &mut Output) -> Result<TemporalResult> {
         "\n![E5 montage]({png})\n\n*Rows: direct 1-spp, NDF imposter (blend), live \
          NDF, ground truth. Columns: frame 0, frame 1 ({}° later), |frame 1 − frame 0| × {gain} \
          (linear). {res}² magnified to about {} px.*\n",
-        cfg.e5_step_deg, cfg.cell
+        cfg.e5.step_deg, cfg.cell
     );
     Ok(TemporalResult {
         section: ("E5".into(), md),
