@@ -1,6 +1,6 @@
-//! `ndfi eval`: the thesis's experiments (E1–E7) and the live NDF off the
-//! view grid (E8) as measured tables,
-//! CSV files and PNG montages, with the headline claims checked as booleans.
+//! `ndfi eval`: the thesis's experiments (E1–E7), the live NDF off the
+//! view grid (E8) and ambient occlusion (E9) as measured tables, CSV files
+//! and PNG montages, with the headline claims checked as booleans.
 //!
 //! Everything goes through the `ndfi` facade only. Every comparison pairs
 //! images rendered with the same framing (docs/design.md §2) and, where the
