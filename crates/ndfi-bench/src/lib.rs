@@ -3,9 +3,9 @@
 //! printed as text or as Markdown tables for BENCHMARKS.md.
 //!
 //! The `ndfi` binary parses [`Args`] as its `bench` subcommand and calls
-//! [`run`]. The external figures (`povray`, `ovito`) start the running
-//! executable again as `ndfi render` and `ndfi export-pov`, so [`run`] is
-//! meant to be called from the `ndfi` binary. The report's `git:` line is the
+//! [`run`]. The whole-process figures (`live-process`, `povray`, `ovito`,
+//! `ovito-ao`) start the running executable again as `ndfi render` and
+//! `ndfi export-pov`, so [`run`] is meant to be called from the `ndfi` binary. The report's `git:` line is the
 //! commit this crate was built from, recorded by its build script.
 
 mod ao;
@@ -100,7 +100,7 @@ impl Which {
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Figures to measure (default: all but slab-bake, live-slab, compact, povray, ovito, ao and ovito-ao).
+    /// Figures to measure (default: all but slab-bake, live-slab, live-process, compact, povray, ovito, ao and ovito-ao).
     #[arg(value_enum)]
     pub which: Vec<Which>,
     /// Smaller datasets and images, to check that everything runs; ratios
