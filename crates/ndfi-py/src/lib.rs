@@ -13,7 +13,10 @@ mod options;
 mod particles;
 mod render;
 
-use ndfi::spec::{InputSpec, Options, ShadeSpec, ViewSpec, VolumeSpec};
+use ndfi::spec::{
+    AoSpec, BakeSpec, ImposterSpec, InputSpec, OptionDef, Options, RenderSpec, ShadeSpec, ViewSpec,
+    VolumeSpec,
+};
 use pyo3::prelude::*;
 
 use errors::Error;
@@ -36,6 +39,21 @@ fn _ndfi(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("VIEW_OPTIONS", keywords_of(ViewSpec::OPTIONS))?;
     m.add("VOLUME_OPTIONS", keywords_of(VolumeSpec::OPTIONS))?;
     m.add("INPUT_OPTIONS", keywords_of(InputSpec::OPTIONS))?;
+    // The keywords each call takes as its own (keyword, default, flag), so
+    // the type stubs can be checked against the tables they come from.
+    let own = |tables: &[&[OptionDef]]| -> Vec<(String, Option<&'static str>, bool)> {
+        tables
+            .iter()
+            .flat_map(|t| t.iter())
+            .map(|d| (d.keyword(), d.default, d.takes == ndfi::spec::Takes::Flag))
+            .collect()
+    };
+    let keywords = std::collections::BTreeMap::from([
+        ("render", own(&[RenderSpec::OPTIONS, AoSpec::OPTIONS])),
+        ("bake", own(&[BakeSpec::OPTIONS, AoSpec::OPTIONS])),
+        ("Imposter.shade", own(&[ImposterSpec::OPTIONS])),
+    ]);
+    m.add("KEYWORDS", keywords)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -157,11 +157,24 @@ def test_the_type_stubs_match_the_module():
         return [(x.arg, None if d is None else ast.literal_eval(d))
                 for x, d in pairs if x.arg != "self"]
 
-    def runtime_params(obj):
+    def table_default(default, flag):
+        # The tables state defaults as the CLI's words; a flag's is False.
+        if flag:
+            return False
+        return None if default is None else str(default)
+
+    def runtime_params(obj, name):
         sig = inspect.signature(obj)
-        return [(n, None if p.default is p.empty else p.default)
-                for n, p in sig.parameters.items()
-                if p.kind != p.VAR_KEYWORD and n != "self"]
+        params = [(n, None if p.default is p.empty else p.default)
+                  for n, p in sig.parameters.items()
+                  if p.kind != p.VAR_KEYWORD and n != "self"]
+        # A call whose keywords are a spec's: the table's names and defaults.
+        own = _ndfi.KEYWORDS.get(name, [])
+        return params + [(k, table_default(d, f)) for k, d, f in own]
+
+    def as_words(params):
+        # Stub defaults in the tables' words (256 -> "256", 1e999 -> "inf").
+        return [(n, d if d is None or isinstance(d, bool) else str(d)) for n, d in params]
 
     declared = {}
     for node in stub.body:
@@ -181,12 +194,15 @@ def test_the_type_stubs_match_the_module():
                 continue
             for m, f in vars(obj).items():
                 if not m.startswith("_") and callable(f):
-                    assert declared[f"{name}.{m}"] == runtime_params(getattr(obj, m)), m
+                    key = f"{name}.{m}"
+                    assert sorted(as_words(declared[key])) == sorted(
+                        as_words(runtime_params(getattr(obj, m), key))), m
                     checked += 1
             if "__init__" in {k.split(".")[-1] for k in declared if k.startswith(name)}:
-                assert declared[f"{name}.__init__"] == runtime_params(obj), name
+                assert declared[f"{name}.__init__"] == runtime_params(obj, name), name
                 checked += 1
         else:
-            assert declared[name] == runtime_params(obj), name
+            assert sorted(as_words(declared[name])) == sorted(
+                as_words(runtime_params(obj, name))), name
             checked += 1
     assert checked >= 11

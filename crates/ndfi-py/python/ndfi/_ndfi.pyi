@@ -16,6 +16,8 @@ SHADING_OPTIONS: list[str]
 VIEW_OPTIONS: list[str]
 VOLUME_OPTIONS: list[str]
 INPUT_OPTIONS: list[str]
+# The keywords each call takes as its own: (keyword, default as the CLI writes it, flag).
+KEYWORDS: dict[str, list[Tuple[str, Optional[str], bool]]]
 __version__: str
 
 class Error(Exception):
@@ -74,35 +76,35 @@ def read(path: _Path, frame: int = 0, **options: _Option) -> Particles: ...
 def render(
     particles: Particles,
     *,
+    method: str = "direct",
     res: int = 512,
     height: Optional[int] = None,
     spp: Optional[int] = None,
-    method: str = "direct",
     bins: int = 8,
     mapping: str = "equal-area",
     no_colors: bool = False,
-    ao: Optional[str] = None,
-    ao_rays: Optional[int] = None,
-    ao_distance: Optional[float] = None,
+    ao: str = "off",
+    ao_rays: int = 16,
+    ao_distance: float = 1e999,  # inf: unbounded
     **options: _Option,
 ) -> _Image: ...
 def bake(
     particles: Particles,
     path: _Path,
     *,
-    res: Optional[int] = None,
-    views: Optional[int] = None,
-    bins: Optional[int] = None,
-    spp: Optional[int] = None,
-    mapping: Optional[str] = None,
-    hemisphere: bool = False,
-    repr: Optional[str] = None,
-    dtype: Optional[str] = None,
-    no_colors: bool = False,
-    ao: Optional[str] = None,
-    ao_rays: Optional[int] = None,
-    ao_distance: Optional[float] = None,
     progress: Optional[Callable[[int, int], Any]] = None,
+    res: int = 256,
+    views: int = 8,
+    bins: int = 8,
+    spp: int = 4,
+    mapping: str = "equal-area",
+    hemisphere: bool = False,
+    repr: str = "sparse",
+    dtype: str = "f32",
+    no_colors: bool = False,
+    ao: str = "off",
+    ao_rays: int = 16,
+    ao_distance: float = 1e999,  # inf: unbounded
 ) -> Imposter: ...
 def open(path: _Path) -> Imposter: ...
 def write_image(path: _Path, image: npt.ArrayLike, png16: bool = False) -> None: ...
