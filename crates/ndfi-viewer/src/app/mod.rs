@@ -51,6 +51,7 @@ mod particles;
 use panel::paint_legend;
 pub use particles::{Loaded, Particles};
 
+/// Which NDF image a frame shows, and what decides it.
 #[derive(Clone, Debug, PartialEq)]
 enum Source {
     /// The baked imposter shaded at `res²`.

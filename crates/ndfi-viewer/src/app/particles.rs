@@ -129,8 +129,6 @@ pub struct Loaded {
     pub particles: Option<Particles>,
 }
 
-/// Which NDF image a frame shows, and what decides it.
-
 #[cfg(test)]
 mod tests {
     use std::path::PathBuf;
