@@ -45,8 +45,11 @@ pub struct RunOptions {
 }
 
 /// The particles: their scene (inside the live view) and where they came
+mod clock;
 mod panel;
 mod particles;
+
+use clock::FrameClock;
 
 use panel::paint_legend;
 pub use particles::{Loaded, Particles};
@@ -78,18 +81,6 @@ struct Shown {
     settled: bool,
 }
 
-/// One re-rendered frame for `--frame-times`.
-#[derive(Clone, Copy, Debug)]
-pub struct FrameTime {
-    pub frame: u64,
-    /// What the frame did (`view`, `refine`, `exact`, `mips`, `reshade`, `baked`).
-    pub kind: &'static str,
-    pub render_ms: f64,
-    /// From this frame's start to the next one's (its whole cost,
-    /// egui and GL painting included).
-    pub interval_ms: Option<f64>,
-}
-
 pub struct ViewerApp {
     source: Result<Loaded, String>,
     state: ViewState,
@@ -104,10 +95,7 @@ pub struct ViewerApp {
     /// path's live refinement).
     last_cam: Option<Camera>,
     inspected: Option<(Inspected, TextureHandle, TextureHandle)>,
-    last_frame: Option<Instant>,
-    interval_ms: f64,
-    render_ms: f64,
-    times: Vec<FrameTime>,
+    clock: FrameClock,
     message: String,
     frame_note_shown: bool,
     screenshot_done: Option<Instant>,
@@ -157,10 +145,7 @@ impl ViewerApp {
             shown: None,
             last_cam: None,
             inspected: None,
-            last_frame: None,
-            interval_ms: 0.0,
-            render_ms: 0.0,
-            times: Vec::new(),
+            clock: FrameClock::default(),
             message: String::new(),
             frame_note_shown: false,
             screenshot_done: None,
@@ -425,13 +410,7 @@ impl ViewerApp {
         shade_ms: f64,
         what: &str,
     ) {
-        self.render_ms = total;
-        self.times.push(FrameTime {
-            frame: self.frame_no,
-            kind,
-            render_ms: total,
-            interval_ms: None,
-        });
+        self.clock.record(self.frame_no, kind, total);
         if self.opts.frame_times {
             eprintln!(
                 "frame {} {kind}: render {total:.2} ms (sample {sample_ms:.2}, shade {shade_ms:.2}, encode+upload {:.2}; {what})",
@@ -684,62 +663,12 @@ impl ViewerApp {
             self.message = e;
         }
     }
-
-    /// Render and frame-interval statistics for `--frame-times`: over all
-    /// re-rendered frames, then by what the frame did.
-    pub fn summary(times: &[FrameTime]) -> Option<String> {
-        if times.is_empty() {
-            return None;
-        }
-        let stat = |mut v: Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            let n = v.len().max(1);
-            let mean = v.iter().sum::<f64>() / n as f64;
-            let at = |q: usize| {
-                v.get((v.len() * q / 100).min(v.len().saturating_sub(1)))
-                    .copied()
-            };
-            (mean, at(50).unwrap_or(f64::NAN), at(95).unwrap_or(f64::NAN))
-        };
-        // The first frame pays for texture creation and window start.
-        let rest = if times.len() > 1 { &times[1..] } else { times };
-        let line = |ts: &[&FrameTime]| {
-            let (rm, r50, r95) = stat(ts.iter().map(|t| t.render_ms).collect());
-            let (im, i50, _) = stat(ts.iter().filter_map(|t| t.interval_ms).collect());
-            format!(
-                "render mean {rm:.2} ms, median {r50:.2}, p95 {r95:.2}; \
-                 frame interval mean {im:.2} ms, median {i50:.2} ({:.1} fps)",
-                1e3 / i50.max(1e-9)
-            )
-        };
-        let all: Vec<&FrameTime> = rest.iter().collect();
-        let mut out = format!("frames {}: {}", all.len(), line(&all));
-        let mut kinds: Vec<&str> = rest.iter().map(|t| t.kind).collect();
-        kinds.dedup();
-        kinds.sort_unstable();
-        kinds.dedup();
-        for k in kinds {
-            let ts: Vec<&FrameTime> = rest.iter().filter(|t| t.kind == k).collect();
-            out += &format!("\n  {k} ({} frames): {}", ts.len(), line(&ts));
-        }
-        Some(out)
-    }
 }
 
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.frame_no += 1;
-        let now = Instant::now();
-        if let Some(t) = self.last_frame {
-            self.interval_ms = (now - t).as_secs_f64() * 1e3;
-            // The interval that just ended is the last frame's whole cost.
-            if let Some(last) = self.times.last_mut() {
-                if last.frame + 1 == self.frame_no {
-                    last.interval_ms = Some(self.interval_ms);
-                }
-            }
-        }
-        self.last_frame = Some(now);
+        self.clock.tick(self.frame_no, Instant::now());
         self.drive(ui.ctx());
         egui::Panel::left("controls")
             .resizable(false)
@@ -755,7 +684,7 @@ impl eframe::App for ViewerApp {
 
     fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
         if self.opts.frame_times {
-            if let Some(s) = Self::summary(&self.times) {
+            if let Some(s) = self.clock.summary() {
                 eprintln!("{s}");
             }
         }

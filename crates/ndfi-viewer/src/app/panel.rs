@@ -25,14 +25,14 @@ impl ViewerApp {
             Err(_) => (false, 1, false),
         };
         ui.heading("ndfi viewer");
-        let fps = if self.interval_ms > 0.0 {
-            1e3 / self.interval_ms
+        let fps = if self.clock.interval_ms > 0.0 {
+            1e3 / self.clock.interval_ms
         } else {
             0.0
         };
         ui.label(format!(
             "render {:.1} ms · frame {:.1} ms ({fps:.0} fps)",
-            self.render_ms, self.interval_ms
+            self.clock.render_ms, self.clock.interval_ms
         ));
         let live_ndf = match &self.source {
             Ok(l) => l.particles.as_ref().and_then(|p| p.live.ndf()),
