@@ -16,8 +16,8 @@ use std::path::Path;
 
 use crate::elements::element_of_atom_name;
 use crate::error::{missing_frame, Result};
+use crate::options::ReadOptions;
 use crate::pdb::UNKNOWN_RADIUS;
-use crate::read::ReadOptions;
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, as_text, line_err, Lines};
 

@@ -26,7 +26,7 @@
 use std::path::Path;
 
 use crate::error::{Location, ParticleError, Result};
-use crate::read::{ReadOptions, DEFAULT_RADIUS};
+use crate::options::{ReadOptions, DEFAULT_RADIUS};
 use crate::set::{Elements, ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, clip, line_err, Cell, Column, Lines};
 

@@ -11,6 +11,7 @@ pub mod gro;
 pub mod lammps;
 mod limits;
 pub mod mmpld;
+mod options;
 pub mod pdb;
 mod read;
 mod set;
@@ -21,10 +22,8 @@ pub mod xyz;
 
 pub use error::{Location, ParticleError, Result};
 pub use limits::Limits;
-pub use read::{
-    compression_of, read_bytes, read_path, Compression, Format, RadiusRule, ReadOptions, TypeKey,
-    DEFAULT_RADIUS,
-};
+pub use options::{RadiusRule, ReadOptions, TypeKey, DEFAULT_RADIUS};
+pub use read::{compression_of, read_bytes, read_path, Compression, Format};
 pub use set::{
     uniform_rgb, BoundingSphere, Checksum, Elements, ListInfo, ParticleSet, Scale, Share,
     SourceInfo, ValueColumn,

@@ -11,7 +11,7 @@ use std::path::Path;
 use crate::elements::{element, element_of_atom_name, Element};
 use crate::error::{Location, ParticleError, Result};
 use crate::limits::Limits;
-use crate::read::ReadOptions;
+use crate::options::ReadOptions;
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
 use crate::text::{self, as_text, clip, line_err, LabelTable, Lines};
 

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::{ColourType, VertexType, HEADER_LEN, MAGIC, MEGAMOL_DEFAULT_RADIUS};
 use crate::error::{Location, ParticleError, Result};
-use crate::read::ReadOptions;
+use crate::options::ReadOptions;
 use crate::set::{ListInfo, ParticleSet, SourceInfo};
 
 /// Parses frame `opts.frame` of an MMPLD file already in memory. `path` names
