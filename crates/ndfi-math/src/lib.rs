@@ -1,10 +1,12 @@
 //! Small, dependency-free numerics shared by every ndfi crate: 3-vectors,
 //! the linear RGBA image buffer, the sRGB transfer curve, seeded hashing for
-//! deterministic sampling, and the direction maps: the octahedral grid of
+//! deterministic sampling, the direction maps: the octahedral grid of
 //! baked view directions ([`octa`]) and the normal-bin mappings
-//! ([`normal_map`]).
+//! ([`normal_map`]), and the CPU-feature tokens and prefetch hint of every
+//! crate's SIMD kernels ([`cpu`]).
 
 mod color;
+pub mod cpu;
 mod image;
 pub mod normal_map;
 pub mod octa;

@@ -349,9 +349,9 @@ impl NormalBins {
     /// bins.
     fn bin_planes_guarded(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            return unsafe { self.bin_planes_avx2(normals, out, guard) };
+        if let Some(cpu) = crate::cpu::Avx2::detect() {
+            // SAFETY: `cpu` exists, so the CPU has AVX2.
+            return unsafe { self.bin_planes_avx2(cpu, normals, out, guard) };
         }
         self.bin_planes_with(normals, out, guard)
     }
@@ -359,10 +359,16 @@ impl NormalBins {
     /// [`Self::bin_planes_with`] compiled with AVX2 enabled.
     ///
     /// # Safety
-    /// The CPU has AVX2.
+    /// Only callable with `cpu`, which proves the CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn bin_planes_avx2(&self, normals: &[[f32; 2]], out: &mut [u32], guard: f32) {
+    unsafe fn bin_planes_avx2(
+        &self,
+        _cpu: crate::cpu::Avx2,
+        normals: &[[f32; 2]],
+        out: &mut [u32],
+        guard: f32,
+    ) {
         self.bin_planes_with(normals, out, guard)
     }
 

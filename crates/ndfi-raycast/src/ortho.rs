@@ -23,6 +23,7 @@ mod simd;
 
 use std::ops::Range;
 
+use ndfi_math::cpu::{prefetch, Avx2};
 use ndfi_math::Vec3;
 use rayon::prelude::*;
 
@@ -31,7 +32,7 @@ use crate::camera::{Camera, OrthoCamera};
 use crate::geom::{dot, f32v, grid_cells, grid_span, V3};
 use crate::sample::Strata;
 use crate::scene::{Depth, Hit, Scene, CLUSTER};
-use simd::{prefetch, Avx2, Band, Disc, ZBuffer, LANES};
+use simd::{Band, Disc, ZBuffer, LANES};
 
 /// Target samples in one band's z-buffer (8 bytes each, key and slot:
 /// 512 KiB, in L2; taller bands re-project fewer of the clusters that
@@ -694,7 +695,7 @@ impl<'a> OrthoView<'a> {
                     // harmless anyway).
                     let ahead = first_row + (x + PREFETCH_PIXELS) * s;
                     for &sl in slot.get(ahead..ahead + s).unwrap_or_default() {
-                        prefetch(&self.scene.prims, sl as usize);
+                        prefetch(self.scene.prims.as_ptr().wrapping_add(sl as usize));
                     }
                     if misses_silent && col_hit[x * s..(x + 1) * s].iter().all(|&h| h == 0) {
                         sink(x as u32, y, &samples);

@@ -5,6 +5,7 @@
 
 use half::f16;
 use half::slice::HalfFloatSliceExt;
+use ndfi_math::cpu::{prefetch, Avx2F16c};
 use ndfi_math::{Image, NormalBins, Vec3};
 use rayon::prelude::*;
 
@@ -455,25 +456,6 @@ fn shade_row<T: Bin>(
     shade_row_portable::<T>(None, row, src, per, rad, background, buf)
 }
 
-/// Proof that the CPU has AVX2 and F16C: only [`Avx2F16c::detect`] makes
-/// one, so code that takes it may use those instructions.
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy)]
-struct Avx2F16c(());
-
-#[cfg(target_arch = "x86_64")]
-impl Avx2F16c {
-    fn detect() -> Option<Avx2F16c> {
-        (std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("f16c"))
-            .then_some(Avx2F16c(()))
-    }
-}
-
-/// Without x86-64 there is no AVX2 build, and no token to pass.
-#[cfg(not(target_arch = "x86_64"))]
-#[derive(Clone, Copy)]
-enum Avx2F16c {}
-
 /// [`shade_row_portable`] compiled with AVX2 and F16C enabled.
 ///
 /// # Safety
@@ -543,18 +525,11 @@ const PREFETCH_AHEAD: usize = 4096;
 /// faults and `wrapping_add` keeps the address arithmetic defined).
 #[inline(always)]
 fn prefetch_ahead(stored: *const u8, from: usize, to: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let mut at = from;
-        while at < to {
-            // SAFETY: prefetching reads nothing and cannot fault.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(stored.wrapping_add(at + PREFETCH_AHEAD).cast()) };
-            at += 64;
-        }
+    let mut at = from;
+    while at < to {
+        prefetch(stored.wrapping_add(at + PREFETCH_AHEAD));
+        at += 64;
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (stored, from, to);
 }
 
 const LANES: usize = 8;

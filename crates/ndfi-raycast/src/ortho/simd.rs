@@ -2,7 +2,10 @@
 //! `unsafe` of the splatter, behind a safe interface: SSE2 quads (x86_64's
 //! baseline), 8-lane AVX2 windows where an [`Avx2`] token says the CPU has
 //! them, a portable loop elsewhere; the same IEEE operations lane for lane
-//! (no fused multiply-add), so the same keys and slots on every path.
+//! (no fused multiply-add), so the same keys and slots on every path. The
+//! token and the prefetch hint are [`ndfi_math::cpu`]'s.
+
+use ndfi_math::cpu::Avx2;
 
 use crate::bvh::Prim;
 use crate::geom::V3;
@@ -12,54 +15,6 @@ use crate::geom::V3;
 /// least this many padding columns past the view's, for the overhang of a
 /// row's last aligned window.
 pub(super) const LANES: usize = 8;
-
-/// Proof that the CPU has AVX2: only [`Avx2::detect`] makes one, so code
-/// holding one may run AVX2 instructions.
-#[derive(Clone, Copy)]
-pub(crate) struct Avx2(());
-
-impl Avx2 {
-    /// `Some` exactly where the CPU has AVX2.
-    pub(crate) fn detect() -> Option<Avx2> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Some(Avx2(()));
-        }
-        None
-    }
-
-    /// `f()`, inlined into a function compiled for AVX2, so that the 8-lane
-    /// depth test inlines into `f`'s loops and they may use wide vectors.
-    #[inline(always)]
-    pub(crate) fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        #[cfg(target_arch = "x86_64")]
-        {
-            #[target_feature(enable = "avx2")]
-            fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-                f()
-            }
-            // SAFETY: `self` exists, so the CPU has AVX2.
-            unsafe { with_avx2(f) }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        f()
-    }
-}
-
-/// Asks for the cache line of `items[i]` (reads nothing, cannot fault; an
-/// index out of range is harmless).
-#[inline(always)]
-pub(super) fn prefetch<T>(items: &[T], i: usize) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch is only a hint; any address is allowed.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-            items.as_ptr().wrapping_add(i).cast(),
-        )
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (items, i);
-}
 
 /// One sphere as the depth test sees it: view-space centre, squared radius,
 /// particle id (for ties) and slot in `prims`.
