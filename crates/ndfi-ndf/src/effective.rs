@@ -186,9 +186,7 @@ impl EffectiveBrdf {
     /// grids and the bytes present before anything is copied.
     pub fn try_open(path: &Path) -> Result<Option<Self>> {
         use safetensors::SafeTensors;
-        let file = std::fs::File::open(path).map_err(|e| NdfError::io(path, e))?;
-        // SAFETY: read-only map; see `Imposter::open`.
-        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| NdfError::io(path, e))?;
+        let map = ndfi_particles::mmap::map_file(path).map_err(|e| NdfError::io(path, e))?;
         let bad = |m: String| NdfError::format(path, None, m);
         // Read the metadata from the raw header, so that a damaged table is
         // still recognised as a table (and rejected) rather than passed on.

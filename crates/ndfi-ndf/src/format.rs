@@ -23,12 +23,12 @@
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use half::slice::HalfBitsSliceExt;
 use ndfi_atomic::AtomicFile;
+use ndfi_particles::mmap::{map_file, Mmap};
 
 use crate::container::header_json;
 use crate::error::{NdfError, Result};
@@ -212,7 +212,7 @@ impl ImposterSink {
 /// A validated, memory-mapped imposter file.
 pub struct Imposter {
     path: PathBuf,
-    map: memmap2::Mmap,
+    map: Mmap,
     info: ImposterInfo,
     metadata: BTreeMap<String, String>,
     storage: Storage,
@@ -251,10 +251,7 @@ impl Imposter {
     /// no later read can go out of bounds.
     pub fn open(path: impl AsRef<Path>) -> Result<Imposter> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|e| NdfError::io(path, e))?;
-        // SAFETY: the map is read-only; as with any mapped file, another
-        // process truncating it while mapped is outside what we can guard.
-        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| NdfError::io(path, e))?;
+        let map = map_file(path).map_err(|e| NdfError::io(path, e))?;
         let (info, metadata, storage) = parse(path, &map)?;
         if let Storage::Sparse(d) = &storage {
             check_contents(path, &map, d, &info.params)?;

@@ -10,6 +10,7 @@ mod error;
 pub mod gro;
 pub mod lammps;
 mod limits;
+pub mod mmap;
 pub mod mmpld;
 mod options;
 pub mod pdb;

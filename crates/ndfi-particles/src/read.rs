@@ -243,7 +243,7 @@ const MAP_FROM_BYTES: u64 = 1 << 20;
 /// A file's bytes, copied or mapped.
 enum FileBytes {
     Owned(Vec<u8>),
-    Mapped(memmap2::Mmap),
+    Mapped(crate::mmap::Mmap),
 }
 
 impl std::ops::Deref for FileBytes {
@@ -267,11 +267,9 @@ fn load(path: &Path, limits: &Limits) -> Result<(FileBytes, Compression)> {
     if compression != Compression::None || len < MAP_FROM_BYTES || len > limits.max_alloc_bytes {
         return read_stream(path, limits, compression).map(|b| (FileBytes::Owned(b), compression));
     }
-    let file = std::fs::File::open(path).map_err(|e| ParticleError::io(path, e))?;
-    // SAFETY: the map is read-only. As with any mapped file, another process
-    // truncating it during the read would fault; readers of files being
-    // rewritten should use `read_bytes`.
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| ParticleError::io(path, e))?;
+    // Files being rewritten in place should go through `read_bytes` (see
+    // `map_file`).
+    let map = crate::mmap::map_file(path).map_err(|e| ParticleError::io(path, e))?;
     Ok((FileBytes::Mapped(map), compression))
 }
 
