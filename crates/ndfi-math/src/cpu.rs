@@ -44,7 +44,10 @@ impl Avx2 {
             unsafe { with_avx2(f) }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        match self {}
+        {
+            let _ = f;
+            match self {}
+        }
     }
 }
 
