@@ -5,6 +5,8 @@
 //! name, and the temporary file is removed on every error path (including a
 //! panic, through `Drop`).
 
+#![forbid(unsafe_code)]
+
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};

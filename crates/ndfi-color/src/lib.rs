@@ -26,6 +26,8 @@
 //! Colour maps give sRGB; particle colours are linear albedos, so they are
 //! decoded with the sRGB curve.
 
+#![forbid(unsafe_code)]
+
 pub mod legend;
 
 use std::collections::BTreeSet;

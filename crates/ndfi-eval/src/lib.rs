@@ -15,6 +15,8 @@
 //! `eN_*.png`. Imposter files are baked into `out_dir/.work/` and removed at
 //! the end.
 
+#![forbid(unsafe_code)]
+
 mod bench;
 mod bins;
 mod config;

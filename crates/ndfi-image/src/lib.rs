@@ -1,6 +1,8 @@
 //! Reading and writing [`Image`]s. Rendering happens in linear RGB; PNG files
 //! hold sRGB-encoded values (what a person sees), EXR files hold linear floats.
 
+#![forbid(unsafe_code)]
+
 mod montage;
 
 use std::path::{Path, PathBuf};

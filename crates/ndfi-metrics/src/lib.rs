@@ -12,6 +12,8 @@
 //! asymmetric (its colour pipeline is not exactly symmetric); every other
 //! metric is symmetric.
 
+#![forbid(unsafe_code)]
+
 use ndfi_math::{linear_to_srgb, srgb_to_linear, Image};
 
 mod ssim;

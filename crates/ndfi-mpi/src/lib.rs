@@ -20,6 +20,8 @@
 //! check by compositing several shares in one process. The `mpi` feature
 //! adds [`job`], the MPI driver.
 
+#![forbid(unsafe_code)]
+
 use std::ops::Range;
 
 use ndfi_ndf::ViewHits;

@@ -25,6 +25,8 @@
 //! NDF of one camera, on the film and the shading); `convert` and
 //! `effective` on top.
 
+#![forbid(unsafe_code)]
+
 mod bake;
 mod container;
 mod convert;

@@ -18,6 +18,8 @@
 //! Coordinates are written relative to the frame centre `c` (the header
 //! comment states it), so POV never sees a large offset.
 
+#![forbid(unsafe_code)]
+
 use std::fmt::{self, Display};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};

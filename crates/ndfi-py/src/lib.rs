@@ -7,6 +7,8 @@
 //! Long calls run with the GIL released (`Python::detach`); a bake's
 //! progress callback takes it back for each view.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;

@@ -6,6 +6,8 @@
 //! Only this crate depends on the GUI stack; everything but [`app`] is plain
 //! computation that the tests call directly.
 
+#![forbid(unsafe_code)]
+
 pub mod app;
 pub mod frame;
 pub mod live;

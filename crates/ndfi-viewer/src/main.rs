@@ -1,6 +1,8 @@
 //! `ndfi-viewer DATA [options]` (the live NDF), `ndfi-viewer IMP.ndf
 //! [--data DATA]` or `ndfi-viewer DATA --bake-res W …` (an imposter).
 
+#![forbid(unsafe_code)]
+
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -21,6 +21,8 @@
 //!   task and summed in particle order: no float atomics, bit-identical
 //!   volumes and images for any thread count.
 
+#![forbid(unsafe_code)]
+
 mod blend;
 mod error;
 mod grid;

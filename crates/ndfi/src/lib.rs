@@ -3,6 +3,8 @@
 //! This crate re-exports the focused crates so applications (the CLI, the
 //! viewer) depend on one name.
 
+#![forbid(unsafe_code)]
+
 pub use ndfi_color as color;
 pub use ndfi_image as image;
 pub use ndfi_math as math;
