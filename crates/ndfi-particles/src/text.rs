@@ -1,7 +1,11 @@
-//! Helpers shared by the text readers (LAMMPS dump, XYZ): a line cursor that
-//! knows its 1-based line number, number parsing that names the column at
+//! Helpers shared by the text readers (LAMMPS dump, XYZ and extended XYZ,
+//! GROMACS `.gro`, PDB and mmCIF): a line cursor that knows its 1-based line
+//! number, line errors and number parsing that name the line and column at
 //! fault, count checks against `Limits` and the bytes present, and the
-//! label → type table.
+//! label → type table. For the column-table formats (LAMMPS, XYZ) also the
+//! simulation [`Cell`] that maps scaled coordinates, the [`Column`] roles of
+//! a [`Table`] of atom lines and [`read_rows`], which reads one in a pass,
+//! the choice of the `--color-by` value column and the `value columns` note.
 
 use std::path::Path;
 
@@ -105,7 +109,6 @@ pub(crate) fn atom_line<'a>(
     Ok((as_text(path, ln, l)?, ln))
 }
 
-/// A `Format` error at a 1-based line.
 /// The `value columns` note of `ndfi info`: the columns `--color-by NAME`
 /// may colour by, as the LAMMPS and extended-XYZ readers list them.
 pub(crate) fn value_columns_note(listed: &[&str]) -> (String, String) {
@@ -117,6 +120,7 @@ pub(crate) fn value_columns_note(listed: &[&str]) -> (String, String) {
     ("value columns".into(), text)
 }
 
+/// A `Format` error at a 1-based line.
 pub(crate) fn line_err(path: &Path, line: u64, message: impl Into<String>) -> ParticleError {
     ParticleError::format(path, Location::Line(line), message)
 }
