@@ -39,8 +39,10 @@ pub enum BitDepth {
     Sixteen,
 }
 
-// The sRGB curve lives in ndfi-math (shared with ndfi-metrics); re-exported
-// so `ndfi_image::{linear_to_srgb, srgb_to_linear}` keep working.
+// The sRGB curve lives in ndfi-math (shared with ndfi-metrics and
+// ndfi-color). Re-exported beside the PNG codec that applies it: ndfi-viewer
+// still calls it as `ndfi::image::linear_to_srgb` (app.rs, frame.rs). Once
+// those call `ndfi::math`, this re-export can go.
 pub use ndfi_math::{linear_to_srgb, srgb_to_linear};
 
 /// The sRGB-encoded image a person sees (alpha stays linear), as f32 in [0,1].
