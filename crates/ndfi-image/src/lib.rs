@@ -40,10 +40,8 @@ pub enum BitDepth {
 }
 
 // The sRGB curve lives in ndfi-math (shared with ndfi-metrics and
-// ndfi-color). Re-exported beside the PNG codec that applies it: ndfi-viewer
-// still calls it as `ndfi::image::linear_to_srgb` (app.rs, frame.rs). Once
-// those call `ndfi::math`, this re-export can go.
-pub use ndfi_math::{linear_to_srgb, srgb_to_linear};
+// ndfi-color); the PNG codec here applies it.
+use ndfi_math::{linear_to_srgb, srgb_to_linear};
 
 /// The sRGB-encoded image a person sees (alpha stays linear), as f32 in [0,1].
 pub fn to_srgb(img: &Image) -> Image {

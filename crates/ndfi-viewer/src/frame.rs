@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use ndfi::image::linear_to_srgb;
+use ndfi::math::linear_to_srgb;
 use ndfi::math::{Image, Vec3};
 use ndfi::ndf::{levels_for, Imposter, LiveNdf, MipChoice, UP};
 use ndfi::particles::ParticleSet;
@@ -267,7 +267,7 @@ mod tests {
         let mut img = Image::new(2, 1, [0.0, 1.0, 0.5, 1.0]);
         img.pixels[1] = [2.0, -1.0, 0.25, 0.5];
         let b = to_rgba8(&img);
-        let mid = (ndfi::image::linear_to_srgb(0.5) * 255.0 + 0.5) as u8;
+        let mid = (ndfi::math::linear_to_srgb(0.5) * 255.0 + 0.5) as u8;
         assert_eq!(&b[..4], &[0, 255, mid, 255]);
         assert_eq!(&b[4..6], &[255, 0]);
         assert_eq!(b[7], 128);

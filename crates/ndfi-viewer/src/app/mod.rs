@@ -574,7 +574,7 @@ impl ViewerApp {
                 .iter()
                 .map(|v| {
                     let g = if max > 0.0 { v / max } else { 0.0 };
-                    let g8 = (ndfi::image::linear_to_srgb(g) * 255.0 + 0.5) as u8;
+                    let g8 = (ndfi::math::linear_to_srgb(g) * 255.0 + 0.5) as u8;
                     Color32::from_gray(g8)
                 })
                 .collect();

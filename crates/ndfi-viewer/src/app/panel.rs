@@ -346,7 +346,7 @@ fn light_sphere(ui: &mut egui::Ui, s: &mut ViewState) {
 
 /// An sRGB `Color32` of a linear RGB colour.
 fn color32(c: [f32; 3]) -> Color32 {
-    let q = |v: f32| (ndfi::image::linear_to_srgb(v) * 255.0 + 0.5) as u8;
+    let q = |v: f32| (ndfi::math::linear_to_srgb(v) * 255.0 + 0.5) as u8;
     Color32::from_rgb(q(c[0]), q(c[1]), q(c[2]))
 }
 
