@@ -21,6 +21,8 @@ use ndfi::spec::{OptionDef, Options, Takes};
 /// A prefix for a spec's option names (`--bake-res` for `--res`).
 pub trait Prefix {
     const PREFIX: &'static str;
+    /// The heading the options are listed under in `--help`.
+    const HEADING: Option<&'static str> = None;
 }
 
 /// No prefix: the options as the tables name them.
@@ -35,6 +37,8 @@ impl Prefix for Plain {
 pub struct Bake;
 impl Prefix for Bake {
     const PREFIX: &'static str = "bake-";
+    const HEADING: Option<&'static str> =
+        Some("Bake first (--bake-res W: bake INPUT into an imposter, as `ndfi bake` does, and view that)");
 }
 
 /// A spec filled from the command line, and which of its options were
@@ -87,20 +91,26 @@ fn long<P: Prefix>(d: &OptionDef) -> String {
     format!("{}{}", P::PREFIX, d.long())
 }
 
-/// The help paragraph with its default, as clap shows derived defaults.
-fn help_of(d: &OptionDef) -> String {
-    match d.default {
-        Some(v) => format!("{} [default: {v}]", d.help),
-        None => d.help.to_string(),
-    }
+/// The help paragraph as clap's derive writes a doc comment: without its
+/// final full stop.
+fn help_of(d: &OptionDef) -> &'static str {
+    d.help.strip_suffix('.').unwrap_or(d.help)
 }
 
 /// The clap argument of `d`, its value checked by `T::set` at parse time
 /// (so the error is clap's usage error, naming the option).
 fn arg_of<T: Options + Send + Sync + 'static, P: Prefix>(d: &'static OptionDef) -> Arg {
-    let mut arg = Arg::new(long::<P>(d)).long(long::<P>(d)).help(help_of(d));
+    let mut arg = Arg::new(long::<P>(d))
+        .long(long::<P>(d))
+        .help(help_of(d))
+        .help_heading(P::HEADING);
     if let Some(h) = d.long_help {
-        arg = arg.long_help(format!("{}\n\n[default: {}]", h(), d.default.unwrap_or("")));
+        arg = arg.long_help(h());
+    }
+    // Shown as clap shows a default; only values given on the command line
+    // are applied (the spec's `Default` is the default, tested to agree).
+    if let Some(v) = d.default {
+        arg = arg.default_value(v);
     }
     for c in d.conflicts {
         if let Some(other) = T::option(c) {
@@ -198,9 +208,7 @@ where
 /// If `T` has no option `name` (a programming error, caught by any test
 /// that builds the command).
 pub fn help<T: Options>(name: &str) -> &'static str {
-    T::option(name)
-        .unwrap_or_else(|| panic!("no option {name}"))
-        .help
+    help_of(T::option(name).unwrap_or_else(|| panic!("no option {name}")))
 }
 
 /// A value parser of `T`'s option `name` that reads the value with `T::set`
@@ -346,6 +354,8 @@ mod tests {
         let e = parse(&["--brdf", "lambrt"]).unwrap_err();
         assert_eq!(e.kind(), clap::error::ErrorKind::InvalidValue);
         assert!(parse(&["--view", "1,2", "--dir", "1,0,0"]).is_err());
+        // A default is no conflict.
+        assert_eq!(parse(&["--dir", "1,0,0"]).unwrap().view.dir.unwrap().x, 1.0);
         assert!(parse(&["--zoom", "1", "--zoom", "2"]).is_err());
     }
 
