@@ -154,7 +154,7 @@ impl ViewSamples for ViewSource<'_> {
     }
 }
 
-/// What [`bake_views_from`] asks for each view `k`, in order, on the
+/// What a bake asks for each view `k`, in order, on the
 /// caller's thread or a rayon worker: the view's samples, prepared while
 /// view `k - 1` is binned.
 pub type ViewPreparer<'a, 's> = dyn Fn(usize) -> Result<ViewSource<'s>> + Sync + 'a;
@@ -177,6 +177,7 @@ pub fn bake_views(
     consume: &mut ViewConsumer<'_>,
     progress: &dyn Fn(usize, usize),
 ) -> Result<u64> {
+    params.validate()?;
     if params.color != albedo.is_some() || albedo.is_some_and(|a| a.len() != scene.len()) {
         return Err(NdfError::Internal(
             "colour needs one albedo per particle of the scene, and only with `color`".into(),
@@ -184,7 +185,7 @@ pub fn bake_views(
     }
     let ao = params.ao.map(|p| SceneAo::new(scene, p));
     let ao = ao.as_ref().map(|a| a.occlusion(scene));
-    bake_views_from(
+    views_from(
         params,
         albedo,
         ao.as_ref(),
@@ -208,25 +209,13 @@ pub fn scene_views<'s>(
     }
 }
 
-/// [`bake_views`] of views from anywhere: `prepare(k)` gives view `k`'s
-/// samples (its camera must be [`view_camera`] of the view's direction).
+/// [`bake_views`] of views from anywhere, of parameters already validated
+/// (once a bake: each public entry checks, the chain below does not
+/// again): `prepare(k)` gives view `k`'s samples (its camera must be
+/// [`view_camera`] of the view's direction).
 /// `albedo` (by particle index) colours the [`ViewSource::Scene`] views; a
 /// [`ViewSource::Hits`] view carries its own.
-pub fn bake_views_from(
-    params: &BakeParams,
-    albedo: Option<&[[f32; 3]]>,
-    ao: Option<&Occlusion<'_>>,
-    prepare: &ViewPreparer<'_, '_>,
-    consume: &mut ViewConsumer<'_>,
-    progress: &dyn Fn(usize, usize),
-) -> Result<u64> {
-    params.validate()?;
-    views_checked(params, albedo, ao, prepare, consume, progress)
-}
-
-/// [`bake_views_from`] of parameters already validated (once a bake: the
-/// entry points check, the chain below them does not again).
-fn views_checked(
+fn views_from(
     params: &BakeParams,
     albedo: Option<&[[f32; 3]]>,
     ao: Option<&Occlusion<'_>>,
@@ -360,8 +349,9 @@ pub struct FileBake {
     pub file_bytes: u64,
 }
 
-/// The file half of every bake: writes the views `prepare` gives (see
-/// [`bake_views_from`]) of `dataset` into the imposter file `out`, as
+/// The file half of every bake: writes the views `prepare` gives (view
+/// `k`'s samples, seen by [`view_camera`] of its direction; albedo colours
+/// [`ViewSource::Scene`] views) of `dataset` into the imposter file `out`, as
 /// `out.partial` renamed when complete, each view written while the next
 /// is computed. Once `stop` is set it stops with
 /// [`NdfError::Interrupted`] before the next view is written; any failure
@@ -402,7 +392,7 @@ fn to_file_checked(
         }
         writer.write_view(k, tensors)
     };
-    let hits = match views_checked(params, albedo, ao, prepare, &mut write, progress) {
+    let hits = match views_from(params, albedo, ao, prepare, &mut write, progress) {
         Ok(hits) => hits,
         Err(e) => {
             writer.abandon();

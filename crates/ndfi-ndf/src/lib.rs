@@ -44,8 +44,8 @@ mod render;
 mod sparse;
 
 pub use bake::{
-    bake, bake_interruptible, bake_to_file, bake_view, bake_views, bake_views_from, scene_views,
-    view_camera, BakeSummary, FileBake, ViewConsumer, ViewPreparer, ViewSource,
+    bake, bake_interruptible, bake_to_file, bake_view, bake_views, scene_views, view_camera,
+    BakeSummary, FileBake, ViewConsumer, ViewPreparer, ViewSource,
 };
 pub use container::{format_of, MAX_HEADER_BYTES};
 pub use convert::convert;
