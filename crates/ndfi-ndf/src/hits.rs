@@ -258,3 +258,34 @@ impl ViewSamples for ViewHits {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use ndfi_math::Vec3;
+    use ndfi_particles::BoundingSphere;
+    use ndfi_raycast::ViewBasis;
+
+    use super::*;
+
+    /// Hits that do not fit their view are a fault of the job's messages,
+    /// not the caller's parameters (Python reports those as `ValueError`).
+    #[test]
+    fn malformed_hits_are_a_protocol_error() {
+        let frame = BoundingSphere {
+            center: Vec3::new(0.0, 0.0, 0.0),
+            radius: 1.0,
+        };
+        let basis = ViewBasis::from_direction(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0));
+        let cam = Camera::ortho(frame, basis, 4, 4);
+        let e = ViewHits::new(cam, 1, 0..1, vec![0; 3], Vec::new(), Vec::new()).unwrap_err();
+        assert!(
+            matches!(&e, NdfError::Protocol(m) if m.contains("3 pixel counts")),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("job protocol: view hits:"), "{e}");
+        assert!(matches!(
+            ViewHits::concat(Vec::new()),
+            Err(NdfError::Protocol(_))
+        ));
+    }
+}
