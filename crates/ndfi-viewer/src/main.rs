@@ -56,7 +56,8 @@ struct Args {
     bins: u32,
     /// Live NDF: S×S samples per pixel once converged (the first round
     /// takes one).
-    #[arg(long, default_value_t = 4, value_name = "S", value_parser = clap::value_parser!(u32).range(1..=64))]
+    #[arg(long, default_value = "4", value_name = "S",
+          value_parser = field_parser::<RenderSpec, u32>("--spp", |r| r.live_params().spp))]
     spp: u32,
     /// Live NDF: as `ndfi render --method ndf --mapping`.
     #[arg(long, value_name = "MAPPING", default_value = "equal-area",

@@ -5,6 +5,9 @@ use ndfi::image::read_image;
 use ndfi::pov::write_scene_path;
 use ndfi::spec::Glyph;
 
+use ndfi::spec::RenderSpec;
+use ndfi_args::field_parser;
+
 use crate::common::{InputArgs, ReadInput, ShadingArgs, ViewArgs};
 
 #[derive(clap::Args)]
@@ -15,10 +18,12 @@ pub struct Args {
     #[arg(short, long, value_name = "scene.pov")]
     pub output: PathBuf,
     /// Image width the scene's camera is set up for (render with +W/+H to match).
-    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_name = "W", default_value = "512",
+          value_parser = field_parser::<RenderSpec, u32>("--res", |r| r.res))]
     pub res: u32,
     /// Image height (default: --res).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_name = "H",
+          value_parser = field_parser::<RenderSpec, u32>("--height", |r| r.height()))]
     pub height: Option<u32>,
     /// Ignore per-particle colours from the file.
     #[arg(long)]
