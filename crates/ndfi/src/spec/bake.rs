@@ -4,6 +4,7 @@
 //! numbers write the same file wherever they are given.
 
 use super::options::{field, Choice, OptionDef, Options, SpecError};
+use super::parse::one_of;
 use crate::color::Legend;
 use crate::math::NormalMapping;
 use crate::ndf::{BakeParams, Dtype, Repr};
@@ -186,10 +187,7 @@ pub fn parse_repr(s: &str) -> Result<Repr, String> {
 
 /// `--dtype`'s value.
 pub fn parse_dtype(s: &str) -> Result<Dtype, String> {
-    Dtype::ALL
-        .into_iter()
-        .find(|d| d.arg() == s)
-        .ok_or_else(|| format!("not one of {}", Dtype::ALL.map(Dtype::arg).join(", ")))
+    one_of(&Dtype::ALL, Dtype::arg, s)
 }
 
 fn ao_choices() -> Vec<Choice> {

@@ -4,7 +4,7 @@
 //! [`ImposterSpec::draw`] is their one shading path.
 
 use super::options::{field, Choice, OptionDef, Options, SpecError};
-use super::parse::parse_mip;
+use super::parse::{one_of, parse_mip};
 use super::shade::ShadeSpec;
 use crate::math::{Image, Vec3};
 use crate::ndf::{render_imposter, Channel, Imposter, MipChoice, ViewInterp};
@@ -102,14 +102,7 @@ impl Options for ImposterSpec {
             }
             "--mip" => self.mip = field(name, v, parse_mip)?,
             "--interp" => self.interp = field(name, v, super::parse::parse_interp)?,
-            "--ao" => {
-                self.ao = field(name, v, |s| {
-                    Toggle::ALL
-                        .into_iter()
-                        .find(|t| t.name() == s)
-                        .ok_or_else(|| "not one of auto, on, off".to_string())
-                })?
-            }
+            "--ao" => self.ao = field(name, v, |s| one_of(&Toggle::ALL, Toggle::name, s))?,
             _ => return Ok(false),
         }
         Ok(true)

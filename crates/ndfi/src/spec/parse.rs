@@ -158,6 +158,15 @@ pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
     Ok((v[0], v[1]))
 }
 
+/// The value of `all` that `name` spells `s`, or "not one of …" listing
+/// them: the parser of every closed set of names (`--method`, `--dtype`).
+pub fn one_of<T: Copy>(all: &[T], name: fn(T) -> &'static str, s: &str) -> Result<T, String> {
+    all.iter().copied().find(|&v| name(v) == s).ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|&v| name(v)).collect();
+        format!("not one of {}", names.join(", "))
+    })
+}
+
 /// A word as a POSIX shell reads it back: single quotes when it holds
 /// anything a shell would split or expand.
 pub fn shell_quote(s: &str) -> String {
