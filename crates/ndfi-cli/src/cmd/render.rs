@@ -117,11 +117,11 @@ pub fn run(mut args: Args) -> Result<()> {
 fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<BoundingSphere> {
     let req = args.request();
     let r = &req.render;
-    r.check(args.pyramid, &req.ao)?;
+    // Before reading: a mistake in the options costs no read of the file.
+    let ao_params = req.check(args.pyramid)?;
     let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
     // The volume and its blend are tinted by --tf-color, not the particles.
     let drawn = r.method.draws_glyphs() && !matches!(r.colors(&set), ColorSource::White);
-    let ao_params = req.ao.params()?;
     // The key says how the picture was drawn: with occlusion, which one.
     let legend = legend_to_draw(args.legend, legend, drawn).map(|l| match &ao_params {
         Some(p) => l.with_note(&format!("AO {}", p.describe())),
@@ -135,7 +135,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
             set.len()
         );
     }
-    let t_ao = prepared.occlude(&req.ao)?;
+    let t_ao = prepared.occlude();
     if let Some(a) = &prepared.ao {
         eprintln!(
             "ambient occlusion: {}{}",

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use super::bake::AoSpec;
 use super::options::{field, Choice, OptionDef, Options, SpecError};
+use super::parse::one_of;
 use super::shade::{EnvSourceError, ShadeSpec};
 use super::view::ViewSpec;
 use super::volume::VolumeSpec;
@@ -16,7 +17,7 @@ use crate::image::ImageError;
 use crate::math::{Image, NormalMapping};
 use crate::ndf::{LiveNdf, LiveParams, MipChoice, NdfError};
 use crate::particles::{BoundingSphere, ParticleSet};
-use crate::raycast::{render_occluded, render_pyramid, Camera, ColorSource, Scene, SceneAo};
+use crate::raycast::{render_pyramid, AoParams, Camera, ColorSource, Scene, SceneAo};
 use crate::shade::Lighting;
 use crate::volume::{Volume, VolumeError};
 
@@ -57,10 +58,6 @@ impl Method {
                  shaded: --spp S×S samples binned into --bins B×B normal bins per pixel."
             }
         }
-    }
-
-    pub fn from_name(s: &str) -> Option<Method> {
-        Method::ALL.into_iter().find(|m| m.name() == s)
     }
 
     /// Whether it draws sphere glyphs (so particle colours and occlusion apply).
@@ -150,13 +147,7 @@ impl Options for RenderSpec {
     fn set(&mut self, name: &str, value: &str) -> Result<bool, SpecError> {
         let v = value;
         match name {
-            "--method" => {
-                self.method = field(name, v, |s| {
-                    Method::from_name(s).ok_or_else(|| {
-                        format!("not one of {}", Method::ALL.map(Method::name).join(", "))
-                    })
-                })?
-            }
+            "--method" => self.method = field(name, v, |s| one_of(&Method::ALL, Method::name, s))?,
             "--res" => self.res = field(name, v, count_in(MAX_RENDER_SIDE))?,
             "--height" => self.height = Some(field(name, v, count_in(MAX_RENDER_SIDE))?),
             "--spp" => self.spp = Some(field(name, v, count_in(MAX_SPP))?),
@@ -325,13 +316,9 @@ pub fn draw(
             let spp = r.spp.unwrap_or(1);
             let occlusion = ao.map(|a| a.occlusion(scene));
             let occlusion = occlusion.as_ref();
-            let images = if pyramid == 0 {
-                vec![render_occluded(
-                    scene, cam, spp, brdf, lighting, colors, occlusion,
-                )]
-            } else {
-                render_pyramid(scene, cam, spp, brdf, lighting, colors, occlusion, pyramid)
-            };
+            // Level 0 alone is the plain render.
+            let images =
+                render_pyramid(scene, cam, spp, brdf, lighting, colors, occlusion, pyramid);
             let render = t0.elapsed();
             (images, RenderStats::Direct { spp, render })
         }
@@ -389,11 +376,22 @@ pub struct Prepared {
     pub scene: Scene,
     pub cam: Camera,
     pub lighting: Lighting,
+    /// The occlusion asked for, checked; precomputed by [`Prepared::occlude`].
+    pub ao_params: Option<AoParams>,
     pub ao: Option<SceneAo>,
     pub scene_build: Duration,
 }
 
 impl RenderRequest {
+    /// Checks the options against each other ([`RenderSpec::check`]) and
+    /// returns the occlusion's parameters: what a front end calls before it
+    /// reads a large file, and [`Self::prepare`] calls again (microseconds)
+    /// so that a request drawn alone is checked too.
+    pub fn check(&self, pyramid: u32) -> Result<Option<AoParams>, SpecError> {
+        self.render.check(pyramid, &self.ao)?;
+        self.ao.params()
+    }
+
     /// The scene of `set`, framed by `frame` (else its own bounding sphere),
     /// its camera and its lights (the environment image read with
     /// [`crate::image::read_image`]), after checking the options; no
@@ -404,8 +402,7 @@ impl RenderRequest {
         frame: Option<BoundingSphere>,
         pyramid: u32,
     ) -> Result<Prepared, RenderError> {
-        self.render.check(pyramid, &self.ao)?;
-        self.ao.params()?;
+        let ao_params = self.check(pyramid)?;
         let t0 = Instant::now();
         let scene = Scene::with_frame(set, frame.unwrap_or_else(|| set.bounding_sphere()));
         let scene_build = t0.elapsed();
@@ -420,6 +417,7 @@ impl RenderRequest {
             scene,
             cam,
             lighting,
+            ao_params,
             ao: None,
             scene_build,
         })
@@ -433,18 +431,18 @@ impl RenderRequest {
         pyramid: u32,
     ) -> Result<Rendered, RenderError> {
         let mut p = self.prepare(set, frame, pyramid)?;
-        p.occlude(&self.ao)?;
+        p.occlude();
         p.draw(self, set, pyramid)
     }
 }
 
 impl Prepared {
-    /// Precomputes the occlusion `ao` asks for (seconds at millions of
+    /// Precomputes the occlusion asked for (seconds at millions of
     /// particles for the fast estimate); returns how long it took.
-    pub fn occlude(&mut self, ao: &AoSpec) -> Result<Duration, SpecError> {
+    pub fn occlude(&mut self) -> Duration {
         let t0 = Instant::now();
-        self.ao = ao.params()?.map(|p| SceneAo::new(&self.scene, p));
-        Ok(t0.elapsed())
+        self.ao = self.ao_params.map(|p| SceneAo::new(&self.scene, p));
+        t0.elapsed()
     }
 
     /// Draws `set` as `req` says ([`draw`]).
