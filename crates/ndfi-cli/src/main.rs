@@ -48,6 +48,8 @@ enum Command {
     Info(cmd::info::Args),
     /// Print (and draw) one pixel's normal histogram from an imposter.
     NdfDump(cmd::ndf_dump::Args),
+    /// Serve the live view to a browser (locally or through an SSH tunnel), with a token.
+    Serve(cmd::serve::Args),
     /// Shade an imposter (or effective-BRDF table) from any direction, at any size.
     Shade(cmd::shade::Args),
     /// Open the interactive viewer (the `ndfi-viewer` binary) on an imposter or a dataset.
@@ -90,6 +92,7 @@ fn main() -> std::process::ExitCode {
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
         Command::Shade(a) => cmd::shade::run(a),
         Command::View(a) => cmd::view::run(a),
     };

@@ -10,6 +10,9 @@
 
 pub mod app;
 pub mod frame;
-pub mod live;
 pub mod script;
-pub mod state;
+
+// The GUI-free live view moved to the library, where `ndfi serve` and the
+// notebook widget share it.
+pub use ndfi::live;
+pub use ndfi::live::state;

@@ -104,8 +104,7 @@ impl Step {
 }
 
 /// Zoom range: from a billboard 1/64 of the image area (coarse mips) to 16×.
-pub const MIN_ZOOM: f64 = 1.0 / 64.0;
-pub const MAX_ZOOM: f64 = 16.0;
+pub use ndfi::live::session::{MAX_ZOOM, MIN_ZOOM};
 /// Most frames one `*N` may repeat a step (a typo must not queue billions).
 pub const MAX_REPEAT: usize = 100_000;
 

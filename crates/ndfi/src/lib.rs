@@ -16,4 +16,5 @@ pub use ndfi_raycast as raycast;
 pub use ndfi_shade as shade;
 pub use ndfi_volume as volume;
 
+pub mod live;
 pub mod spec;

@@ -9,5 +9,6 @@ pub mod gen;
 pub mod info;
 pub mod ndf_dump;
 pub mod render;
+pub mod serve;
 pub mod shade;
 pub mod view;

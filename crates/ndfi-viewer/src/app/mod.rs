@@ -44,15 +44,13 @@ pub struct RunOptions {
     pub live_refine: bool,
 }
 
-/// The particles: their scene (inside the live view) and where they came
 mod clock;
 mod panel;
-mod particles;
 
 use clock::FrameClock;
 
+pub use ndfi::live::particles::{Loaded, Particles};
 use panel::paint_legend;
-pub use particles::{Loaded, Particles};
 
 /// Which NDF image a frame shows, and what decides it.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,5 +1,7 @@
-//! The live NDF of the viewer's camera (docs/design.md §3.8), without any
+//! The live NDF of a viewer's camera (docs/design.md §3.8), without any
 //! GUI: which camera the viewport needs, and which NDF serves it this frame.
+//! The desktop viewer, `ndfi serve`'s page and the notebook widget all
+//! drive it.
 //!
 //! * A new camera (orbit, zoom in past the NDF's size, another window)
 //!   starts a new NDF and samples its first round (one sample a pixel) in
@@ -13,14 +15,20 @@
 //!   at rest is always the one `ndfi render --method ndf` writes for the
 //!   printed line (a mip shaded at another size is not).
 
+pub mod particles;
+pub mod session;
+pub mod shading;
+pub mod state;
+
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
-use ndfi::math::Image;
-use ndfi::ndf::{LiveNdf, LiveParams, MipChoice, UP};
-use ndfi::particles::BoundingSphere;
-use ndfi::raycast::{AoMethod, AoParams, Camera, Scene, SceneAo, ViewBasis};
-use ndfi::shade::{Brdf, Lighting};
-use ndfi::spec::AzEl;
+use crate::math::Image;
+use crate::ndf::{LiveNdf, LiveParams, MipChoice, UP};
+use crate::particles::BoundingSphere;
+use crate::raycast::{AoMethod, AoParams, Camera, Scene, SceneAo, ViewBasis};
+use crate::shade::{Brdf, Lighting};
+use crate::spec::AzEl;
 
 /// The part of the billboard the viewport shows, as an orthographic camera:
 /// `width × height` shaded pixels (zoom and pan as `ndfi render`'s, pan 0).
@@ -88,7 +96,7 @@ pub const MAX_NDF_BYTES: u64 = 2 << 30;
 /// ([`LiveNdf::bytes_for`]).
 pub fn max_side(max_res: u32, params: &LiveParams, colored: bool, occluded: bool) -> u32 {
     let frame = BoundingSphere {
-        center: ndfi::math::Vec3::ZERO,
+        center: crate::math::Vec3::ZERO,
         radius: 1.0,
     };
     let bytes = |side: u32| {
@@ -152,7 +160,8 @@ impl Work {
 
 /// The particles' scene and the live NDF that serves the viewport.
 pub struct LiveView {
-    scene: Scene,
+    /// Shared by every view of the same data (each tab of `ndfi serve`).
+    scene: Arc<Scene>,
     params: LiveParams,
     /// The NDF shaded.
     held: Option<LiveNdf>,
@@ -170,9 +179,9 @@ pub struct LiveView {
     tint: [f32; 3],
     /// Ambient occlusion of the NDFs, when on.
     ao: Option<SceneAo>,
-    /// The fast occlusion, precomputed the first time it is switched on
-    /// (seconds at millions of particles) and kept for the next time.
-    fast: Option<SceneAo>,
+    /// The fast occlusion, precomputed the first time any view of the
+    /// scene switches it on (seconds at millions of particles) and kept.
+    fast: Arc<OnceLock<SceneAo>>,
 }
 
 /// How the particles' colours reach the live NDF (docs/design.md §3.9):
@@ -181,18 +190,18 @@ pub struct LiveView {
 pub type Colors = (Option<std::sync::Arc<[[f32; 3]]>>, [f32; 3]);
 
 /// [`Colors`] of every particle's `albedo`: a tint where all are one
-/// colour (`ndfi::particles::uniform_rgb`, the rule of every renderer).
+/// colour (`crate::particles::uniform_rgb`, the rule of every renderer).
 pub fn colors_from(albedo: Vec<[f32; 3]>) -> Colors {
-    match ndfi::particles::uniform_rgb(albedo.iter().copied()) {
+    match crate::particles::uniform_rgb(albedo.iter().copied()) {
         Some(tint) => (None, tint),
         None => (Some(albedo.into()), [1.0; 3]),
     }
 }
 
 impl LiveView {
-    pub fn new(scene: Scene, params: LiveParams) -> LiveView {
+    pub fn new(scene: impl Into<Arc<Scene>>, params: LiveParams) -> LiveView {
         LiveView {
-            scene,
+            scene: scene.into(),
             params,
             held: None,
             exact: None,
@@ -202,7 +211,26 @@ impl LiveView {
             albedo: None,
             tint: [1.0; 3],
             ao: None,
-            fast: None,
+            fast: Arc::default(),
+        }
+    }
+
+    /// Another view of the same scene, colours and parameters, with no
+    /// NDF yet and occlusion off: the scene and the occlusion precompute
+    /// are shared, not copied.
+    pub fn share(&self) -> LiveView {
+        LiveView {
+            scene: self.scene.clone(),
+            params: self.params,
+            held: None,
+            exact: None,
+            last: None,
+            version: 0,
+            sample_ms: 0.0,
+            albedo: self.albedo.clone(),
+            tint: self.tint,
+            ao: None,
+            fast: self.fast.clone(),
         }
     }
 
@@ -216,7 +244,7 @@ impl LiveView {
         self.ao = on.then(|| {
             let scene = &self.scene;
             self.fast
-                .get_or_insert_with(|| {
+                .get_or_init(|| {
                     let params = AoParams {
                         method: AoMethod::Fast,
                         ..AoParams::default()
@@ -378,8 +406,8 @@ impl LiveView {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ndfi::particles::synth::SynthKind;
-    use ndfi::spec::ShadeSpec;
+    use crate::particles::synth::SynthKind;
+    use crate::spec::ShadeSpec;
 
     #[test]
     fn memory_caps_the_side_only_for_huge_bins() {
@@ -473,7 +501,7 @@ mod tests {
         assert_eq!(lv.version(), v);
         assert!(!lv.settled(&s));
         let spec = ShadeSpec::default();
-        let lighting = spec.lighting(b.basis(), ndfi::image::read_image).unwrap();
+        let lighting = spec.lighting(b.basis(), crate::image::read_image).unwrap();
         let glyph = spec.glyph();
         let mut img = Image::new(1, 1, [0.0; 4]);
         lv.shade_into(&s, &mut img, glyph.brdf(), &lighting);
@@ -504,9 +532,9 @@ mod tests {
 #[cfg(test)]
 mod occlusion_tests {
     use super::*;
-    use ndfi::ndf::Channel;
-    use ndfi::particles::synth::SynthKind;
-    use ndfi::raycast::ColorSource;
+    use crate::ndf::Channel;
+    use crate::particles::synth::SynthKind;
+    use crate::raycast::ColorSource;
 
     /// The toggle resamples: on, the converged NDF is `ndfi render --method
     /// ndf --ao fast`'s bit for bit; off again, the plain one.

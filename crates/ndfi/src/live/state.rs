@@ -2,15 +2,15 @@
 //! image, and its exact `ndfi shade` (imposter) or `ndfi render --method
 //! ndf` (live NDF) command line.
 //!
-//! The shading part is an [`ndfi::spec::ShadeSpec`], so its meanings and
+//! The shading part is an [`crate::spec::ShadeSpec`], so its meanings and
 //! its printed options are exactly those commands'.
 
 use std::path::{Path, PathBuf};
 
-use ndfi::ndf::{LiveParams, MipChoice, ViewInterp, UP};
-use ndfi::particles::ReadOptions;
-use ndfi::raycast::{Camera, ViewBasis};
-use ndfi::spec::{interp_arg, mip_arg, shell_quote, AzEl, InputSpec, Light, ShadeSpec};
+use crate::ndf::{LiveParams, MipChoice, ViewInterp, UP};
+use crate::particles::ReadOptions;
+use crate::raycast::{Camera, ViewBasis};
+use crate::spec::{interp_arg, mip_arg, shell_quote, AzEl, InputSpec, Light, ShadeSpec};
 
 /// A particle file and how it is read: the options every particle-reading
 /// `ndfi` command takes, as the library's one [`InputSpec`].
@@ -80,7 +80,7 @@ pub const MAX_VIEW_EL: f64 = 89.0;
 
 impl ViewState {
     /// Unit direction from the scene towards the camera.
-    pub fn omega(&self) -> ndfi::math::Vec3 {
+    pub fn omega(&self) -> crate::math::Vec3 {
         self.view.direction()
     }
 
@@ -213,8 +213,8 @@ mod tests {
         let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
         assert_eq!(shade, s.shade);
         let at = |name: &str| rest[rest.iter().position(|w| w == name).unwrap() + 1].clone();
-        assert_eq!(ndfi::spec::parse_az_el(&at("--view")).unwrap(), s.view);
-        assert_eq!(ndfi::spec::parse_mip(&at("--mip")).unwrap(), s.mip);
+        assert_eq!(crate::spec::parse_az_el(&at("--view")).unwrap(), s.view);
+        assert_eq!(crate::spec::parse_mip(&at("--mip")).unwrap(), s.mip);
         assert!(cmd.ends_with("--mip 2 --interp blend"));
     }
 
@@ -229,19 +229,19 @@ mod tests {
                 frame: Some(2),
                 radius: Some(1.43),
                 radius_by_type: vec![
-                    (ndfi::particles::TypeKey::Number(1), 1.43),
-                    (ndfi::particles::TypeKey::Number(2), 0.7),
+                    (crate::particles::TypeKey::Number(1), 1.43),
+                    (crate::particles::TypeKey::Number(2), 0.7),
                 ],
                 ..InputSpec::default()
             },
         };
-        let frame = ndfi::particles::BoundingSphere {
-            center: ndfi::math::Vec3::new(1.0, 2.0, 3.0),
+        let frame = crate::particles::BoundingSphere {
+            center: crate::math::Vec3::new(1.0, 2.0, 3.0),
             radius: 4.0,
         };
         let params = LiveParams::default();
-        let win = crate::live::window(810.0, [540.0, 560.0], 1024);
-        let cam = crate::live::camera(frame, s.view, &win);
+        let win = super::window(810.0, [540.0, 560.0], 1024);
+        let cam = super::camera(frame, s.view, &win);
         let cmd = s.render_command(&data, Path::new("o.png"), &cam, &params);
         assert!(
             cmd.starts_with(
@@ -258,17 +258,13 @@ mod tests {
         let (shade, rest) = ShadeSpec::parse_args(&words).unwrap();
         assert_eq!(shade, s.shade);
         let at = |name: &str| rest[rest.iter().position(|w| w == name).unwrap() + 1].clone();
-        assert_eq!(ndfi::spec::parse_az_el(&at("--view")).unwrap(), s.view);
+        assert_eq!(crate::spec::parse_az_el(&at("--view")).unwrap(), s.view);
         assert_eq!(
-            ndfi::particles::RadiusRule::parse_by_type(&at("--radius-by-type")).unwrap(),
+            crate::particles::RadiusRule::parse_by_type(&at("--radius-by-type")).unwrap(),
             data.input.radius_by_type
         );
         // A square that fits: neither --height nor --zoom.
-        let cam = crate::live::camera(
-            frame,
-            s.view,
-            &crate::live::window(300.0, [540.0, 560.0], 1024),
-        );
+        let cam = super::camera(frame, s.view, &super::window(300.0, [540.0, 560.0], 1024));
         let cmd = s.render_command(&DataSource::default(), Path::new("o.png"), &cam, &params);
         assert!(!cmd.contains("--height") && !cmd.contains("--zoom") && !cmd.contains("--radius"));
     }

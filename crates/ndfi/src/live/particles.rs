@@ -1,15 +1,16 @@
-//! The particle data the viewer shows: its live NDF, where it came from,
+//! The particle data a live view shows: its live NDF, where it came from,
 //! and its colouring (changed live from the panel).
 
-use ndfi::color::{ColorBy, ColorError, ColorSpec, Legend};
-use ndfi::ndf::{Imposter, LiveParams};
-use ndfi::particles::ParticleSet;
-use ndfi::raycast::{ColorSource, Scene};
+use crate::color::{ColorBy, ColorError, ColorSpec, Legend};
+use crate::ndf::{Imposter, LiveParams};
+use crate::particles::ParticleSet;
+use crate::raycast::{ColorSource, Scene};
 
-use crate::live::{self, LiveView};
+use super::{self as live, LiveView};
 
-use crate::state::DataSource;
+use super::state::DataSource;
 
+/// The particles: their scene (inside the live view) and where they came
 /// from, for the printed `ndfi render` line.
 pub struct Particles {
     pub live: LiveView,
@@ -22,14 +23,14 @@ pub struct Particles {
     pub own_frame: bool,
     /// The particles as read, with the file's own colours: every
     /// re-colouring starts from them.
-    pub(super) set: ParticleSet,
+    pub set: std::sync::Arc<ParticleSet>,
     /// The legend of the colouring shown (none for the file's colours).
     legend: Option<Legend>,
 }
 
 impl Particles {
     /// `set`, read by `data` without colouring it
-    /// ([`ndfi::spec::InputSpec::read_uncolored`]), in `scene`, coloured
+    /// ([`crate::spec::InputSpec::read_uncolored`]), in `scene`, coloured
     /// per `data.input.color`.
     pub fn new(
         set: ParticleSet,
@@ -44,9 +45,22 @@ impl Particles {
             live: LiveView::new(scene, params).with_albedo(albedo),
             data,
             own_frame,
-            set,
+            set: set.into(),
             legend,
         })
+    }
+
+    /// Another view of the same particles (another tab of `ndfi serve`):
+    /// the set, the scene and the colouring are shared, the live NDF is
+    /// its own.
+    pub fn share(&self) -> Particles {
+        Particles {
+            live: self.live.share(),
+            data: self.data.clone(),
+            own_frame: self.own_frame,
+            set: self.set.clone(),
+            legend: self.legend.clone(),
+        }
     }
 
     /// Colours the particles per `color`, resampling the live NDF. Another
@@ -68,7 +82,7 @@ impl Particles {
                     self.set.len()
                 ));
             }
-            self.set = set;
+            self.set = set.into();
         }
         let (albedo, legend) =
             colors_of(&self.set, &color).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -134,7 +148,7 @@ mod tests {
     use std::path::PathBuf;
 
     use super::*;
-    use ndfi::spec::InputSpec;
+    use crate::spec::InputSpec;
 
     /// A dump with types and two columns, written to a temporary file.
     fn dump(name: &str) -> PathBuf {
@@ -151,7 +165,7 @@ mod tests {
                 i * 10
             );
         }
-        let p = std::env::temp_dir().join(format!("ndfi-viewer-{}-{name}", std::process::id()));
+        let p = std::env::temp_dir().join(format!("ndfi-live-{}-{name}", std::process::id()));
         std::fs::write(&p, text).unwrap();
         p
     }
