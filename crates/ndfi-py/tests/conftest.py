@@ -61,3 +61,28 @@ def gas_file(tmp_path):
     path = tmp_path / "gas.mmpld"
     p.write(path)
     return path, p
+
+
+@pytest.fixture
+def chrome():
+    """A headless Chromium (Debian's, with its driver; `.ci/run` installs
+    both), 800×600 CSS pixels at one device pixel each. Selenium is given
+    the driver's path, so it never looks for one online."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = "/usr/bin/chromium"
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-dev-shm-usage",
+        "--disable-gpu",
+        "--window-size=800,600",
+        "--force-device-scale-factor=1",
+    ):
+        opts.add_argument(a)
+    driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    driver.set_script_timeout(60)
+    yield driver
+    driver.quit()
