@@ -1,4 +1,4 @@
-//! `ndfi serve`: the live NDF in a browser (docs/design.md §10).
+//! `ndfi serve`: the live NDF in a browser (docs/design.md §9).
 //!
 //! A small HTTP server on std's sockets. It answers the page and its module
 //! (both in the binary) and upgrades `/ws` to a WebSocket, one thread a
@@ -156,6 +156,10 @@ impl Server {
                 token: self.token.clone(),
                 lib: self.lib.clone(),
                 limits: self.limits,
+                loopback: self
+                    .listener
+                    .local_addr()
+                    .is_ok_and(|a| a.ip().is_loopback()),
                 sessions: sessions.clone(),
                 open: Guard::new(open.clone()),
             };
@@ -199,6 +203,8 @@ struct Ctx {
     token: Arc<str>,
     lib: Arc<Library>,
     limits: Limits,
+    /// Bound to a loopback address: the Host check applies.
+    loopback: bool,
     sessions: Arc<AtomicUsize>,
     #[allow(dead_code)] // held for its Drop
     open: Guard,
@@ -225,6 +231,17 @@ impl Ctx {
         };
         if req.method != "GET" {
             return refuse(&mut stream, "405 Method Not Allowed", "only GET");
+        }
+        if self.loopback && !host_is_local(&req) {
+            log(
+                self.id,
+                &format!("Host {:?} refused on a loopback server", req.header("host")),
+            );
+            return refuse(
+                &mut stream,
+                "403 Forbidden",
+                "this server answers localhost only",
+            );
         }
         if !self.authorized(&req) {
             log(self.id, &format!("{} without the token: 403", req.path));
@@ -335,13 +352,13 @@ impl Ctx {
     }
 }
 
-/// A socket's `Origin`, when a browser sends one, must name the host the
-/// page was served from (the `Host` header), as Jupyter checks it: another
-/// site's script cannot drive the viewer even if it guessed the token.
+/// A socket's `Origin` must name the host the page was served from (the
+/// `Host` header), as Jupyter checks it: another site's script cannot
+/// drive the viewer even if it guessed the token.
 fn origin_ok(req: &Request) -> Result<(), String> {
-    let Some(origin) = req.header("origin") else {
-        return Ok(());
-    };
+    // Required, unlike Jupyter: a client without one is no browser tab of
+    // the page, and need not pretend to be.
+    let origin = req.header("origin").ok_or("no Origin header")?;
     let host = req.header("host").ok_or("no Host header")?;
     let rest = origin
         .strip_prefix("http://")
@@ -352,6 +369,24 @@ fn origin_ok(req: &Request) -> Result<(), String> {
     } else {
         Err(format!("origin {origin:?} is not this server ({host})"))
     }
+}
+
+/// Whether the `Host` header names this machine's loopback: a server bound
+/// there answers no other name, so a page of another site that a DNS
+/// rebinding pointed at 127.0.0.1 cannot reach it.
+fn host_is_local(req: &Request) -> bool {
+    let Some(host) = req.header("host") else {
+        return false;
+    };
+    let name = match host.rsplit_once(':') {
+        // `[::1]:8750`, `localhost:8750`; a bare `[::1]` or name too.
+        Some((n, p)) if p.bytes().all(|c| c.is_ascii_digit()) && !n.ends_with(':') => n,
+        _ => host,
+    };
+    matches!(
+        name.to_ascii_lowercase().as_str(),
+        "localhost" | "127.0.0.1" | "[::1]"
+    ) || name.ends_with(".localhost")
 }
 
 /// Constant-time equality of two byte strings.
@@ -383,7 +418,7 @@ mod tests {
     #[test]
     fn only_the_pages_own_origin_may_open_the_socket() {
         let host = ("host", "127.0.0.1:8750");
-        assert!(origin_ok(&req(&[host])).is_ok(), "no Origin: not a browser");
+        assert!(origin_ok(&req(&[host])).is_err(), "an Origin is required");
         assert!(origin_ok(&req(&[host, ("origin", "http://127.0.0.1:8750")])).is_ok());
         for bad in [
             "http://evil.example",
@@ -393,6 +428,28 @@ mod tests {
         ] {
             assert!(origin_ok(&req(&[host, ("origin", bad)])).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_loopback_server_answers_local_names_only() {
+        for ok in [
+            "127.0.0.1:8750",
+            "localhost:1",
+            "[::1]:8750",
+            "LOCALHOST",
+            "a.localhost:2",
+        ] {
+            assert!(host_is_local(&req(&[("host", ok)])), "{ok}");
+        }
+        for bad in [
+            "evil.example:8750",
+            "127.0.0.2:8750",
+            "10.0.0.1",
+            "localhost.evil.example",
+        ] {
+            assert!(!host_is_local(&req(&[("host", bad)])), "{bad}");
+        }
+        assert!(!host_is_local(&req(&[])));
     }
 
     #[test]

@@ -66,7 +66,15 @@ fn status_of(addr: SocketAddr, request: &[u8]) -> (u16, String) {
     s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
     s.write_all(request).unwrap();
     let mut out = Vec::new();
-    let _ = s.read_to_end(&mut out);
+    let mut buf = [0u8; 4096];
+    // To the end, or to the head's end of a switch to a socket (which
+    // stays open).
+    while let Ok(n @ 1..) = s.read(&mut buf) {
+        out.extend_from_slice(&buf[..n]);
+        if out.starts_with(b"HTTP/1.1 101") && out.windows(4).any(|w| w == b"\r\n\r\n") {
+            break;
+        }
+    }
     let text = String::from_utf8_lossy(&out).to_string();
     let code = text
         .split(' ')
@@ -94,6 +102,11 @@ fn connect(addr: SocketAddr, token: Option<&str>, origin: Option<&str>) -> Resul
     let mut req = url.into_client_request().unwrap();
     if let Some(o) = origin {
         req.headers_mut().insert("Origin", o.parse().unwrap());
+    }
+    if origin.is_none() {
+        // Without one the server refuses; `None` means "as the page's tab".
+        req.headers_mut()
+            .insert("Origin", format!("http://{addr}").parse().unwrap());
     }
     let stream = TcpStream::connect(addr).unwrap();
     stream
@@ -190,6 +203,23 @@ fn page_module_and_socket_need_the_token_and_the_pages_origin() {
     );
     let evil = connect(addr, Some(TOKEN), Some("http://evil.example"));
     assert_eq!(evil.err().as_deref(), Some("HTTP 403"));
+    // A socket without an Origin, and a page asked for by another name (a
+    // DNS rebinding), are refused with the token.
+    let ws_head = |origin: &str| {
+        format!(
+            "GET /ws?token={TOKEN} HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\n\
+             Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\
+             Sec-WebSocket-Version: 13\r\n{origin}\r\n"
+        )
+    };
+    assert_eq!(status_of(addr, ws_head("").as_bytes()).0, 403);
+    let with = ws_head(&format!("Origin: http://{addr}\r\n"));
+    assert_eq!(status_of(addr, with.as_bytes()).0, 101);
+    let rebound = format!(
+        "GET /?token={TOKEN} HTTP/1.1\r\nHost: evil.example:{}\r\n\r\n",
+        addr.port()
+    );
+    assert_eq!(status_of(addr, rebound.as_bytes()).0, 403);
     let own = format!("http://{addr}");
     assert!(connect(addr, Some(TOKEN), Some(&own)).is_ok());
 }

@@ -220,16 +220,7 @@ impl Drop for TempFile {
 /// re-colours them from the file's own colours); an empty file is an error.
 fn read(source: &DataSource) -> Result<ParticleSet, String> {
     let t0 = Instant::now();
-    let set = source
-        .input
-        .read_uncolored(&source.path)
-        .map_err(|e| e.to_string())?;
-    if set.is_empty() {
-        return Err(format!(
-            "{}: the file holds no particles",
-            source.path.display()
-        ));
-    }
+    let set = ndfi::live::particles::read(source)?;
     eprintln!(
         "read {} particles from {} in {:.2} s",
         set.len(),

@@ -1,5 +1,5 @@
 //! `ndfi serve`: the live NDF of particle data (or a baked imposter) in a
-//! browser, on this machine or through an SSH tunnel (docs/design.md §10).
+//! browser, on this machine or through an SSH tunnel (docs/design.md §9).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -61,6 +61,12 @@ pub struct Args {
     /// Billboard size relative to the canvas (1: the data fits).
     #[arg(long, default_value_t = 1.0)]
     pub zoom: f64,
+    /// While the view moves, sample images above 512² pixels at 1/N of
+    /// their side, magnified in the page (1: full size always). The image
+    /// at rest is full size.
+    #[arg(long, default_value_t = ndfi::live::session::PREVIEW, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub preview: u32,
     /// Start with ambient occlusion (the fast method) in the live NDF.
     #[arg(long)]
     pub ao: bool,
@@ -103,7 +109,9 @@ pub fn run(args: Args) -> Result<()> {
             path: args.input.clone(),
             input: args.input_opts.spec(),
         };
-        Library::particles(data, params, start).map_err(anyhow::Error::msg)?
+        Library::particles(data, params, start)
+            .map_err(anyhow::Error::msg)?
+            .with_preview(args.preview)
     };
     if let Some(n) = lib.len() {
         eprintln!(

@@ -179,6 +179,10 @@ pub struct LiveView {
     tint: [f32; 3],
     /// Ambient occlusion of the NDFs, when on.
     ao: Option<SceneAo>,
+    /// The buffers of another size, kept for the way back (a served
+    /// view's smaller moving frames and its full resting ones, a window
+    /// resized and back): at most one NDF beside the held one.
+    spare: Option<LiveNdf>,
     /// The fast occlusion, precomputed the first time any view of the
     /// scene switches it on (seconds at millions of particles) and kept.
     fast: Arc<OnceLock<SceneAo>>,
@@ -212,6 +216,7 @@ impl LiveView {
             tint: [1.0; 3],
             ao: None,
             fast: Arc::default(),
+            spare: None,
         }
     }
 
@@ -231,7 +236,23 @@ impl LiveView {
             tint: self.tint,
             ao: None,
             fast: self.fast.clone(),
+            spare: None,
         }
+    }
+
+    /// Before a new camera: when the held NDF is of another size, the
+    /// spare one of the camera's size (if any) takes its place, and the
+    /// held one becomes the spare, so that alternating between two sizes
+    /// allocates nothing after the first time.
+    fn keep_buffers_for(&mut self, cam: &Camera) {
+        let size = (cam.width(), cam.height());
+        let fits = |l: &LiveNdf| (l.camera().width(), l.camera().height()) == size;
+        if self.held.as_ref().is_none_or(fits) {
+            return;
+        }
+        let spare = self.spare.take().filter(fits);
+        self.spare = self.held.take();
+        self.held = spare;
     }
 
     /// Switches the fast ambient occlusion on or off: the NDFs held are
@@ -255,6 +276,7 @@ impl LiveView {
         });
         self.held = None;
         self.exact = None;
+        self.spare = None;
         self.version += 1;
     }
 
@@ -270,6 +292,7 @@ impl LiveView {
         self.tint = tint;
         self.held = None;
         self.exact = None;
+        self.spare = None;
         self
     }
 
@@ -281,6 +304,7 @@ impl LiveView {
         self.tint = tint;
         self.held = None;
         self.exact = None;
+        self.spare = None;
         self.version += 1;
     }
 
@@ -353,6 +377,7 @@ impl LiveView {
     fn step(&mut self, cam: &Camera, resting: bool) -> Work {
         if !self.serves(cam) {
             self.exact = None;
+            self.keep_buffers_for(cam);
             match &mut self.held {
                 // An orbit: the same buffers (and bins), no allocation.
                 Some(live) if live.params() == &self.params => live.retarget(cam),

@@ -115,6 +115,22 @@ impl Particles {
     }
 }
 
+/// The particles of `data`, read without colouring them (every
+/// re-colouring starts from the file's own colours); none is an error.
+pub fn read(data: &DataSource) -> Result<ParticleSet, String> {
+    let set = data
+        .input
+        .read_uncolored(&data.path)
+        .map_err(|e| e.to_string())?;
+    if set.is_empty() {
+        return Err(format!(
+            "{}: the file holds no particles",
+            data.path.display()
+        ));
+    }
+    Ok(set)
+}
+
 /// The colours `color` gives `set` (the file's own for `file`), as per-bin
 /// albedos where they vary or a tint where all share one, and the
 /// colouring's legend.

@@ -1,5 +1,5 @@
 //! One remote viewer of the live view: a browser tab of `ndfi serve` or a
-//! notebook widget (docs/design.md §10). The front end (`web/view.js`)
+//! notebook widget (docs/design.md §9). The front end (`web/view.js`)
 //! sends JSON messages that change the camera, the light, the shading or
 //! the colouring; [`Session::step`] does the next piece of work and hands
 //! back the frame to send, as a compressed image with a JSON header.
@@ -43,6 +43,11 @@ pub const MAX_ZOOM: f64 = 16.0;
 pub const MAX_RES: u32 = 4096;
 /// Other frames of a trajectory kept loaded for the sessions that view them.
 const FRAME_CACHE: usize = 2;
+/// Images of more pixels than this are sampled at `1/preview` of their
+/// side while the view moves (the resting image is always full size).
+pub const PREVIEW_MIN_PIXELS: u64 = 1 << 18;
+/// The default `preview` factor.
+pub const PREVIEW: u32 = 2;
 /// JPEG quality of the frames sent while the view moves.
 pub const MOVING_QUALITY: u8 = 85;
 
@@ -82,6 +87,9 @@ pub struct Library {
     env_file: Option<PathBuf>,
     /// Other frames loaded, most recent last.
     frames: Mutex<Vec<Particles>>,
+    /// Moving frames of large images are sampled at `1/preview` of the
+    /// side (1: always full size).
+    preview: u32,
 }
 
 impl Library {
@@ -127,7 +135,15 @@ impl Library {
             start,
             env_file,
             frames: Mutex::new(Vec::new()),
+            preview: PREVIEW,
         }
+    }
+
+    /// Samples moving frames of large images at `1/factor` of the side
+    /// (1: always full size); the resting image is full size whatever it is.
+    pub fn with_preview(mut self, factor: u32) -> Library {
+        self.preview = factor.clamp(1, 8);
+        self
     }
 
     /// How many particles the first frame holds (none for an imposter).
@@ -165,16 +181,7 @@ impl Library {
 
 /// Reads `data` and builds its scene, framed by its own bounding sphere.
 fn load(data: &DataSource, params: LiveParams) -> Result<Particles, String> {
-    let set = data
-        .input
-        .read_uncolored(&data.path)
-        .map_err(|e| e.to_string())?;
-    if set.is_empty() {
-        return Err(format!(
-            "{}: the file holds no particles",
-            data.path.display()
-        ));
-    }
+    let set = super::particles::read(data)?;
     let scene = Scene::new(&set);
     Particles::new(set, data.clone(), scene, true, params)
 }
@@ -372,7 +379,7 @@ impl Session {
         })
     }
 
-    /// Applies one message (a JSON object; see docs/design.md §10 for its
+    /// Applies one message (a JSON object; see docs/design.md §9 for its
     /// keys). Every value is checked first: on error nothing changes.
     pub fn apply(&mut self, msg: &Value) -> Result<(), String> {
         let obj = msg.as_object().ok_or("a message is a JSON object")?;
@@ -567,7 +574,17 @@ impl Session {
         let moving = std::mem::take(&mut self.moving);
         let t0 = Instant::now();
         let lighting = self.env.lighting(&self.state)?;
-        let (win, bill) = (self.window(), self.bill());
+        let (full, bill) = (self.window(), self.bill());
+        let win = match self.lib.preview {
+            f if moving && f > 1 && full.width as u64 * full.height as u64 > PREVIEW_MIN_PIXELS => {
+                super::Window {
+                    width: (full.width / f).max(1),
+                    height: (full.height / f).max(1),
+                    ..full
+                }
+            }
+            _ => full,
+        };
         let res = match &self.source {
             Source::Imposter(imp) => self.imposter_res(imp),
             Source::Particles(_) => 0,
@@ -747,4 +764,105 @@ pub fn encode(img: &Image, lossless: bool) -> Result<Vec<u8>, String> {
             .map_err(|e| e.to_string())?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::synth::SynthKind;
+
+    fn session() -> Session {
+        let set = SynthKind::parse("slab", 3000).unwrap().generate(1);
+        let params = LiveParams {
+            bins: 4,
+            spp: 2,
+            ..LiveParams::default()
+        };
+        let data = DataSource {
+            path: "slab.mmpld".into(),
+            ..DataSource::default()
+        };
+        let lib = Library::from_set(set, data, params, ViewState::default()).unwrap();
+        Session::new(Arc::new(lib))
+    }
+
+    #[test]
+    fn a_message_with_one_bad_value_changes_nothing() {
+        let mut s = session();
+        let before = (s.state().clone(), s.state_json());
+        for bad in [
+            json!({"view": [10, 20], "zoom": 0.0}),
+            json!({"view": [10, 20], "options": {"--exposure": "x"}}),
+            json!({"canvas": [64, 64], "options": {"--env": "/etc/passwd"}}),
+            json!({"options": {"--brdf": "phong", "--light": "1,2"}}),
+            json!({"options": {"--radius": "1"}}),
+            json!({"legend": "yes"}),
+            json!([1]),
+        ] {
+            assert!(s.apply(&bad).is_err(), "{bad}");
+            assert_eq!((s.state().clone(), s.state_json()), before, "{bad}");
+        }
+        assert!(!s.busy(), "nothing is rendered before the canvas");
+        assert!(s.step().unwrap().is_none());
+    }
+
+    #[test]
+    fn frames_move_as_jpeg_and_rest_once_as_png() {
+        let mut s = session();
+        s.apply(&json!({"canvas": [40, 30], "view": [-200.0, 95.0], "light": [10.0, 5.0]}))
+            .unwrap();
+        // Wrapped and clamped as an orbit and a light move are.
+        assert_eq!(s.state().view.az, 160.0);
+        assert_eq!(s.state().view.el, super::super::state::MAX_VIEW_EL);
+        let mut formats = Vec::new();
+        while let Some(f) = s.step().unwrap() {
+            formats.push(f.header["format"].as_str().unwrap().to_string());
+            assert_eq!(f.header["seq"], formats.len());
+            assert_eq!(
+                f.to_message().len(),
+                4 + f.header.to_string().len() + f.image.len()
+            );
+        }
+        assert_eq!(formats.last().map(String::as_str), Some("png"));
+        assert!(formats[..formats.len() - 1].iter().all(|f| f == "jpeg"));
+        assert!(!s.busy());
+        // A relight re-shades: one moving frame, then the resting one.
+        s.apply(&json!({"options": {"--exposure": "1"}})).unwrap();
+        let a = s.step().unwrap().unwrap();
+        assert_eq!(
+            (a.header["work"].as_str(), a.header["format"].as_str()),
+            (Some("reshade"), Some("jpeg"))
+        );
+        let b = s.step().unwrap().unwrap();
+        assert_eq!(b.header["format"], "png");
+        assert!(s.step().unwrap().is_none());
+        assert!(s.command().contains("--exposure 1"));
+    }
+
+    #[test]
+    fn a_large_image_moves_at_half_its_side_and_rests_full() {
+        let mut s = session();
+        s.apply(&json!({"canvas": [1200, 800]})).unwrap();
+        let mut sizes = Vec::new();
+        while let Some(f) = s.step().unwrap() {
+            let h = &f.header;
+            sizes.push((
+                h["width"].as_u64().unwrap(),
+                h["format"].as_str().unwrap().to_string(),
+            ));
+            assert_eq!(h["display"], json!([800.0, 800.0]));
+        }
+        assert_eq!(
+            sizes[0],
+            (400, "jpeg".into()),
+            "the moving frame is a preview"
+        );
+        assert_eq!(
+            sizes.last().unwrap(),
+            &(800, "png".into()),
+            "the resting one is full size"
+        );
+        // The command is the full image's, whatever was sent while moving.
+        assert!(s.command().contains("--res 800 "), "{}", s.command());
+    }
 }

@@ -240,8 +240,8 @@ mod tests {
             radius: 4.0,
         };
         let params = LiveParams::default();
-        let win = super::window(810.0, [540.0, 560.0], 1024);
-        let cam = super::camera(frame, s.view, &win);
+        let win = crate::live::window(810.0, [540.0, 560.0], 1024);
+        let cam = crate::live::camera(frame, s.view, &win);
         let cmd = s.render_command(&data, Path::new("o.png"), &cam, &params);
         assert!(
             cmd.starts_with(
@@ -264,7 +264,7 @@ mod tests {
             data.input.radius_by_type
         );
         // A square that fits: neither --height nor --zoom.
-        let cam = super::camera(frame, s.view, &super::window(300.0, [540.0, 560.0], 1024));
+        let cam = crate::live::camera(frame, s.view, &crate::live::window(300.0, [540.0, 560.0], 1024));
         let cmd = s.render_command(&DataSource::default(), Path::new("o.png"), &cam, &params);
         assert!(!cmd.contains("--height") && !cmd.contains("--zoom") && !cmd.contains("--radius"));
     }

@@ -1,7 +1,7 @@
 // ndfi's live view in a browser: one ES module for `ndfi serve`'s page and
 // the notebook widget (anywidget's `render({ model, el })`). Everything is
 // rendered where the data is; this file draws the frames it is sent and
-// sends back what the mouse and the panel change (docs/design.md §10).
+// sends back what the mouse and the panel change (docs/design.md §9).
 //
 // The model is anywidget's interface, of which this uses `send(msg)` and
 // `on("msg:custom", (msg, buffers) => …)`. `socketModel` gives the same
@@ -207,7 +207,10 @@ function render({ model, el }) {
   canvas.addEventListener("pointerdown", (e) => {
     if (!state) return;
     drag = { x: e.clientX, y: e.clientY, light: e.shiftKey || e.ctrlKey };
-    canvas.setPointerCapture(e.pointerId);
+    // Synthetic events (tests, scripts) have no pointer to capture.
+    try {
+      canvas.setPointerCapture(e.pointerId);
+    } catch {}
   });
   canvas.addEventListener("pointermove", (e) => {
     if (!drag || !state) return;
