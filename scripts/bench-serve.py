@@ -68,9 +68,11 @@ const t0 = performance.now();
 ev('pointermove', x + dx, y + dy);
 ev('pointerup', x + dx, y + dy);
 const poll = () => {
-  const f = log.frames.slice(n).find(f => JSON.stringify(f.header.state[key]) !== before);
-  if (f) done({ms: f.t - t0, bytes: f.header.bytes, format: f.header.format,
-               sample_ms: f.header.sample_ms, shade_ms: f.header.shade_ms, encode_ms: f.header.encode_ms});
+  const moved = log.frames.slice(n).filter(f => JSON.stringify(f.header.state[key]) !== before);
+  const f = moved[0], rest = moved.find(f => f.header.format === 'png');
+  if (f && rest) done({ms: f.t - t0, rest_ms: rest.t - t0, bytes: f.header.bytes, format: f.header.format,
+               width: f.header.width, sample_ms: f.header.sample_ms, shade_ms: f.header.shade_ms,
+               encode_ms: f.header.encode_ms, rest_encode_ms: rest.header.encode_ms});
   else setTimeout(poll, 1);
 };
 poll();
@@ -138,6 +140,8 @@ def browser(args, data):
             wait_rest(d)
         orbit = d.execute_async_script(ORBIT, args.seconds)
         out["drag_ms"] = [x["ms"] for x in drags]
+        out["drag_rest_ms"] = [x["rest_ms"] for x in drags]
+        out["relight_rest_ms"] = [x["rest_ms"] for x in relights]
         out["drag_first_frame"] = drags[0]
         out["relight_ms"] = [x["ms"] for x in relights]
         out["relight_first_frame"] = relights[0]
@@ -229,6 +233,8 @@ def main():
               f"server median {b['orbit_server_ms']}")
         print(f"  relight → frame drawn: median {median(b['relight_ms']):.1f} ms "
               f"(min {min(b['relight_ms']):.1f}, max {max(b['relight_ms']):.1f}; {b['relight_first_frame']})")
+        print(f"  to the full-size resting PNG: after a drag median {median(b['drag_rest_ms']):.1f} ms, "
+              f"after a relight median {median(b['relight_rest_ms']):.1f} ms")
         print(f"  resting frame: PNG {b['resting_png_bytes']/1024:.0f} KiB")
         if b["errors"]:
             print("  errors:", b["errors"])

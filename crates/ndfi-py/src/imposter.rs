@@ -27,6 +27,11 @@ pub(crate) struct Imposter {
 }
 
 impl Imposter {
+    /// The file's path (the `path` property's value).
+    pub(crate) fn file_path(&self) -> PathBuf {
+        self.imp().path().to_path_buf()
+    }
+
     fn imp(&self) -> std::sync::MutexGuard<'_, NdfImposter> {
         // A panic mid-shade leaves the file as it was: the lock's data is sound.
         self.imp.lock().unwrap_or_else(|e| e.into_inner())
@@ -51,7 +56,7 @@ impl Imposter {
     /// The file's path.
     #[getter]
     fn path(&self) -> PathBuf {
-        self.imp().path().to_path_buf()
+        self.file_path()
     }
 
     /// What the file holds: the bake's parameters, the levels' sizes, the

@@ -11,6 +11,7 @@
 
 mod errors;
 mod imposter;
+mod live;
 mod options;
 mod particles;
 mod render;
@@ -30,6 +31,9 @@ use particles::Particles;
 fn _ndfi(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Particles>()?;
     m.add_class::<Imposter>()?;
+    m.add_class::<live::LiveSession>()?;
+    // The widget's front end, shared with `ndfi serve`'s page.
+    m.add("VIEW_JS", live::FRONT_END)?;
     m.add_function(wrap_pyfunction!(particles::read, m)?)?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_function(wrap_pyfunction!(imposter::bake, m)?)?;

@@ -165,6 +165,8 @@ impl Viewer {
             }
         }
         if msg.get("type").and_then(Value::as_str) == Some("hello") {
+            // A page that (re)loads gets the image again, even at rest.
+            self.session.resend();
             return Some(self.session.hello());
         }
         match self.session.apply(&msg) {
@@ -178,7 +180,7 @@ impl Viewer {
 
     fn drop_message(&mut self, why: &str) {
         self.dropped += 1;
-        if self.dropped <= LOGGED || self.dropped % 100 == 0 {
+        if self.dropped <= LOGGED || self.dropped.is_multiple_of(100) {
             log(
                 self.id,
                 &format!("dropped a message ({} so far): {why}", self.dropped),

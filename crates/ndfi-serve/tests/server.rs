@@ -231,7 +231,7 @@ fn frames_refine_to_the_sessions_resting_image_and_the_newest_camera_wins() {
     send(&mut ws, json!({"type": "hello"}));
     let hello = text_of(&mut ws, "hello");
     assert_eq!(hello["kind"], "live");
-    assert_eq!(hello["particles"], library().len().unwrap());
+    assert_eq!(hello["particles"], library().particle_count().unwrap());
     let msg = json!({"canvas": [72, 40], "view": [10.0, 20.0], "options": {"--exposure": "0.5"}});
     send(&mut ws, msg.clone());
     let (h, png, frames) = until_rest(&mut ws);

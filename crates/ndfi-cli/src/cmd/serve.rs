@@ -113,7 +113,7 @@ pub fn run(args: Args) -> Result<()> {
             .map_err(anyhow::Error::msg)?
             .with_preview(args.preview)
     };
-    if let Some(n) = lib.len() {
+    if let Some(n) = lib.particle_count() {
         eprintln!(
             "read {n} particles from {} and built the scene in {:.2} s",
             args.input.display(),

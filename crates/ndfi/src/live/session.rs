@@ -62,14 +62,15 @@ const INPUT_OPTIONS: [&str; 4] = ["--color-by", "--colormap", "--range", "--fram
 
 /// What a session shows: particles (their live NDF) or a baked imposter.
 enum Source {
-    Particles(Particles),
+    /// Boxed: a session's own live view is large beside an imposter's `Arc`.
+    Particles(Box<Particles>),
     Imposter(Arc<Imposter>),
 }
 
 impl Source {
     fn share(&self) -> Source {
         match self {
-            Source::Particles(p) => Source::Particles(p.share()),
+            Source::Particles(p) => Source::Particles(Box::new(p.share())),
             Source::Imposter(i) => Source::Imposter(i.clone()),
         }
     }
@@ -101,7 +102,7 @@ impl Library {
         start: ViewState,
     ) -> Result<Library, String> {
         let p = load(&data, params)?;
-        Ok(Library::new(Source::Particles(p), start))
+        Ok(Library::new(Source::Particles(Box::new(p)), start))
     }
 
     /// Particles already in memory (the notebook's `ndfi.show(particles)`);
@@ -114,7 +115,7 @@ impl Library {
     ) -> Result<Library, String> {
         let scene = Scene::new(&set);
         let p = Particles::new(set, data, scene, true, params)?;
-        Ok(Library::new(Source::Particles(p), start))
+        Ok(Library::new(Source::Particles(Box::new(p)), start))
     }
 
     /// A baked imposter, shaded as `ndfi shade` shades it.
@@ -147,7 +148,7 @@ impl Library {
     }
 
     /// How many particles the first frame holds (none for an imposter).
-    pub fn len(&self) -> Option<usize> {
+    pub fn particle_count(&self) -> Option<usize> {
         match &self.first {
             Source::Particles(p) => Some(p.set.len()),
             Source::Imposter(_) => None,
@@ -449,7 +450,7 @@ impl Session {
                 if next.data.input.color != input.color {
                     next.recolor(input.color.clone())?;
                 }
-                *p = next;
+                **p = next;
             } else if p.data.input.color != input.color {
                 // On error the colouring stays as it was.
                 p.recolor(input.color.clone())?;
@@ -675,25 +676,30 @@ impl Session {
         }
     }
 
-    /// Where the printed command writes its image.
+    /// Where the command of every frame's header writes its image.
     pub fn set_output(&mut self, out: &Path) {
         self.out = out.to_path_buf();
     }
 
     /// The `ndfi render --method ndf` (live NDF) or `ndfi shade`
-    /// (imposter) line that writes the image at rest, as the desktop
-    /// viewer's "Print command" gives it.
+    /// (imposter) line that writes the image at rest to the output path,
+    /// as the desktop viewer's "Print command" gives it.
     pub fn command(&self) -> String {
+        self.command_to(&self.out)
+    }
+
+    /// [`Session::command`] writing to `out`.
+    pub fn command_to(&self, out: &Path) -> String {
         let cmd = match &self.source {
             Source::Particles(p) => {
                 let win = self.window();
                 let cam = camera(p.live.scene().frame(), self.state.view, &win);
                 self.state
-                    .render_command(&p.data, &self.out, &cam, p.live.params())
+                    .render_command(&p.data, out, &cam, p.live.params())
             }
             Source::Imposter(imp) => {
                 self.state
-                    .shade_command(imp.path(), &self.out, self.imposter_res(imp))
+                    .shade_command(imp.path(), out, self.imposter_res(imp))
             }
         };
         match self.legend_shown() {
@@ -706,13 +712,25 @@ impl Session {
     /// linear RGBA with exposure and legend applied: sampled to the end now.
     pub fn resting_image(&mut self) -> Result<&Image, String> {
         self.sized = true;
-        while self.step()?.is_some() || self.busy() {}
-        // A step that sent nothing (the image was already at rest) leaves
-        // the last image as it is.
+        let mut stepped = false;
+        while self.step()?.is_some() || self.busy() {
+            stepped = true;
+        }
+        // The frames stepped here went nowhere: the viewer is owed the
+        // resting one (the next step sends it again).
+        if stepped {
+            self.resend();
+        }
         Ok(self
             .last
             .as_ref()
             .expect("a settled session has sent a frame"))
+    }
+
+    /// Makes the next [`Session::step`] send the image again, as it is (a
+    /// viewer that joined late, or reloaded).
+    pub fn resend(&mut self) {
+        self.shown = None;
     }
 
     /// The frame of the data's bounding sphere (for tests and the bench).

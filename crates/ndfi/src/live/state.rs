@@ -264,7 +264,11 @@ mod tests {
             data.input.radius_by_type
         );
         // A square that fits: neither --height nor --zoom.
-        let cam = crate::live::camera(frame, s.view, &crate::live::window(300.0, [540.0, 560.0], 1024));
+        let cam = crate::live::camera(
+            frame,
+            s.view,
+            &crate::live::window(300.0, [540.0, 560.0], 1024),
+        );
         let cmd = s.render_command(&DataSource::default(), Path::new("o.png"), &cam, &params);
         assert!(!cmd.contains("--height") && !cmd.contains("--zoom") && !cmd.contains("--radius"));
     }
