@@ -122,7 +122,8 @@ def wait_rest(d, timeout=120):
 
 
 def browser(args, data):
-    proc = subprocess.Popen([args.ndfi, "serve", str(data), "--port", "0", "--zoom", str(args.zoom)],
+    proc = subprocess.Popen([args.ndfi, "serve", str(data), "--port", "0", "--zoom", str(args.zoom),
+                             "--preview", str(args.preview)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     url = proc.stdout.readline().strip()
     d = chrome(args.width, args.height)
@@ -219,6 +220,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--zoom", type=float, default=1.0,
                     help="billboard size relative to the canvas; 1.7778 fills 1280×720 with the data")
+    ap.add_argument("--preview", type=int, default=2, help="ndfi serve --preview (1: moving frames full size)")
     ap.add_argument("--skip-kernel", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
