@@ -68,11 +68,20 @@ def chrome():
     """A headless Chromium (Debian's, with its driver; `.ci/run` installs
     both), 800×600 CSS pixels at one device pixel each. Selenium is given
     the driver's path, so it never looks for one online."""
+    import shutil
+
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
+    binary = os.environ.get("NDFI_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+    driver_bin = (
+        os.environ.get("NDFI_CHROMEDRIVER") or shutil.which("chromedriver") or "/usr/bin/chromedriver"
+    )
+    assert Path(binary).exists() and Path(driver_bin).exists(), (
+        "the browser tests need chromium and chromedriver (NDFI_CHROMIUM, NDFI_CHROMEDRIVER)"
+    )
     opts = webdriver.ChromeOptions()
-    opts.binary_location = "/usr/bin/chromium"
+    opts.binary_location = binary
     for a in (
         "--headless=new",
         "--no-sandbox",
@@ -82,7 +91,7 @@ def chrome():
         "--force-device-scale-factor=1",
     ):
         opts.add_argument(a)
-    driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    driver = webdriver.Chrome(service=Service(driver_bin), options=opts)
     driver.set_script_timeout(60)
     yield driver
     driver.quit()

@@ -9,7 +9,6 @@ import http.server
 import json
 import os
 import shlex
-import shutil
 import sys
 import threading
 import time
@@ -254,29 +253,6 @@ def page(tmp_path):
         server.server_close()
 
 
-@pytest.fixture()
-def browser():
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    chrome = os.environ.get("NDFI_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
-    driver_bin = os.environ.get("NDFI_CHROMEDRIVER") or shutil.which("chromedriver") or "/usr/bin/chromedriver"
-    assert Path(chrome).exists() and Path(driver_bin).exists(), \
-        "the browser test needs chromium and chromedriver (NDFI_CHROMIUM, NDFI_CHROMEDRIVER)"
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = chrome
-    for a in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-              "--window-size=800,600", "--force-device-scale-factor=1"):
-        opts.add_argument(a)
-    # The driver named explicitly: Selenium Manager never looks one up.
-    driver = webdriver.Chrome(service=Service(driver_bin), options=opts)
-    driver.set_script_timeout(30)
-    try:
-        yield driver
-    finally:
-        driver.quit()
-
-
 def _until(predicate, what, timeout=15.0):
     deadline = time.monotonic() + timeout
     while True:
@@ -328,7 +304,7 @@ class _Kernel:
             f"frame {seq} drawn")
 
 
-def test_front_end_module_draws_frames_and_sends_the_mouse(valued, page, browser, tmp_path):
+def test_front_end_module_draws_frames_and_sends_the_mouse(valued, page, chrome, tmp_path):
     """view.js in headless Chromium, with a fake anywidget model: it says
     hello, sends its canvas, draws a PNG frame pixel for pixel where the
     header says, acknowledges it, shows the command, adopts a state the
@@ -338,9 +314,9 @@ def test_front_end_module_draws_frames_and_sends_the_mouse(valued, page, browser
 
     gen, _ = valued
     t0 = time.monotonic()
-    browser.get(page)
-    _until(lambda: browser.execute_script("return window.ready === true"), "the module")
-    k = _Kernel(browser, _ndfi.LiveSession(str(gen), spp=2))
+    chrome.get(page)
+    _until(lambda: chrome.execute_script("return window.ready === true"), "the module")
+    k = _Kernel(chrome, _ndfi.LiveSession(str(gen), spp=2))
 
     assert {"type": "hello"} in _until(k.sent, "hello"), k.sent()
     hello = json.loads(k.session.hello())
@@ -358,34 +334,34 @@ def test_front_end_module_draws_frames_and_sends_the_mouse(valued, page, browser
     w, h = header["width"], header["height"]
     assert (drawn["x"], drawn["y"]) == ((640 - w) // 2, (480 - h) // 2) == (80, 0)
 
-    got = np.frombuffer(base64.b64decode(browser.execute_script(
+    got = np.frombuffer(base64.b64decode(chrome.execute_script(
         "return window.pixels(arguments[0], arguments[1], arguments[2], arguments[3])",
         drawn["x"], drawn["y"], w, h)), np.uint8).reshape(h, w, 4).astype(np.int16)
     want = _png_bytes_to_srgb8(png, tmp_path, "frame.png")
     pixel_diff = int(np.abs(got - want).max())
     assert pixel_diff <= 2, pixel_diff  # of 255
     # Outside the image, the canvas is cleared to black.
-    left = np.frombuffer(base64.b64decode(browser.execute_script(
+    left = np.frombuffer(base64.b64decode(chrome.execute_script(
         "return window.pixels(0, 0, 80, 480)")), np.uint8).reshape(480, 80, 4)
     assert (left[..., :3] == 0).all() and (left[..., 3] == 255).all()
 
     # Every frame delivered is acknowledged by its seq.
     acks = {m["ack"] for m in k.sent() if "ack" in m}
     assert {f["seq"] for f, _ in frames} <= acks, acks
-    assert browser.find_element(By.ID, "ndfi-command").get_attribute("value") == header["command"]
+    assert chrome.find_element(By.ID, "ndfi-command").get_attribute("value") == header["command"]
 
     # A state the kernel sets is adopted by the panel.
     state = json.loads(k.session.state())
     state["options"]["--brdf"] = "phong"
     k.deliver({"type": "state", "state": state})
-    brdf = browser.execute_script("return document.querySelector('.ndfi-panel select').value")
+    brdf = chrome.execute_script("return document.querySelector('.ndfi-panel select').value")
     assert brdf == "phong"
     k.session.apply(json.dumps({"options": {"--brdf": "phong"}}))
 
     # A drag to the left turns the camera by half a degree per pixel.
-    canvas = browser.find_element(By.CSS_SELECTOR, ".ndfi-view canvas")
+    canvas = chrome.find_element(By.CSS_SELECTOR, ".ndfi-view canvas")
     before = len(k.sent())
-    (ActionChains(browser)
+    (ActionChains(chrome)
      .move_to_element_with_offset(canvas, 200, 100)  # right of the panel
      .click_and_hold().move_by_offset(-20, 0).move_by_offset(-20, 0).release().perform())
     views = _until(lambda: [m["view"] for m in k.sent()[before:] if "view" in m], "a view message")
@@ -397,12 +373,12 @@ def test_front_end_module_draws_frames_and_sends_the_mouse(valued, page, browser
     assert last["state"]["view"] == [50.0, 20.0], last["state"]
     assert "--view 50,20" in last["command"] and "--brdf phong" in last["command"]
     k.drawn(last["seq"])
-    assert browser.find_element(By.ID, "ndfi-command").get_attribute("value") == last["command"]
+    assert chrome.find_element(By.ID, "ndfi-command").get_attribute("value") == last["command"]
 
     # An error message is shown and logged.
     k.deliver({"type": "error", "message": "boom"})
-    assert browser.execute_script("return window.ndfiView.errors") == ["boom"]
-    assert "boom" in browser.find_element(By.CSS_SELECTOR, ".ndfi-status").text
+    assert chrome.execute_script("return window.ndfiView.errors") == ["boom"]
+    assert "boom" in chrome.find_element(By.CSS_SELECTOR, ".ndfi-status").text
     print(f"browser run {time.monotonic() - t0:.1f} s, canvas vs PNG max |diff| {pixel_diff}/255")
 
 
