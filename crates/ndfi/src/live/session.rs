@@ -858,6 +858,47 @@ mod tests {
     }
 
     #[test]
+    fn another_frame_is_read_once_and_shared_and_a_missing_one_changes_nothing() {
+        let mut text = String::new();
+        for (t, dx) in [(0, 0.0), (10, 5.0)] {
+            text += &format!(
+                "ITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS pp pp pp\n\
+                 0 9\n0 9\n0 9\nITEM: ATOMS id type x y z\n"
+            );
+            for i in 0..3 {
+                text += &format!("{} 1 {} {i} 0\n", i + 1, i as f64 + dx);
+            }
+        }
+        let path = std::env::temp_dir().join(format!("ndfi-session-{}.dump", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let data = DataSource {
+            path: path.clone(),
+            ..DataSource::default()
+        };
+        let lib = Arc::new(
+            Library::particles(data, LiveParams::default(), ViewState::default()).unwrap(),
+        );
+        let (mut a, mut b) = (Session::new(lib.clone()), Session::new(lib.clone()));
+        a.apply(&json!({"canvas": [16, 16], "options": {"--frame": "1"}}))
+            .unwrap();
+        assert!(a.command().contains("--frame 1"), "{}", a.command());
+        assert_eq!(a.state_json()["options"]["--frame"], "1");
+        assert!(
+            !b.command().contains("--frame"),
+            "another viewer stays on its frame"
+        );
+        b.apply(&json!({"options": {"--frame": "1"}})).unwrap();
+        assert_eq!(lib.frames.lock().unwrap().len(), 1, "frame 1 is read once");
+        let before = a.state_json();
+        let e = a
+            .apply(&json!({"zoom": 2.0, "options": {"--frame": "7"}}))
+            .unwrap_err();
+        assert!(e.contains("7") || e.contains("frame"), "{e}");
+        assert_eq!(a.state_json(), before);
+        std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
     fn a_large_image_moves_at_half_its_side_and_rests_full() {
         let mut s = session();
         s.apply(&json!({"canvas": [1200, 800]})).unwrap();
