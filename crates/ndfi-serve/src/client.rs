@@ -49,6 +49,8 @@ impl Default for Limits {
 const IDLE_WAIT: Duration = Duration::from_millis(50);
 /// A viewer that takes longer than this to accept a frame is gone.
 const WRITE_TIMEOUT: Duration = Duration::from_secs(20);
+/// Most bytes queued for one viewer.
+const MAX_WRITE_BUFFER: usize = 256 << 20;
 /// Dropped messages logged in full per viewer; after that, every 100th.
 const LOGGED: u64 = 10;
 
@@ -60,7 +62,10 @@ pub fn run(id: u64, stream: TcpStream, lib: &std::sync::Arc<Library>, limits: &L
     }
     let config = WebSocketConfig::default()
         .max_message_size(Some(limits.message_bytes))
-        .max_frame_size(Some(limits.message_bytes));
+        .max_frame_size(Some(limits.message_bytes))
+        // Two frames and the replies to a viewer that does not read; past
+        // this the viewer is dropped (WriteBufferFull).
+        .max_write_buffer_size(MAX_WRITE_BUFFER);
     let mut ws = WebSocket::from_raw_socket(stream, Role::Server, Some(config));
     let mut viewer = Viewer {
         id,
@@ -88,7 +93,13 @@ pub fn run(id: u64, stream: TcpStream, lib: &std::sync::Arc<Library>, limits: &L
                         }
                     }
                 }
-                Ok(Message::Binary(_)) => viewer.drop_message("a binary message"),
+                Ok(Message::Binary(_)) => {
+                    if let Some(reply) = viewer.drop_message("a binary message") {
+                        if let Err(e) = send(&mut ws, Message::text(reply.to_string())) {
+                            return e;
+                        }
+                    }
+                }
                 Ok(Message::Close(_)) => return "closed".into(),
                 Ok(_) => {}
                 Err(Error::Io(e)) if would_block(&e) => break,
@@ -150,15 +161,15 @@ impl Viewer {
         let msg: Value = match serde_json::from_str(text) {
             Ok(v) => v,
             Err(e) => {
-                let why = format!("not JSON ({e})");
-                self.drop_message(&why);
-                return Some(json!({"type": "error", "message": why}));
+                return self.drop_message(&format!("not JSON ({e})"));
             }
         };
         if let Some(seq) = msg.get("ack") {
             match seq.as_u64().filter(|s| *s <= self.sent) {
                 Some(s) => self.acked = self.acked.max(s),
-                None => self.drop_message("an ack of no frame sent"),
+                None => {
+                    self.drop_message("an ack of no frame sent");
+                }
             }
             if msg.as_object().is_some_and(|o| o.len() == 1) {
                 return None;
@@ -171,21 +182,24 @@ impl Viewer {
         }
         match self.session.apply(&msg) {
             Ok(()) => None,
-            Err(e) => {
-                self.drop_message(&e);
-                Some(json!({"type": "error", "message": e}))
-            }
+            Err(e) => self.drop_message(&e),
         }
     }
 
-    fn drop_message(&mut self, why: &str) {
+    /// Logs a dropped message, and returns the error to tell the viewer:
+    /// both for the first few and then every 100th, so that a viewer that
+    /// sends garbage and never reads cannot make the server write without
+    /// end.
+    fn drop_message(&mut self, why: &str) -> Option<Value> {
         self.dropped += 1;
-        if self.dropped <= LOGGED || self.dropped.is_multiple_of(100) {
+        let tell = self.dropped <= LOGGED || self.dropped.is_multiple_of(100);
+        if tell {
             log(
                 self.id,
                 &format!("dropped a message ({} so far): {why}", self.dropped),
             );
         }
+        tell.then(|| json!({"type": "error", "message": why}))
     }
 }
 

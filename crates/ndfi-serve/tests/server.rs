@@ -336,6 +336,27 @@ fn hostile_clients_end_only_themselves() {
         // Still served after all that.
         send(&mut bad, json!({"canvas": [32, 32]}));
         until_rest(&mut bad);
+        if round == 0 {
+            // A flood of garbage: answered for the first few and then every
+            // 100th only, so a viewer that never reads cannot make the
+            // server write without end.
+            let mut flood = connect(addr, Some(TOKEN), None).unwrap();
+            for i in 0..2000 {
+                flood.send(Message::text(format!("garbage {i}"))).unwrap();
+            }
+            send(&mut flood, json!({"type": "hello"}));
+            let mut replies = 0;
+            loop {
+                if let Message::Text(t) = flood.read().unwrap() {
+                    let v: Value = serde_json::from_str(t.as_str()).unwrap();
+                    if v["type"] == "hello" {
+                        break;
+                    }
+                    replies += 1;
+                }
+            }
+            assert_eq!(replies, 10 + 2000 / 100, "errors told");
+        }
         // A message too large closes that viewer only.
         let mut huge = connect(addr, Some(TOKEN), None).unwrap();
         let _ = huge.send(Message::text("x".repeat(1 << 20)));
