@@ -102,6 +102,7 @@ function render({ model, el }) {
   // One message per animation frame: the newest camera wins.
   let outbox = null;
   let scheduled = false;
+  let lastSent = -Infinity;
   function change(delta) {
     outbox = Object.assign(outbox || {}, delta);
     if (delta.options) outbox.options = Object.assign({}, outbox.options || {}, delta.options);
@@ -112,7 +113,8 @@ function render({ model, el }) {
         const msg = outbox;
         outbox = null;
         if (msg) {
-          log.sent.push({ t: performance.now(), msg });
+          lastSent = performance.now();
+          log.sent.push({ t: lastSent, msg });
           model.send(msg);
         }
       });
@@ -196,6 +198,8 @@ function render({ model, el }) {
   function showState() {
     if (!state) return;
     for (const [name, input] of Object.entries(controls)) {
+      // Not under the user's hands.
+      if (input === document.activeElement && input.type === "text") continue;
       if (name === "ao") input.checked = state.ao;
       else if (name === "legend") input.checked = state.legend;
       else if (name in state.options) input.value = state.options[name];
@@ -263,7 +267,15 @@ function render({ model, el }) {
     bitmap.close();
     command = header.command;
     cmdBox.value = command;
-    if (header.format === "png") lastPng = blob;
+    if (header.format === "png") {
+      lastPng = blob;
+      // At rest and idle, the server's state is the truth: it wraps and
+      // clamps, and another view of the same widget may have moved it.
+      if (!drag && !outbox && performance.now() - lastSent > 250) {
+        state = header.state;
+        showState();
+      }
+    }
     const t = performance.now();
     log.frames.push({ t, header, x, y });
     if (log.frames.length > 1000) log.frames.splice(0, 500);
