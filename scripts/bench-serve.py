@@ -200,6 +200,94 @@ def kernel(args, data):
             "resting_png_bytes": json.loads(rest_frame(s, args.zoom * 1.0001)[0])["bytes"]}
 
 
+def comm(args, data, tmp):
+    """The widget in a real kernel, driven over its comm as a front end
+    drives it (jupyter_client playing the browser: it sends the page's
+    messages and acknowledges each frame, but decodes nothing)."""
+    import os
+    import ndfi
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import KernelManager
+
+    kdir = Path(tmp) / "kernels" / "ndfi-bench"
+    kdir.mkdir(parents=True)
+    pkg = str(Path(ndfi.__file__).parents[1])
+    (kdir / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "ndfi bench", "language": "python",
+        "env": {"PYTHONPATH": os.pathsep.join([pkg, os.environ.get("PYTHONPATH", "")])},
+    }))
+    ksm = KernelSpecManager(kernel_dirs=[str(Path(tmp) / "kernels")], ensure_native_kernel=False)
+    km = KernelManager(kernel_name="ndfi-bench", kernel_spec_manager=ksm)
+    km.start_kernel()
+    kc = km.client()
+    kc.start_channels()
+    try:
+        kc.wait_for_ready(timeout=60)
+        kc.execute(f"import ndfi\nw = ndfi.show({str(data)!r}, zoom={args.zoom})\nw")
+        comm_id = None
+        while comm_id is None:
+            m = kc.get_iopub_msg(timeout=120)
+            # The view's own comm (its layout has one too).
+            if m["msg_type"] == "comm_open" and "_esm" in m["content"]["data"].get("state", {}):
+                comm_id = m["content"]["comm_id"]
+
+        def send(content):
+            msg = kc.session.msg("comm_msg", {"comm_id": comm_id,
+                                              "data": {"method": "custom", "content": content}})
+            kc.shell_channel.send(msg)
+
+        def frames():
+            """Frames as they arrive, each acknowledged."""
+            while True:
+                m = kc.get_iopub_msg(timeout=120)
+                if m["msg_type"] != "comm_msg":
+                    continue
+                c = m["content"]["data"].get("content") or {}
+                if c.get("type") == "frame":
+                    send({"ack": c["seq"]})
+                    yield time.perf_counter(), c, sum(len(b) for b in m.get("buffers", []))
+
+        stream = frames()
+        send({"type": "hello"})
+        send({"canvas": [args.width, args.height]})
+
+        def until(pred):
+            for t, c, n in stream:
+                if pred(c):
+                    return t, c, n
+
+        last = until(lambda c: c["format"] == "png")[1]
+        view, light = last["state"]["view"], last["state"]["light"]
+        drags, relights = [], []
+        for i in range(args.events):
+            view = [view[0] + 3, view[1]]
+            t0 = time.perf_counter()
+            send({"view": view})
+            t, c, n = until(lambda c: c["state"]["view"] == view)
+            drags.append((t - t0) * 1e3)
+            until(lambda c: c["format"] == "png")
+            light = [light[0] + 3, light[1]]
+            t0 = time.perf_counter()
+            send({"light": light})
+            t, c, n = until(lambda c: c["state"]["light"] == light)
+            relights.append((t - t0) * 1e3)
+            until(lambda c: c["format"] == "png")
+        # Orbiting, closed loop: the next move as soon as a moved frame came.
+        n_frames, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < args.seconds:
+            view = [view[0] + 1, view[1]]
+            send({"view": view})
+            until(lambda c: c["state"]["view"] == view)
+            n_frames += 1
+        fps = n_frames / (time.perf_counter() - t0)
+        rest = until(lambda c: c["format"] == "png")
+        return {"drag_ms": drags, "relight_ms": relights, "orbit_fps": fps, "resting_png_bytes": rest[2]}
+    finally:
+        kc.stop_channels()
+        km.shutdown_kernel(now=True)
+
+
 def rest_frame(s, args_zoom=1.0):
     """The lossless frame at rest (after one more change)."""
     s.apply(json.dumps({"zoom": args_zoom}))
@@ -222,24 +310,36 @@ def main():
                     help="billboard size relative to the canvas; 1.7778 fills 1280×720 with the data")
     ap.add_argument("--preview", type=int, default=2, help="ndfi serve --preview (1: moving frames full size)")
     ap.add_argument("--skip-kernel", action="store_true")
+    ap.add_argument("--skip-browser", action="store_true")
+    ap.add_argument("--comm", action="store_true",
+                    help="also drive the widget in a real kernel over its comm")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "slab.mmpld"
         subprocess.run([args.ndfi, "gen", "slab", "--n", str(args.n), "-o", str(data)], check=True,
                        capture_output=True)
-        b = browser(args, data)
-        print(f"browser, {args.n} particles, canvas {b['canvas']}, image {b['image']}:")
-        print(f"  drag → first new frame drawn: median {median(b['drag_ms']):.1f} ms "
-              f"(min {min(b['drag_ms']):.1f}, max {max(b['drag_ms']):.1f}; first frame {b['drag_first_frame']})")
-        print(f"  orbiting: {b['orbit_fps']:.1f} frames/s drawn; JPEG median {b['orbit_jpeg_bytes']/1024:.0f} KiB; "
-              f"server median {b['orbit_server_ms']}")
-        print(f"  relight → frame drawn: median {median(b['relight_ms']):.1f} ms "
-              f"(min {min(b['relight_ms']):.1f}, max {max(b['relight_ms']):.1f}; {b['relight_first_frame']})")
-        print(f"  to the full-size resting PNG: after a drag median {median(b['drag_rest_ms']):.1f} ms, "
-              f"after a relight median {median(b['relight_rest_ms']):.1f} ms")
-        print(f"  resting frame: PNG {b['resting_png_bytes']/1024:.0f} KiB")
-        if b["errors"]:
-            print("  errors:", b["errors"])
+        if not args.skip_browser:
+            b = browser(args, data)
+            print(f"browser, {args.n} particles, canvas {b['canvas']}, image {b['image']}:")
+            print(f"  drag → first new frame drawn: median {median(b['drag_ms']):.1f} ms "
+                  f"(min {min(b['drag_ms']):.1f}, max {max(b['drag_ms']):.1f}; first frame {b['drag_first_frame']})")
+            print(f"  orbiting: {b['orbit_fps']:.1f} frames/s drawn; JPEG median {b['orbit_jpeg_bytes']/1024:.0f} KiB; "
+                  f"server median {b['orbit_server_ms']}")
+            print(f"  relight → frame drawn: median {median(b['relight_ms']):.1f} ms "
+                  f"(min {min(b['relight_ms']):.1f}, max {max(b['relight_ms']):.1f}; {b['relight_first_frame']})")
+            print(f"  to the full-size resting PNG: after a drag median {median(b['drag_rest_ms']):.1f} ms, "
+                  f"after a relight median {median(b['relight_rest_ms']):.1f} ms")
+            print(f"  resting frame: PNG {b['resting_png_bytes']/1024:.0f} KiB")
+            if b["errors"]:
+                print("  errors:", b["errors"])
+        if args.comm:
+            c = comm(args, data, tmp)
+            print(f"notebook widget in a real kernel, over its comm (jupyter_client as the front end):")
+            print(f"  message → first frame received: median {median(c['drag_ms']):.1f} ms "
+                  f"(min {min(c['drag_ms']):.1f}, max {max(c['drag_ms']):.1f})")
+            print(f"  orbiting (closed loop, a move per frame): {c['orbit_fps']:.1f} frames/s")
+            print(f"  relight → frame received: median {median(c['relight_ms']):.1f} ms")
+            print(f"  resting frame: PNG {c['resting_png_bytes']/1024:.0f} KiB")
         if not args.skip_kernel:
             k = kernel(args, data)
             print(f"notebook widget's session (kernel side, no comm), canvas {args.width}×{args.height}:")

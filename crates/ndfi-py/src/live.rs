@@ -153,6 +153,12 @@ impl LiveSession {
         self.with(py, |s| s.busy())
     }
 
+    /// Seconds to wait before the next step has work (a moment after the
+    /// last input, before a previewed view's full-size rounds), or None.
+    fn wait(&self, py: Python<'_>) -> Option<f64> {
+        self.with(py, |s| s.wait()).map(|d| d.as_secs_f64())
+    }
+
     /// The hello message: the data, the panel's choices and the state.
     fn hello(&self, py: Python<'_>) -> String {
         self.with(py, |s| s.hello().to_string())

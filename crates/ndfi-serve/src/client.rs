@@ -75,12 +75,16 @@ pub fn run(id: u64, stream: TcpStream, lib: &std::sync::Arc<Library>, limits: &L
         dropped: 0,
     };
     loop {
-        // Wait for input only when there is nothing to render.
-        let idle = !viewer.session.busy() || viewer.sent - viewer.acked >= WINDOW;
+        // Wait for input only when there is nothing to render (yet: a
+        // previewed view rests a moment after the last input).
+        let pause = viewer.session.wait();
+        let idle =
+            !viewer.session.busy() || viewer.sent - viewer.acked >= WINDOW || pause.is_some();
+        let timeout = pause.map_or(IDLE_WAIT, |p| p.clamp(Duration::from_millis(1), IDLE_WAIT));
         let s = ws.get_mut();
         let set = s
             .set_nonblocking(!idle)
-            .and_then(|_| s.set_read_timeout(idle.then_some(IDLE_WAIT)));
+            .and_then(|_| s.set_read_timeout(idle.then_some(timeout)));
         if let Err(e) = set {
             return e.to_string();
         }

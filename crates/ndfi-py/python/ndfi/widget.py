@@ -343,6 +343,13 @@ class View(anywidget.AnyWidget):
                     self._context.copy().run(self._post, {"type": "error", "message": str(e)})
                     break
                 if frame is None:
+                    # A moment after the last input (a previewed view):
+                    # wait for more input, or for the pause to end.
+                    pause = self._session.wait()
+                    if pause:
+                        with self._cond:
+                            if not self._kick and not self._closed:
+                                self._cond.wait(pause)
                     continue
                 header = json.loads(frame[0])
                 image = bytes(frame[1])

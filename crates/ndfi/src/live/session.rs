@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use serde_json::{json, Map, Value};
 
@@ -48,6 +48,10 @@ const FRAME_CACHE: usize = 2;
 pub const PREVIEW_MIN_PIXELS: u64 = 1 << 18;
 /// The default `preview` factor.
 pub const PREVIEW: u32 = 2;
+/// How long after the last input a previewed view counts as at rest: a
+/// full-size round (tens of ms at 1280×720) started in a pause of a drag
+/// would hold up the next move.
+pub const REST_DELAY: Duration = Duration::from_millis(120);
 /// JPEG quality of the frames sent while the view moves.
 pub const MOVING_QUALITY: u8 = 85;
 
@@ -262,6 +266,8 @@ pub struct Session {
     stalled: bool,
     /// The viewer has said its canvas size: nothing is rendered before.
     sized: bool,
+    /// When the last message was applied.
+    last_input: Option<Instant>,
 }
 
 impl Session {
@@ -282,6 +288,7 @@ impl Session {
             last: None,
             stalled: false,
             sized: false,
+            last_input: None,
         }
     }
 
@@ -465,6 +472,7 @@ impl Session {
         self.legend = legend;
         self.moving = true;
         self.stalled = false;
+        self.last_input = Some(Instant::now());
         Ok(())
     }
 
@@ -557,6 +565,25 @@ impl Session {
                     .is_none_or(|s| !(s.settled && s.lossless)))
     }
 
+    /// Whether this image's moving frames are previews (a smaller sample).
+    fn previews(&self, full: &super::Window) -> bool {
+        matches!(self.source, Source::Particles(_))
+            && self.lib.preview > 1
+            && full.width as u64 * full.height as u64 > PREVIEW_MIN_PIXELS
+    }
+
+    /// How long to wait before the next [`Session::step`] has work: the rest
+    /// of [`REST_DELAY`] after the last input, when the view was previewed
+    /// and no input came since its last frame. A transport waits for input
+    /// that long rather than stepping.
+    pub fn wait(&self) -> Option<Duration> {
+        if !self.busy() || self.moving || !self.previews(&self.window()) {
+            return None;
+        }
+        let since = self.last_input?.elapsed();
+        REST_DELAY.checked_sub(since).filter(|d| !d.is_zero())
+    }
+
     /// Samples and shades what the state needs now and returns the frame
     /// to send, or `None` when the last frame sent is still the image.
     /// While input keeps arriving, frames are JPEG; once the image is final
@@ -569,7 +596,7 @@ impl Session {
     }
 
     fn step_once(&mut self) -> Result<Option<Frame>, String> {
-        if !self.sized {
+        if !self.sized || self.wait().is_some() {
             return Ok(None);
         }
         let moving = std::mem::take(&mut self.moving);
@@ -577,13 +604,11 @@ impl Session {
         let lighting = self.env.lighting(&self.state)?;
         let (full, bill) = (self.window(), self.bill());
         let win = match self.lib.preview {
-            f if moving && f > 1 && full.width as u64 * full.height as u64 > PREVIEW_MIN_PIXELS => {
-                super::Window {
-                    width: (full.width / f).max(1),
-                    height: (full.height / f).max(1),
-                    ..full
-                }
-            }
+            f if moving && self.previews(&full) => super::Window {
+                width: (full.width / f).max(1),
+                height: (full.height / f).max(1),
+                ..full
+            },
             _ => full,
         };
         let res = match &self.source {
@@ -712,6 +737,8 @@ impl Session {
     /// linear RGBA with exposure and legend applied: sampled to the end now.
     pub fn resting_image(&mut self) -> Result<&Image, String> {
         self.sized = true;
+        // At rest now: no waiting for a pause to end.
+        self.last_input = None;
         let mut stepped = false;
         while self.step()?.is_some() || self.busy() {
             stepped = true;
@@ -903,7 +930,16 @@ mod tests {
         let mut s = session();
         s.apply(&json!({"canvas": [1200, 800]})).unwrap();
         let mut sizes = Vec::new();
-        while let Some(f) = s.step().unwrap() {
+        let mut waited = false;
+        while s.busy() {
+            if let Some(d) = s.wait() {
+                // Just after the input: no full-size round yet.
+                assert!(d <= REST_DELAY && s.step().unwrap().is_none());
+                waited = true;
+                std::thread::sleep(d);
+                continue;
+            }
+            let Some(f) = s.step().unwrap() else { continue };
             let h = &f.header;
             sizes.push((
                 h["width"].as_u64().unwrap(),
@@ -911,6 +947,7 @@ mod tests {
             ));
             assert_eq!(h["display"], json!([800.0, 800.0]));
         }
+        assert!(waited, "the full-size rounds wait for a pause to end");
         assert_eq!(
             sizes[0],
             (400, "jpeg".into()),
