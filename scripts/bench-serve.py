@@ -276,7 +276,8 @@ def comm(args, data, tmp):
         # Orbiting, closed loop: the next move as soon as a moved frame came.
         n_frames, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < args.seconds:
-            view = [view[0] + 1, view[1]]
+            # Small steps: the session wraps the azimuth at ±180°.
+            view = [view[0] + 0.25, view[1]]
             send({"view": view})
             until(lambda c: c["state"]["view"] == view)
             n_frames += 1
