@@ -204,3 +204,29 @@ def test_the_page_works_through_a_forwarded_port(served, chrome):
     f = wait_for(chrome, RESTING)
     assert f["header"]["settled"] and fwd.bytes > f["header"]["bytes"]
     assert not chrome.execute_script("return window.ndfiView.errors")
+
+
+def test_the_panel_reshades_and_the_command_follows(served, chrome, cli, tmp_path):
+    from selenium.webdriver.support.ui import Select
+
+    url, _ = served
+    chrome.get(url)
+    first = wait_for(chrome, RESTING)
+    assert "--brdf lambert" in first["header"]["command"]
+    Select(chrome.find_elements(By.CSS_SELECTOR, ".ndfi-panel select")[0]).select_by_value("phong")
+    rest = wait_for(
+        chrome,
+        RESTING.replace(
+            "return f &&",
+            f"return f && f.header.seq > {first['header']['seq']} && f.header.command.includes('--brdf phong') &&",
+        ),
+    )
+    # Only re-shaded: the NDF at rest was not sampled again.
+    works = chrome.execute_script(
+        f"return window.ndfiView.frames.filter(f => f.header.seq > {first['header']['seq']}).map(f => f.header.work)"
+    )
+    assert set(works) <= {"reshade", "mips"}, works
+    command = rest["header"]["command"]
+    want = rendered(cli, command, tmp_path / "phong.png")
+    diff = np.abs(canvas_pixels(chrome, rest).astype(int) - want.astype(int)).max()
+    assert diff <= 2, f"the re-shaded canvas differs from `{command}` by {diff}/255"
