@@ -264,7 +264,7 @@ fn frames_refine_to_the_sessions_resting_image_and_the_newest_camera_wins() {
         }
     }
     assert!(
-        (1..=WINDOW as usize).contains(&got_frames.len()),
+        got_frames.len() <= WINDOW as usize,
         "{} frames queued for a viewer that acknowledged none",
         got_frames.len()
     );

@@ -929,13 +929,19 @@ mod tests {
     fn a_large_image_moves_at_half_its_side_and_rests_full() {
         let mut s = session();
         s.apply(&json!({"canvas": [1200, 800]})).unwrap();
-        let mut sizes = Vec::new();
-        let mut waited = false;
+        let first = s.step().unwrap().unwrap();
+        let mut sizes = vec![(
+            first.header["width"].as_u64().unwrap(),
+            first.header["format"].as_str().unwrap().to_string(),
+        )];
+        // Just after the input (set so, whatever this machine's speed):
+        // no full-size round yet, for at most the rest delay.
+        s.last_input = Some(Instant::now());
+        let d = s.wait().expect("a pause after the input");
+        assert!(d <= REST_DELAY);
+        assert!(s.step().unwrap().is_none() && s.busy());
         while s.busy() {
             if let Some(d) = s.wait() {
-                // Just after the input: no full-size round yet.
-                assert!(d <= REST_DELAY && s.step().unwrap().is_none());
-                waited = true;
                 std::thread::sleep(d);
                 continue;
             }
@@ -947,7 +953,6 @@ mod tests {
             ));
             assert_eq!(h["display"], json!([800.0, 800.0]));
         }
-        assert!(waited, "the full-size rounds wait for a pause to end");
         assert_eq!(
             sizes[0],
             (400, "jpeg".into()),
