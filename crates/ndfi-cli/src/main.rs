@@ -56,7 +56,7 @@ enum Command {
     #[command(disable_help_flag = true)]
     View(cmd::view::Args),
     /// Ray-cast sphere glyphs: direct (1 spp) or supersampled ground truth.
-    Render(cmd::render::Args),
+    Render(Box<cmd::render::Args>),
 }
 
 fn main() -> std::process::ExitCode {
@@ -91,7 +91,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportPov(a) => cmd::export_pov::run(a),
         Command::Gen(a) => cmd::gen::run(a),
         Command::Info(a) => cmd::info::run(a),
-        Command::Render(a) => cmd::render::run(a),
+        Command::Render(a) => cmd::render::run(*a),
         Command::Serve(a) => cmd::serve::run(a),
         Command::Shade(a) => cmd::shade::run(a),
         Command::View(a) => cmd::view::run(a),
@@ -101,11 +101,14 @@ fn main() -> std::process::ExitCode {
         Err(e) if e.downcast_ref::<cmd::bake::Quiet>().is_some() => std::process::ExitCode::FAILURE,
         Err(e) => {
             eprintln!("error: {e:#}");
-            match e.downcast_ref::<ndfi::ndf::NdfError>() {
-                Some(ndfi::ndf::NdfError::Interrupted) => {
-                    std::process::ExitCode::from(cmd::bake::INTERRUPTED_EXIT)
-                }
-                _ => std::process::ExitCode::FAILURE,
+            let interrupted = matches!(
+                e.downcast_ref::<ndfi::ndf::NdfError>(),
+                Some(ndfi::ndf::NdfError::Interrupted)
+            ) || e.downcast_ref::<progress::Interrupted>().is_some();
+            if interrupted {
+                std::process::ExitCode::from(progress::INTERRUPTED_EXIT)
+            } else {
+                std::process::ExitCode::FAILURE
             }
         }
     }

@@ -8,11 +8,11 @@ mod shared;
 
 use anyhow::Result;
 
-pub use shared::{Args, Quiet, INTERRUPTED_EXIT};
+pub use shared::{Args, Quiet};
 
 pub fn run(args: Args) -> Result<()> {
     // Installed before any work, so that an early Ctrl-C is caught too.
-    let stop = shared::stop_on_interrupt();
+    let stop = crate::progress::stop_on_interrupt("view");
     #[cfg(feature = "mpi")]
     if args.split.is_some() || shared::launched_by_mpi() {
         return mpi::run(args, stop);

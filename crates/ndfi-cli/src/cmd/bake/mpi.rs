@@ -11,9 +11,10 @@ use ndfi::raycast::ColorSource;
 use ndfi_mpi::job::{Job, JobSummary};
 use ndfi_mpi::Split;
 
-use super::shared::{announce, report, Args, Quiet, INTERRUPTED_EXIT};
+use super::shared::{announce, report, Args, Quiet};
 use crate::common::ReadInput;
 use crate::progress;
+use crate::progress::INTERRUPTED_EXIT;
 
 pub fn run(args: Args, stop: &'static AtomicBool) -> Result<()> {
     let job = Job::init().map_err(anyhow::Error::msg)?;

@@ -2,7 +2,6 @@
 //! lines it starts and ends with.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::builder::TypedValueParser;
 use ndfi::ndf::{BakeParams, BakeSummary};
@@ -46,26 +45,6 @@ pub fn launched_by_mpi() -> bool {
         .any(|v| std::env::var_os(v).is_some())
 }
 
-/// Installs the handler whose first Ctrl-C (SIGINT, SIGTERM or SIGHUP) sets
-/// the returned flag: the bake then stops before its next view and removes
-/// its partial file. A second one ends the process at once (the partial
-/// file, left then, reads as incomplete).
-pub fn stop_on_interrupt() -> &'static AtomicBool {
-    static STOP: AtomicBool = AtomicBool::new(false);
-    let installed = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::Relaxed) {
-            std::process::exit(INTERRUPTED_EXIT.into());
-        }
-        eprintln!("\ninterrupted: stopping after the current view");
-    });
-    // Without a handler the default applies (the process ends, and the
-    // partial file reads as incomplete): nothing is lost but tidiness.
-    if let Err(e) = installed {
-        eprintln!("warning: no Ctrl-C handler ({e}); an interrupted bake leaves its .partial file");
-    }
-    &STOP
-}
-
 /// An error another process of the same job has already reported: the
 /// process fails without repeating it.
 #[derive(Debug)]
@@ -78,9 +57,6 @@ impl std::fmt::Display for Quiet {
 }
 
 impl std::error::Error for Quiet {}
-
-/// The shell's convention for a process ended by SIGINT.
-pub const INTERRUPTED_EXIT: u8 = 130;
 
 impl Args {
     /// The options as the one definition every front end bakes with.

@@ -1,11 +1,15 @@
+mod sequence;
+
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use ndfi::color::{legend, Legend};
 use ndfi::image::{write_image, BitDepth};
+use ndfi::math::Image;
 use ndfi::particles::BoundingSphere;
 use ndfi::raycast::{AoMethod, ColorSource};
-use ndfi::spec::{RenderRequest, RenderSpec, RenderStats, VolumeSpec};
+use ndfi::spec::{InputSpec, RenderRequest, RenderSpec, RenderStats, VolumeSpec};
 
 use crate::common::{legend_to_draw, AoArgs, InputArgs, Opts, ReadInput, ShadingArgs, ViewArgs};
 
@@ -13,8 +17,10 @@ use crate::common::{legend_to_draw, AoArgs, InputArgs, Opts, ReadInput, ShadingA
 pub struct Args {
     /// Particle file (.mmpld, LAMMPS dump, .xyz, .pdb, .cif, .gro, .xtc or .dcd with --topology; gzip, bzip2, xz or zstd compressed).
     pub data: PathBuf,
-    /// Output image: .png (sRGB) or .exr (linear float).
-    #[arg(short, long, value_name = "OUT.png|OUT.exr")]
+    /// Output image: .png (sRGB) or .exr (linear float). With --frames or
+    /// --orbit: numbered images OUT.NNNNN.png, or a movie: .gif (no other
+    /// tool needed), .mp4 (H.264) or .webm (VP9) through ffmpeg on PATH.
+    #[arg(short, long, value_name = "OUT.png|OUT.exr|OUT.gif|OUT.mp4|OUT.webm")]
     pub output: PathBuf,
     /// Render 2^L times larger and halve by 2×2 boxes L times (thesis §3.2.2),
     /// writing every level as OUT-<width>.png beside OUT.
@@ -29,11 +35,28 @@ pub struct Args {
     /// volume|blend) a note says so and the image is written without it.
     #[arg(long)]
     pub legend: bool,
-    /// An image sequence: frames A through B (inclusive, 0-based) of a
-    /// trajectory, each written as OUT.NNNNN.png (the frame number), all
-    /// framed as frame A is, so that the camera holds still.
-    #[arg(long, value_name = "A..B", value_parser = parse_frames, conflicts_with = "frame")]
-    pub frames: Option<(usize, usize)>,
+    /// A sequence of frames A, A+STEP, … through B (inclusive, 0-based) of
+    /// a trajectory: numbered images OUT.NNNNN.png (the frame number) or a
+    /// movie (see -o), all framed as frame A is, so that the camera holds
+    /// still (unless --reframe).
+    #[arg(long, value_name = "A..B[:STEP]", value_parser = sequence::parse_frames, conflicts_with = "frame")]
+    pub frames: Option<sequence::Frames>,
+    /// A turntable: the camera turns by DEGREES about +z from --view, in N
+    /// images of one frame (OUT.NNNNN.png numbered from 0, or a movie), or
+    /// spread over --frames (then without N).
+    #[arg(long, value_name = "DEGREES[:N]", allow_hyphen_values = true, value_parser = sequence::parse_orbit)]
+    pub orbit: Option<sequence::Orbit>,
+    /// With --frames: frame every image by its own data's bounding sphere
+    /// (as `ndfi render --frame K` does) instead of frame A's.
+    #[arg(long, requires = "frames")]
+    pub reframe: bool,
+    /// Frames a second of a movie.
+    #[arg(long, default_value_t = 24.0, value_parser = fps)]
+    pub fps: f64,
+    /// Quality of an MP4 or WebM: ffmpeg's constant rate factor (lower is
+    /// better and larger; default 20 for H.264, 32 for VP9).
+    #[arg(long, value_name = "CRF", value_parser = clap::value_parser!(u32).range(0..=63))]
+    pub crf: Option<u32>,
     #[command(flatten)]
     pub render: Opts<RenderSpec>,
     #[command(flatten)]
@@ -61,19 +84,12 @@ impl Args {
     }
 }
 
-/// `A..B` with `A ≤ B`.
-fn parse_frames(s: &str) -> Result<(usize, usize), String> {
-    let (a, b) = s.split_once("..").ok_or("expected A..B, e.g. 0..99")?;
-    let n = |t: &str| {
-        t.trim()
-            .parse::<usize>()
-            .map_err(|_| format!("`{t}` is not a frame number"))
-    };
-    let (a, b) = (n(a)?, n(b)?);
-    if a > b {
-        return Err(format!("the first frame {a} is after the last {b}"));
-    }
-    Ok((a, b))
+/// `--fps`: a positive number up to 240.
+fn fps(s: &str) -> Result<f64, String> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| *v > 0.0 && *v <= 240.0)
+        .ok_or_else(|| format!("`{s}` is not a frame rate in (0, 240]"))
 }
 
 /// `out` with the frame number before its extension: `run.png` → `run.00042.png`.
@@ -90,36 +106,73 @@ fn frame_path(out: &std::path::Path, frame: usize) -> PathBuf {
 }
 
 pub fn run(mut args: Args) -> Result<()> {
-    let Some((first, last)) = args.frames else {
-        return render_frame(&args, None).map(|_| ());
-    };
-    let base = args.output.clone();
-    let mut framing = None;
-    for f in first..=last {
-        args.input.frame = Some(f);
-        args.output = frame_path(&base, f);
-        framing = Some(
-            render_frame(&args, framing)
-                .with_context(|| format!("frame {f} of {first}..{last}"))?,
+    if args.frames.is_some() || args.orbit.is_some() {
+        return sequence::run(&mut args);
+    }
+    if sequence::Format::of(&args.output).is_movie() {
+        anyhow::bail!(
+            "{} is a movie: give --frames A..B or --orbit DEGREES:N (one image is .png or .exr)",
+            args.output.display()
         );
     }
-    eprintln!(
-        "{} frames written: {} … {}",
-        last - first + 1,
-        frame_path(&base, first).display(),
-        frame_path(&base, last).display()
-    );
+    let req = args.request();
+    let input = args.input.spec();
+    let drawn = draw(&args, &req, &input, None, true)?;
+    let out = Output {
+        depth: if args.png16 {
+            BitDepth::Sixteen
+        } else {
+            BitDepth::Eight
+        },
+        legend: drawn.legend.as_ref(),
+    };
+    let mut images = drawn.images;
+    let (last, levels) = images.split_last_mut().expect("at least one level");
+    for img in levels {
+        let p = level_path(&args.output, img.width);
+        out.write(&p, img)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    out.write(&args.output, last)?;
+    eprintln!("{}: {}", args.output.display(), drawn.summary);
     Ok(())
 }
 
-/// One image of `args`, framed by `framing` (else its own data's sphere);
-/// returns the framing used.
-fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<BoundingSphere> {
-    let req = args.request();
+/// One drawing of a render request: its images (the pyramid's levels, the
+/// last the output), the legend to draw on them, the framing used, where
+/// the time went, and the line that says so.
+pub(super) struct Drawn {
+    pub images: Vec<Image>,
+    pub legend: Option<Legend>,
+    pub frame: BoundingSphere,
+    pub times: DrawTimes,
+    pub summary: String,
+}
+
+/// Where one drawing's time went.
+#[derive(Default)]
+pub(super) struct DrawTimes {
+    pub read: Duration,
+    pub build: Duration,
+    pub sample: Duration,
+    pub shade: Duration,
+}
+
+/// `req` drawn over `input`'s particles, framed by `framing` (else their
+/// own bounding sphere); `verbose` prints what the occlusion does.
+pub(super) fn draw(
+    args: &Args,
+    req: &RenderRequest,
+    input: &InputSpec,
+    framing: Option<BoundingSphere>,
+    verbose: bool,
+) -> Result<Drawn> {
     let r = &req.render;
     // Before reading: a mistake in the options costs no read of the file.
     let ao_params = req.check(args.pyramid)?;
-    let (set, legend) = args.input.read_nonempty_with_legend(&args.data)?;
+    let t_read = Instant::now();
+    let (set, legend) = input.read_nonempty_with_legend(&args.data)?;
+    let read = t_read.elapsed();
     // The volume and its blend are tinted by --tf-color, not the particles.
     let drawn = r.method.draws_glyphs() && !matches!(r.colors(&set), ColorSource::White);
     // The key says how the picture was drawn: with occlusion, which one.
@@ -128,7 +181,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
         None => l,
     });
     let mut prepared = req.prepare(&set, framing, args.pyramid)?;
-    if ao_params.is_some_and(|p| p.method == AoMethod::Fast) {
+    if verbose && ao_params.is_some_and(|p| p.method == AoMethod::Fast) {
         // Seconds a million particles: say so before the wait.
         eprintln!(
             "ambient occlusion: precomputing the fast estimate for {} particles…",
@@ -136,7 +189,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
         );
     }
     let t_ao = prepared.occlude();
-    if let Some(a) = &prepared.ao {
+    if let Some(a) = prepared.ao.as_ref().filter(|_| verbose) {
         eprintln!(
             "ambient occlusion: {}{}",
             a.params().describe(),
@@ -152,34 +205,24 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
         );
     }
     let rendered = prepared
-        .draw(&req, &set, args.pyramid)
+        .draw(req, &set, args.pyramid)
         .with_context(|| format!("rendering {}", args.data.display()))?;
-    let out = Output {
-        depth: if args.png16 {
-            BitDepth::Sixteen
-        } else {
-            BitDepth::Eight
-        },
-        legend: legend.as_ref(),
-    };
-    let mut images = rendered.images;
-    let (last, levels) = images.split_last_mut().expect("at least one level");
-    for img in levels {
-        let p = level_path(&args.output, img.width);
-        out.write(&p, img)
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    out.write(&args.output, last)?;
+    let last = rendered.images.last().expect("at least one level");
     let (w, h) = (r.width() as f64, r.height() as f64);
-    let out_name = args.output.display();
     let n = set.len();
     let t_build = prepared.scene_build.as_secs_f64();
-    match rendered.stats {
+    let mut times = DrawTimes {
+        read,
+        build: prepared.scene_build,
+        ..DrawTimes::default()
+    };
+    let summary = match rendered.stats {
         RenderStats::Direct { spp, render } => {
+            times.sample = render;
             let scale = (1u64 << args.pyramid) as f64;
             let samples = (w * scale) * (h * scale) * (spp * spp) as f64;
-            eprintln!(
-                "{out_name}: {}×{} from {n} particles, {spp}×{spp} spp{}; scene built in {t_build:.2} s, rendered in {:.2} s ({:.1} M samples/s)",
+            format!(
+                "{}×{} from {n} particles, {spp}×{spp} spp{}; scene built in {t_build:.2} s, rendered in {:.2} s ({:.1} M samples/s)",
                 last.width,
                 last.height,
                 if args.pyramid > 0 {
@@ -189,7 +232,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
                 },
                 render.as_secs_f64(),
                 samples / render.as_secs_f64() / 1e6
-            );
+            )
         }
         RenderStats::Ndf {
             params,
@@ -198,9 +241,10 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
             sample,
             shade,
         } => {
+            (times.sample, times.shade) = (sample, shade);
             let samples = w * h * (params.spp * params.spp) as f64;
-            eprintln!(
-                "{out_name}: {}×{} live NDF from {n} particles, {}×{} spp, {}×{} {} bins, {levels} levels ({:.1} MiB); \
+            format!(
+                "{}×{} live NDF from {n} particles, {}×{} spp, {}×{} {} bins, {levels} levels ({:.1} MiB); \
                  sampled in {:.3} s ({:.1} M samples/s), shaded in {:.3} s",
                 last.width,
                 last.height,
@@ -213,7 +257,7 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
                 sample.as_secs_f64(),
                 samples / sample.as_secs_f64() / 1e6,
                 shade.as_secs_f64(),
-            );
+            )
         }
         RenderStats::Volume {
             dims,
@@ -222,8 +266,9 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
             build,
             render,
         } => {
-            eprintln!(
-                "{out_name}: {}×{} {} render; volume {}×{}×{} ({:.0} MiB, {levels} levels) built in {:.2} s, rendered in {:.2} s",
+            times.sample = build + render;
+            format!(
+                "{}×{} {} render; volume {}×{}×{} ({:.0} MiB, {levels} levels) built in {:.2} s, rendered in {:.2} s",
                 last.width,
                 last.height,
                 r.method.name(),
@@ -233,10 +278,16 @@ fn render_frame(args: &Args, framing: Option<BoundingSphere>) -> Result<Bounding
                 memory_bytes as f64 / 1048576.0,
                 build.as_secs_f64(),
                 render.as_secs_f64()
-            );
+            )
         }
-    }
-    Ok(prepared.scene.frame())
+    };
+    Ok(Drawn {
+        frame: prepared.scene.frame(),
+        images: rendered.images,
+        legend,
+        times,
+        summary,
+    })
 }
 
 /// How images are written: the depth, and the legend drawn onto them.
