@@ -117,7 +117,7 @@ pub fn run(mut args: Args) -> Result<()> {
     }
     let req = args.request();
     let input = args.input.spec();
-    let drawn = draw(&args, &req, &input, None, true)?;
+    let drawn = draw(&args, &req, &input, &mut None, None, true)?;
     let out = Output {
         depth: if args.png16 {
             BitDepth::Sixteen
@@ -158,12 +158,21 @@ pub(super) struct DrawTimes {
     pub shade: Duration,
 }
 
-/// `req` drawn over `input`'s particles, framed by `framing` (else their
+/// Particles as read with `input`, kept for the next image of a sequence.
+pub(super) struct Read {
+    input: InputSpec,
+    set: ndfi::particles::ParticleSet,
+    legend: Option<Legend>,
+}
+
+/// `req` drawn over `input`'s particles (those `kept` when read with the
+/// same options, else read and kept there), framed by `framing` (else their
 /// own bounding sphere); `verbose` prints what the occlusion does.
 pub(super) fn draw(
     args: &Args,
     req: &RenderRequest,
     input: &InputSpec,
+    kept: &mut Option<Read>,
     framing: Option<BoundingSphere>,
     verbose: bool,
 ) -> Result<Drawn> {
@@ -171,7 +180,23 @@ pub(super) fn draw(
     // Before reading: a mistake in the options costs no read of the file.
     let ao_params = req.check(args.pyramid)?;
     let t_read = Instant::now();
-    let (set, legend) = input.read_nonempty_with_legend(&args.data)?;
+    let (set, legend) = match kept {
+        // The same frame as the last image's (a turntable): not read again.
+        Some(Read {
+            input: i,
+            set,
+            legend,
+        }) if i == input => (&*set, legend.clone()),
+        _ => {
+            let (set, legend) = input.read_nonempty_with_legend(&args.data)?;
+            let r = kept.insert(Read {
+                input: input.clone(),
+                set,
+                legend,
+            });
+            (&r.set, r.legend.clone())
+        }
+    };
     let read = t_read.elapsed();
     // The volume and its blend are tinted by --tf-color, not the particles.
     let drawn = r.method.draws_glyphs() && !matches!(r.colors(&set), ColorSource::White);

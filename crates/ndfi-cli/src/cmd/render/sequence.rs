@@ -456,6 +456,7 @@ pub fn run(args: &mut Args) -> Result<()> {
     let mut times = Times::default();
     let mut framing = None;
     let mut sink: Option<Sink> = None;
+    let mut kept = None;
     let mut done = 0;
     for shot in &shots {
         if stop.load(Ordering::Relaxed) {
@@ -471,7 +472,8 @@ pub fn run(args: &mut Args) -> Result<()> {
             Some(f) => format!("frame {f}"),
             None => format!("image {}", shot.number),
         };
-        let drawn = draw(args, &req, &input, framing, false).with_context(|| what.clone())?;
+        let drawn =
+            draw(args, &req, &input, &mut kept, framing, false).with_context(|| what.clone())?;
         if !args.reframe {
             framing = Some(drawn.frame);
         }
