@@ -199,13 +199,13 @@ pub(super) fn draw(
     };
     let read = t_read.elapsed();
     // The volume and its blend are tinted by --tf-color, not the particles.
-    let drawn = r.method.draws_glyphs() && !matches!(r.colors(&set), ColorSource::White);
+    let drawn = r.method.draws_glyphs() && !matches!(r.colors(set), ColorSource::White);
     // The key says how the picture was drawn: with occlusion, which one.
     let legend = legend_to_draw(args.legend, legend, drawn).map(|l| match &ao_params {
         Some(p) => l.with_note(&format!("AO {}", p.describe())),
         None => l,
     });
-    let mut prepared = req.prepare(&set, framing, args.pyramid)?;
+    let mut prepared = req.prepare(set, framing, args.pyramid)?;
     if verbose && ao_params.is_some_and(|p| p.method == AoMethod::Fast) {
         // Seconds a million particles: say so before the wait.
         eprintln!(
@@ -230,7 +230,7 @@ pub(super) fn draw(
         );
     }
     let rendered = prepared
-        .draw(req, &set, args.pyramid)
+        .draw(req, set, args.pyramid)
         .with_context(|| format!("rendering {}", args.data.display()))?;
     let last = rendered.images.last().expect("at least one level");
     let (w, h) = (r.width() as f64, r.height() as f64);
