@@ -444,9 +444,6 @@ pub fn run(args: &mut Args) -> Result<()> {
     {
         bail!("--orbit turns --view's azimuth about +z: give --view AZ,EL (not --dir) and the default --up");
     }
-    if format.is_movie() && args.output.extension().is_some_and(|e| e == "exr") {
-        unreachable!("an .exr is an image format");
-    }
     let shots = shots(args.frames, args.orbit, base.view.view.az).map_err(anyhow::Error::msg)?;
     let n = shots.len();
     let stop = progress::stop_on_interrupt("image");
