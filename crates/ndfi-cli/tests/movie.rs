@@ -392,3 +392,62 @@ fn ctrl_c_leaves_a_playable_movie_of_the_frames_done() {
     );
     assert!(!dir.join("cut.partial.mp4").exists());
 }
+
+#[test]
+fn a_camera_path_passes_through_its_keyframes() {
+    let dir = scratch("path");
+    let data = trajectory(&dir, 2);
+    let d = data.to_str().unwrap();
+    let path = dir.join("path.json");
+    std::fs::write(
+        &path,
+        r#"{"fps": 4, "keyframes": [{"t": 0, "view": [10, 20]}, {"t": 1, "view": [100, 20]}]}"#,
+    )
+    .unwrap();
+    let out = dir.join("p.png");
+    let e = ok(ndfi(
+        &[
+            &[
+                "render",
+                d,
+                "--camera-path",
+                path.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ][..],
+            &RENDER,
+        ]
+        .concat(),
+    ));
+    assert!(e.contains("5 images in"), "{e}");
+    // At the keyframes, and at their midpoint (the spline's mean of two).
+    for (i, view) in [(0, "10,20"), (2, "55,20"), (4, "100,20")] {
+        let one = dir.join(format!("v{i}.png"));
+        ok(ndfi(
+            &[
+                &["render", d, "--view", view, "-o", one.to_str().unwrap()][..],
+                &RENDER,
+            ]
+            .concat(),
+        ));
+        let got = std::fs::read(dir.join(format!("p.{i:05}.png"))).unwrap();
+        assert!(
+            got == std::fs::read(&one).unwrap(),
+            "path image {i} is not --view {view}"
+        );
+    }
+    std::fs::write(&path, r#"{"keyframes": [{"t": 0, "spin": 3}]}"#).unwrap();
+    let o = ndfi(&[
+        "render",
+        d,
+        "--camera-path",
+        path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("path.json") && e.contains("spin"),
+        "{e}"
+    );
+}

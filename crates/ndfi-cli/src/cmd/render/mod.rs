@@ -1,3 +1,4 @@
+mod camera_path;
 mod sequence;
 
 use std::path::{Path, PathBuf};
@@ -46,6 +47,11 @@ pub struct Args {
     /// spread over --frames (then without N).
     #[arg(long, value_name = "DEGREES[:N]", allow_hyphen_values = true, value_parser = sequence::parse_orbit)]
     pub orbit: Option<sequence::Orbit>,
+    /// Keyframes of the camera (view, zoom, pan) and of the frame, in a
+    /// JSON file, interpolated smoothly into one image a 1/--fps second
+    /// (docs/design.md §10 gives the format).
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["frames", "orbit"])]
+    pub camera_path: Option<PathBuf>,
     /// With --frames: frame every image by its own data's bounding sphere
     /// (as `ndfi render --frame K` does) instead of frame A's.
     #[arg(long, requires = "frames")]
@@ -106,7 +112,7 @@ fn frame_path(out: &std::path::Path, frame: usize) -> PathBuf {
 }
 
 pub fn run(mut args: Args) -> Result<()> {
-    if args.frames.is_some() || args.orbit.is_some() {
+    if args.frames.is_some() || args.orbit.is_some() || args.camera_path.is_some() {
         return sequence::run(&mut args);
     }
     if sequence::Format::of(&args.output).is_movie() {

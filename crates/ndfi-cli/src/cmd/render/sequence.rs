@@ -100,10 +100,14 @@ pub fn parse_orbit(s: &str) -> Result<Orbit, String> {
 
 /// One image of a sequence: which frame (None: the input options' own),
 /// the camera's azimuth, and the number in a numbered file's name.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Shot {
     pub frame: Option<usize>,
     pub az: f64,
+    /// A camera path's elevation, zoom and pan (else the command line's).
+    pub el: Option<f64>,
+    pub zoom: Option<f64>,
+    pub pan: Option<[f64; 2]>,
     pub number: usize,
 }
 
@@ -137,6 +141,7 @@ pub fn shots(frames: Option<Frames>, orbit: Option<Orbit>, az0: f64) -> Result<V
                     frame: Some(frame),
                     az: turn(i, n),
                     number: frame,
+                    ..Shot::default()
                 })
                 .collect())
         }
@@ -146,9 +151,9 @@ pub fn shots(frames: Option<Frames>, orbit: Option<Orbit>, az0: f64) -> Result<V
                 .ok_or("--orbit DEGREES:N needs N, the number of images (or --frames)")?;
             Ok((0..n)
                 .map(|i| Shot {
-                    frame: None,
                     az: turn(i, n),
                     number: i,
+                    ..Shot::default()
                 })
                 .collect())
         }
@@ -439,12 +444,25 @@ pub fn run(args: &mut Args) -> Result<()> {
         bail!("--pyramid writes the levels of one image; a sequence has one level an image");
     }
     let base = args.request();
-    if args.orbit.is_some()
+    if (args.orbit.is_some() || args.camera_path.is_some())
         && (base.view.dir.is_some() || base.view.up != ndfi::math::Vec3::new(0.0, 0.0, 1.0))
     {
-        bail!("--orbit turns --view's azimuth about +z: give --view AZ,EL (not --dir) and the default --up");
+        bail!("--orbit and --camera-path move --view's angles about +z: give --view AZ,EL (not --dir) and the default --up");
     }
-    let shots = shots(args.frames, args.orbit, base.view.view.az).map_err(anyhow::Error::msg)?;
+    let shots = match &args.camera_path {
+        Some(path) => {
+            let v = &base.view;
+            let start = super::camera_path::Start {
+                az: v.view.az,
+                el: v.view.el,
+                zoom: v.zoom,
+                pan: v.pan.unwrap_or([0.0, 0.0]),
+                frame: args.input.frame,
+            };
+            super::camera_path::shots(path, start, args.fps)?
+        }
+        None => shots(args.frames, args.orbit, base.view.view.az).map_err(anyhow::Error::msg)?,
+    };
     let n = shots.len();
     let stop = progress::stop_on_interrupt("image");
     let tty = std::io::stderr().is_terminal();
@@ -461,6 +479,15 @@ pub fn run(args: &mut Args) -> Result<()> {
         }
         let mut req = base.clone();
         req.view.view.az = shot.az;
+        if let Some(el) = shot.el {
+            req.view.view.el = el;
+        }
+        if let Some(z) = shot.zoom {
+            req.view.zoom = z;
+        }
+        if let Some(p) = shot.pan {
+            req.view.pan = Some(p);
+        }
         let mut input = args.input.spec();
         if shot.frame.is_some() {
             input.frame = shot.frame;
