@@ -257,22 +257,22 @@ def comm(args, data, tmp):
                 if pred(c):
                     return t, c, n
 
-        last = until(lambda c: c["format"] == "png")[1]
-        view, light = last["state"]["view"], last["state"]["light"]
+        state = until(lambda c: c["format"] == "png")[1]["state"]
+
+        def move(key):
+            """Turns `key` (view or light) by 3° at rest: ms to the moved frame."""
+            state[key] = [state[key][0] + 3, state[key][1]]
+            t0 = time.perf_counter()
+            send({key: state[key]})
+            t = until(lambda c: c["state"][key] == state[key])[0]
+            until(lambda c: c["format"] == "png")
+            return (t - t0) * 1e3
+
         drags, relights = [], []
         for i in range(args.events):
-            view = [view[0] + 3, view[1]]
-            t0 = time.perf_counter()
-            send({"view": view})
-            t, c, n = until(lambda c: c["state"]["view"] == view)
-            drags.append((t - t0) * 1e3)
-            until(lambda c: c["format"] == "png")
-            light = [light[0] + 3, light[1]]
-            t0 = time.perf_counter()
-            send({"light": light})
-            t, c, n = until(lambda c: c["state"]["light"] == light)
-            relights.append((t - t0) * 1e3)
-            until(lambda c: c["format"] == "png")
+            drags.append(move("view"))
+            relights.append(move("light"))
+        view = state["view"]
         # Orbiting, closed loop: the next move as soon as a moved frame came.
         n_frames, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < args.seconds:

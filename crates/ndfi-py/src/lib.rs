@@ -33,7 +33,7 @@ fn _ndfi(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Imposter>()?;
     m.add_class::<live::LiveSession>()?;
     // The widget's front end, shared with `ndfi serve`'s page.
-    m.add("VIEW_JS", live::FRONT_END)?;
+    m.add("VIEW_JS", ndfi::live::session::VIEW_JS)?;
     m.add_function(wrap_pyfunction!(particles::read, m)?)?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_function(wrap_pyfunction!(imposter::bake, m)?)?;

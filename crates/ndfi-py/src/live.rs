@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use ndfi::live::session::{Library, Session, VIEW_JS};
+use ndfi::live::session::{Library, Session};
 use ndfi::live::state::{DataSource, ViewState};
 use ndfi::ndf::Imposter as NdfImposter;
 use ndfi::spec::{InputSpec, RenderSpec, ShadeSpec, ViewSpec};
@@ -188,6 +188,3 @@ impl LiveSession {
         image_array(py, img)
     }
 }
-
-/// The front end's module, shared with `ndfi serve`'s page.
-pub(crate) const FRONT_END: &str = VIEW_JS;

@@ -22,6 +22,8 @@ use ndfi::image::{write_image, BitDepth};
 use ndfi::math::Image;
 
 use super::{draw, frame_path, Args};
+use ndfi_atomic::{partial_path, AtomicFile};
+
 use crate::progress::{self, Interrupted};
 
 /// `--frames A..B[:STEP]`: frames A, A+STEP, … up to B (inclusive).
@@ -200,47 +202,15 @@ enum Sink {
 struct GifSink {
     encoder: image::codecs::gif::GifEncoder<std::io::BufWriter<std::fs::File>>,
     delay: image::Delay,
-    file: Partial,
+    file: AtomicFile,
 }
 
 struct FfmpegSink {
     child: Child,
     stdin: Option<ChildStdin>,
-    file: Partial,
+    /// Created empty here; ffmpeg writes it (`-y` truncates the same file).
+    file: AtomicFile,
     size: (u32, u32),
-}
-
-/// A movie's `.partial` file: renamed over the final name when finished,
-/// removed on any failure.
-struct Partial {
-    tmp: PathBuf,
-    path: PathBuf,
-    done: bool,
-}
-
-impl Partial {
-    fn new(path: &Path) -> Partial {
-        Partial {
-            tmp: ndfi_atomic::partial_path(path),
-            path: path.to_path_buf(),
-            done: false,
-        }
-    }
-
-    fn commit(mut self) -> Result<PathBuf> {
-        std::fs::rename(&self.tmp, &self.path)
-            .with_context(|| format!("renaming {} into place", self.tmp.display()))?;
-        self.done = true;
-        Ok(self.path.clone())
-    }
-}
-
-impl Drop for Partial {
-    fn drop(&mut self) {
-        if !self.done {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
 }
 
 /// The error of an MP4/WebM without ffmpeg: what to install, and what
@@ -269,9 +239,9 @@ impl Sink {
                 },
             },
             Format::Gif => {
-                let file = Partial::new(out);
-                let f = std::fs::File::create(&file.tmp)
-                    .with_context(|| format!("creating {}", file.tmp.display()))?;
+                let mut file = AtomicFile::create(out)
+                    .with_context(|| format!("creating {}", partial_path(out).display()))?;
+                let f = file.file().try_clone()?;
                 // Speed 10 of NeuQuant's 1…30: a good palette in a
                 // fraction of the time of 1.
                 let mut encoder =
@@ -285,7 +255,8 @@ impl Sink {
                 }))
             }
             Format::Mp4 | Format::Webm => {
-                let file = Partial::new(out);
+                let file = AtomicFile::create(out)
+                    .with_context(|| format!("creating {}", partial_path(out).display()))?;
                 let (w, h) = size;
                 let crf = args
                     .crf
@@ -314,7 +285,7 @@ impl Sink {
                         .args(["-deadline", "good", "-cpu-used", "4", "-row-mt", "1"])
                         .args(["-pix_fmt", "yuv420p", "-f", "webm"]),
                 };
-                cmd.arg(&file.tmp)
+                cmd.arg(file.tmp_path())
                     .stdin(Stdio::piped())
                     .stdout(Stdio::null())
                     .stderr(Stdio::piped());
@@ -381,50 +352,47 @@ impl Sink {
                 // Dropping the encoder writes the GIF's trailer and flushes
                 // (its errors are not reported: the file is read back).
                 drop(encoder);
-                image::ImageReader::open(&file.tmp)
+                image::ImageReader::open(file.tmp_path())
                     .and_then(|r| r.with_guessed_format())
                     .map_err(anyhow::Error::from)
                     .and_then(|r| r.into_dimensions().map_err(anyhow::Error::from))
-                    .with_context(|| format!("{} did not finish as a GIF", file.tmp.display()))?;
-                Ok(file.commit()?.display().to_string())
+                    .with_context(|| {
+                        format!("{} did not finish as a GIF", file.tmp_path().display())
+                    })?;
+                commit(file)
             }
             Sink::Ffmpeg(mut f) => {
                 finish_ffmpeg(&mut f)?;
                 let FfmpegSink { file, .. } = f;
-                Ok(file.commit()?.display().to_string())
+                commit(file)
             }
         }
     }
 }
 
-/// Closes ffmpeg's input and waits for it to write the file.
+/// Closes ffmpeg's input and waits for it to write the file; its stderr
+/// is the error when it fails.
 fn finish_ffmpeg(f: &mut FfmpegSink) -> Result<()> {
+    use std::io::Read;
     drop(f.stdin.take());
-    let out = f
-        .child
-        .wait_with_output_ref()
-        .context("waiting for ffmpeg")?;
-    if !out.0.success() {
-        bail!("ffmpeg failed ({}): {}", out.0, out.1.trim());
+    let mut err = String::new();
+    if let Some(mut e) = f.child.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    let status = f.child.wait().context("waiting for ffmpeg")?;
+    if !status.success() {
+        bail!("ffmpeg failed ({status}): {}", err.trim());
     }
     Ok(())
 }
 
-/// `Child::wait_with_output` without giving up the child: its status and
-/// its stderr.
-trait WaitRef {
-    fn wait_with_output_ref(&mut self) -> std::io::Result<(std::process::ExitStatus, String)>;
-}
-
-impl WaitRef for Child {
-    fn wait_with_output_ref(&mut self) -> std::io::Result<(std::process::ExitStatus, String)> {
-        use std::io::Read;
-        let mut err = String::new();
-        if let Some(mut e) = self.stderr.take() {
-            let _ = e.read_to_string(&mut err);
-        }
-        Ok((self.wait()?, err))
-    }
+/// Renames a finished movie into place; returns its name.
+fn commit(file: AtomicFile) -> Result<String> {
+    let name = file.path().display().to_string();
+    let tmp = file.tmp_path().display().to_string();
+    file.commit()
+        .with_context(|| format!("renaming {tmp} into place"))?;
+    Ok(name)
 }
 
 /// Where a sequence's time went, summed over its images.
