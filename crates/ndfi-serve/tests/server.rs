@@ -250,9 +250,14 @@ fn frames_refine_to_the_sessions_resting_image_and_the_newest_camera_wins() {
     assert!(h["command"].as_str().unwrap().contains("--view 10,20"));
 
     // A flood of cameras, never acknowledged: at most WINDOW frames come.
+    // A burst, then a camera every 10 ms: a server that rendered each one
+    // would send dozens of frames meanwhile.
     let last = 400;
     for i in 0..=last {
         send(&mut ws, json!({"view": [i as f64 * 0.25, 20.0]}));
+        if i >= last - 40 {
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
     let mut got_frames = Vec::new();
     ws.get_mut()
@@ -276,11 +281,12 @@ fn frames_refine_to_the_sessions_resting_image_and_the_newest_camera_wins() {
     }
     // The image comes to rest at the last camera sent (within the window
     // already, for a view this small, or after it).
+    let newest = json!([last as f64 * 0.25, 20.0]);
     let rest = match got_frames.last() {
-        Some(h) if h["format"] == "png" => h.clone(),
+        Some(h) if h["format"] == "png" && h["state"]["view"] == newest => h.clone(),
         _ => until_rest(&mut ws).0,
     };
-    assert_eq!(rest["state"]["view"], json!([last as f64 * 0.25, 20.0]));
+    assert_eq!(rest["state"]["view"], newest);
 }
 
 /// The resident memory of this process, in MiB.
